@@ -1,0 +1,251 @@
+"""ColorGradientSolver: the public face of the two-phase D2Q9 solver.
+
+Build it on a domain (ny, nx) with a solid mask and :class:`FluidParameters`,
+set a phase field (and velocity), step it, and read phi, rho, u back as
+numpy arrays in image order (rows = y, columns = x, lattice units).
+"""
+from __future__ import annotations
+
+import numpy as np
+import taichi as ti
+
+from . import backend, kernels
+from .kernels import FLUID, INLET, OUTLET, SOLID
+from .lattice import CX, CY, OPPOSITE, Q
+from .parameters import FluidParameters, ParameterError, validate_inlet_velocity
+
+
+def wall_links(solid: np.ndarray) -> np.ndarray:
+    """Bounce-back links (ys, xs, j, yf, xf, opp(j)): solid node s next to fluid node f = s + c_j.
+
+    The fluid node pulls direction j from s; half-way bounce-back makes that
+    the population f*_opp(j) it sent into the wall. Periodic wrap at the edges.
+    """
+    ny, nx = solid.shape
+    rows = []
+    ys, xs = np.nonzero(solid)
+    for j in range(1, Q):
+        yf = (ys + CY[j]) % ny
+        xf = (xs + CX[j]) % nx
+        keep = ~solid[yf, xf]
+        n = int(keep.sum())
+        rows.append(np.stack([ys[keep], xs[keep], np.full(n, j), yf[keep], xf[keep],
+                              np.full(n, OPPOSITE[j])], axis=1))
+    return np.concatenate(rows).astype(np.int32) if rows else np.zeros((0, 6), np.int32)
+
+
+class InstabilityError(RuntimeError):
+    """The run produced NaN or a velocity above the stability limit."""
+
+
+class ColorGradientSolver:
+    """Colour-gradient lattice Boltzmann solver for two immiscible fluids.
+
+    Parameters
+    ----------
+    shape : (ny, nx)
+        Lattice size in nodes (one node = one pixel of the frames).
+    params : FluidParameters
+        Physical parameters (lattice units).
+    solid : bool array (ny, nx), optional
+        Wall nodes (half-way bounce-back). Default: none (fully periodic).
+    inlet : dict, optional
+        Velocity inlet: ``{"mask": bool (ny, nx), "ux": ..., "uy": ...,
+        "phi": ...}`` with arrays (or scalars) giving the velocity (lu/ts)
+        and phase imposed at the masked nodes.
+    outlet : bool array (ny, nx), optional
+        Pressure-outlet nodes (density ``params.outlet_rho``, velocity and
+        colour of the node to their left). Typically the last column.
+    arch : str
+        Taichi arch ("cpu", "cuda", "vulkan", "metal", "auto").
+
+    Attributes
+    ----------
+    step_count : int
+        Time steps done since the initial condition (ts).
+    arch : str
+        The arch that actually runs.
+    """
+
+    def __init__(self, shape, params: FluidParameters, solid=None, inlet=None, outlet=None,
+                 arch: str = "cpu", precision: str = "f32"):
+        ny, nx = (int(s) for s in shape)
+        if ny < 3 or nx < 3:
+            raise ParameterError(f"domain {shape} too small: need at least 3x3 nodes")
+        if not isinstance(params, FluidParameters):
+            raise TypeError("params must be a FluidParameters")
+        self.shape = (ny, nx)
+        self.params = params
+        self.arch = backend.init(arch, precision)
+        self.precision = precision
+        self.step_count = 0
+        real = backend.real_type()
+        self._np_real = np.float32 if precision == "f32" else np.float64
+
+        flags = np.zeros((ny, nx), np.int8)
+        self.solid = np.zeros((ny, nx), bool) if solid is None else self._mask(solid, "solid")
+        flags[self.solid] = SOLID
+        in_ux = np.zeros((ny, nx)); in_uy = np.zeros((ny, nx)); in_phi = np.zeros((ny, nx))
+        if inlet is not None:
+            m = self._mask(inlet["mask"], "inlet mask")
+            ux = np.broadcast_to(np.asarray(inlet.get("ux", 0.0), float), (ny, nx))
+            uy = np.broadcast_to(np.asarray(inlet.get("uy", 0.0), float), (ny, nx))
+            ph = np.broadcast_to(np.asarray(inlet.get("phi", -1.0), float), (ny, nx))
+            validate_inlet_velocity(ux[m], uy[m])
+            if np.any(np.abs(ph[m]) > 1):
+                raise ParameterError("inlet phi must lie in [-1, 1]")
+            flags[m & ~self.solid] = INLET
+            in_ux[m], in_uy[m], in_phi[m] = ux[m], uy[m], ph[m]
+        if outlet is not None:
+            m = self._mask(outlet, "outlet mask")
+            if np.any(m[:, 0]):
+                raise ParameterError("outlet nodes need a fluid neighbour to their left (not column 0)")
+            flags[m & ~self.solid & (flags != INLET)] = OUTLET
+        self.flags = flags
+
+        self._fR = [ti.field(real, shape=(Q, ny, nx)) for _ in range(2)]
+        self._fB = [ti.field(real, shape=(Q, ny, nx)) for _ in range(2)]
+        self._cur = 0
+        self._flag = ti.field(ti.i8, shape=(ny, nx))
+        self._flag.from_numpy(flags)
+        (self._phi, self._rho, self._ux, self._uy, self._frx, self._fry, self._ext_fx, self._ext_fy,
+         self._in_ux, self._in_uy, self._in_phi) = (ti.field(real, shape=(ny, nx)) for _ in range(11))
+        self._has_force_field = False
+        self._in_ux.from_numpy(in_ux.astype(self._np_real))
+        self._in_uy.from_numpy(in_uy.astype(self._np_real))
+        self._in_phi.from_numpy(in_phi.astype(self._np_real))
+        links = wall_links(self.solid)
+        self._n_links = len(links)
+        self._links = ti.field(ti.i32, shape=(max(1, len(links)), 6))  # n_links = 0: loop skipped
+        if len(links):
+            self._links.from_numpy(links)
+        self.set_state(np.full((ny, nx), -1.0))
+
+    def _mask(self, m, name):
+        m = np.asarray(m)
+        if m.shape != self.shape:
+            raise ParameterError(f"{name} has shape {m.shape}, expected {self.shape}")
+        return m.astype(bool)
+
+    # ------------------------------------------------------------------ state
+    def set_state(self, phi, ux=0.0, uy=0.0, rho=1.0) -> None:
+        """Set the initial condition: f^k = (1 +- phi)/2 f^eq(rho, u).
+
+        phi in [-1, 1] (+1 dispersed), u in lu/ts, rho in mass/node; arrays of
+        shape (ny, nx) or scalars. Resets ``step_count`` to 0.
+        """
+        shp = self.shape
+        arrays = [np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), shp), dtype=self._np_real)
+                  for v in (phi, ux, uy, rho)]
+        if np.any(np.abs(arrays[0]) > 1):
+            raise ParameterError("phi must lie in [-1, 1]")
+        validate_inlet_velocity(arrays[1], arrays[2])
+        kernels.initialise(self._fR[0], self._fB[0], *arrays)
+        self._cur = 0
+        if self._n_links:
+            kernels.apply_bounce_back(self._fR[0], self._fB[0], self._links, self._n_links)
+        self._ux.from_numpy(arrays[1])
+        self._uy.from_numpy(arrays[2])
+        self.step_count = 0
+        self._moments()
+
+    def set_force_field(self, fx, fy) -> None:
+        """Add a per-node body force density (fx, fy), shape (ny, nx), lattice units.
+
+        It acts on top of ``params.body_force`` (Guo scheme), for example to
+        push chosen droplets. Pass None to remove it.
+        """
+        if fx is None:
+            self._has_force_field = False
+            return
+        arrays = [np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), self.shape), dtype=self._np_real)
+                  for v in (fx, fy)]
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            raise ParameterError("force field contains NaN or inf")
+        self._ext_fx.from_numpy(arrays[0])
+        self._ext_fy.from_numpy(arrays[1])
+        self._frx.from_numpy(arrays[0])
+        self._fry.from_numpy(arrays[1])
+        self._has_force_field = True
+
+    def _moments(self):
+        kernels.update_moments(self._fR[self._cur], self._fB[self._cur], self._flag, self._phi,
+                               self._rho, self.params.wall_phi)
+
+    def step(self, n: int = 1) -> None:
+        """Advance n time steps. Raises InstabilityError on NaN or |u| too large."""
+        p = self.params
+        a_nu = 0.5 * (1.0 / p.nu_dispersed + 1.0 / p.nu_continuous)
+        b_nu = 0.5 * (1.0 / p.nu_dispersed - 1.0 / p.nu_continuous)
+        use_rep = p.A_h > 0.0
+        h_min = int(np.floor(p.h_min))
+        args = (self._flag, self._phi, self._rho, self._ux, self._uy, self._frx, self._fry, self._ext_fx,
+                self._ext_fy, self._in_ux, self._in_uy, self._in_phi, self._links, self._n_links,
+                use_rep, self._has_force_field, 1.0 / p.tau_continuous, a_nu, b_nu, p.A, p.beta,
+                p.body_force[0], p.body_force[1], p.wall_phi, p.outlet_rho, p.A_h, h_min)
+        for _ in range(int(n)):
+            src, dst = self._cur, 1 - self._cur
+            kernels.step(self._fR[src], self._fB[src], self._fR[dst], self._fB[dst], *args)
+            self._cur = dst
+            self.step_count += 1
+            if self.step_count % p.check_every == 0:
+                self.check_stability()
+        self._moments()
+
+    def check_stability(self) -> float:
+        """Return max |u| (lu/ts); raise InstabilityError if NaN or above the limit."""
+        ux, uy = self.velocity
+        speed = np.hypot(ux, uy)
+        nan = not np.all(np.isfinite(speed))
+        umax = float(np.nanmax(speed)) if speed.size else 0.0
+        if nan or umax > self.params.max_velocity:
+            what = "NaN in the velocity field" if nan else f"|u| = {umax:.3g} > {self.params.max_velocity}"
+            raise InstabilityError(
+                f"unstable at step {self.step_count}: {what}. Likely causes: tau too close to 0.5, "
+                f"surface tension A or repulsion A_h too strong, or an inlet velocity too high."
+            )
+        return umax
+
+    # --------------------------------------------------------------- read-out
+    @property
+    def phi(self) -> np.ndarray:
+        """Phase field (ny, nx), +1 dispersed, -1 continuous; walls read wall_phi."""
+        return self._phi.to_numpy()
+
+    @property
+    def rho(self) -> np.ndarray:
+        """Total density (ny, nx), mass per node."""
+        return self._rho.to_numpy()
+
+    @property
+    def velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """(ux, uy), each (ny, nx), lu/ts; y points down the rows. Zero in walls."""
+        ux, uy = self._ux.to_numpy(), self._uy.to_numpy()
+        ux[self.solid] = 0.0
+        uy[self.solid] = 0.0
+        return ux, uy
+
+    def colour_masses(self) -> tuple[float, float]:
+        """Total mass of the dispersed (R) and continuous (B) fluid, summed in float64."""
+        fR = self._fR[self._cur].to_numpy().astype(np.float64)
+        fB = self._fB[self._cur].to_numpy().astype(np.float64)
+        fluid = ~self.solid
+        return float(fR[:, fluid].sum()), float(fB[:, fluid].sum())
+
+    def populations(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the stored (post-collision) populations f^R, f^B, shape (9, ny, nx)."""
+        return self._fR[self._cur].to_numpy(), self._fB[self._cur].to_numpy()
+
+    def _load_populations(self, fR, fB, ux, uy, step):
+        self._cur = 0
+        self._fR[0].from_numpy(np.ascontiguousarray(fR, dtype=self._np_real))
+        self._fB[0].from_numpy(np.ascontiguousarray(fB, dtype=self._np_real))
+        if self._n_links:
+            kernels.apply_bounce_back(self._fR[0], self._fB[0], self._links, self._n_links)
+        self._ux.from_numpy(np.ascontiguousarray(ux, dtype=self._np_real))
+        self._uy.from_numpy(np.ascontiguousarray(uy, dtype=self._np_real))
+        self.step_count = int(step)
+        self._moments()
+
+    def _inlet_arrays(self):
+        return self._in_ux.to_numpy(), self._in_uy.to_numpy(), self._in_phi.to_numpy()
