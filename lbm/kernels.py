@@ -4,10 +4,11 @@ One step is three fused passes over the lattice, pull scheme, two swapped
 population buffers:
 
 1. :func:`moments`   stream (pull) f^R, f^B and store phi and rho;
-2. :func:`near_contact_force`  repulsion force from the phi field (optional);
-3. :func:`collide_stream`  pull again, then BGK + Guo forcing + perturbation
-   + recolouring, writing the post-collision populations to the other buffer;
-   inlet and outlet nodes get their equilibrium populations here too.
+2. :func:`collide_stream`  pull again, then near-contact force, BGK + Guo
+   forcing + perturbation + recolouring, writing the post-collision
+   populations to the other buffer; inlet and outlet nodes get their
+   equilibrium populations here too;
+3. :func:`bounce_back`  fill the wall nodes' bounced-back populations.
 
 Model (Liu, Valocchi & Kang, PRE 85 046309 (2012); Leclaire et al. 2013;
 near-contact force after Montessori et al., PRF 4 072202 (2019)):
@@ -89,65 +90,41 @@ def moments(fR: ti.template(), fB: ti.template(), flag: ti.template(),
 
 
 @ti.func
-def near_contact_force(phi: ti.template(), flag: ti.template(), ext_x: ti.template(), ext_y: ti.template(),
-                       fx: ti.template(), fy: ti.template(), A_h: float, h_min: int, add_external: int):
-    """Near-contact repulsion F = A_h |grad phi| n on interface nodes in near contact.
+def _in_near_contact(phi: ti.template(), flag: ti.template(), y, x, ny, nx, p0, nxu, nyu, h_min: int):
+    """1 if the interface at node (y, x) faces another droplet's interface closer than h_min.
 
     Local search along the normal (documented in the README): from an
     interface node x (|phi| < 0.9) with unit normal n = grad phi/|grad phi|
-    (pointing into its own droplet), march outward, x - k n for
+    (pointing into its own droplet), march outward to x - k n for
     k = 1..h_min (nearest node). If phi first drops at least 0.1 below
     phi(x) and then climbs back above phi(x), the ray has crossed a film of
-    continuous phase into another droplet, with the same-phi isolines k
-    apart: the film is thinner than h_min and the node is pushed back into
-    its own droplet, F = A_h |grad phi| n (delta_I = |grad phi|). This is
-    -A_h n_out delta_I with n_out the outward normal, as in Montessori et
-    al. The march stops at walls.
+    continuous phase into another droplet, with the same-phi isolines k lu
+    apart: the film is thinner than h_min. The march stops at walls.
     """
-    ny, nx = phi.shape
-    for y, x in phi:
-        Fx = 0.0
-        Fy = 0.0
-        if add_external:
-            Fx = ext_x[y, x]
-            Fy = ext_y[y, x]
-        p0 = phi[y, x]
-        if flag[y, x] != SOLID and ti.abs(p0) < 0.9:
-            gx, gy = _grad_phi(phi, y, x, ny, nx)
-            g2 = gx * gx + gy * gy
-            if g2 > 1e-6:
-                inv = 1.0 / ti.sqrt(g2)
-                nxu = gx * inv
-                nyu = gy * inv
-                pmin = p0
-                hit = 0
-                for k in range(1, h_min + 1):
-                    if hit == 0:
-                        xs = _wrap(ti.cast(ti.round(x - k * nxu), ti.i32), nx)
-                        ys = _wrap(ti.cast(ti.round(y - k * nyu), ti.i32), ny)
-                        if flag[ys, xs] == SOLID:
-                            hit = -1
-                        else:
-                            p = phi[ys, xs]
-                            pmin = ti.min(pmin, p)
-                            if pmin < p0 - 0.1 and p > p0:
-                                hit = 1
-                if hit == 1:
-                    Fx += A_h * gx
-                    Fy += A_h * gy
-        fx[y, x] = Fx
-        fy[y, x] = Fy
+    pmin = p0
+    hit = 0
+    for k in range(1, h_min + 1):
+        if hit == 0:
+            xs = _wrap(ti.cast(ti.round(x - k * nxu), ti.i32), nx)
+            ys = _wrap(ti.cast(ti.round(y - k * nyu), ti.i32), ny)
+            if flag[ys, xs] == SOLID:
+                hit = -1
+            else:
+                p = phi[ys, xs]
+                pmin = ti.min(pmin, p)
+                if pmin < p0 - 0.1 and p > p0:
+                    hit = 1
+    return hit == 1
 
 
 @ti.func
 def collide_stream(fR: ti.template(), fB: ti.template(), gR: ti.template(), gB: ti.template(),
                    flag: ti.template(), phi: ti.template(), rho: ti.template(),
-                   ux_f: ti.template(), uy_f: ti.template(),
-                   frx: ti.template(), fry: ti.template(),
+                   ux_f: ti.template(), uy_f: ti.template(), ext_x: ti.template(), ext_y: ti.template(),
                    in_ux: ti.template(), in_uy: ti.template(), in_phi: ti.template(),
+                   repulsion: ti.template(), force_field: ti.template(),
                    omega0: float, a_nu: float, b_nu: float, A: float, beta: float,
-                   bfx: float, bfy: float, wall_phi: float, outlet_rho: float,
-                   use_force_field: int):
+                   bfx: float, bfy: float, outlet_rho: float, A_h: float, h_min: int):
     """Pull f^R, f^B from (fR, fB), collide, recolour, write (gR, gB)."""
     ny, nx = phi.shape
     for y, x in phi:
@@ -161,11 +138,23 @@ def collide_stream(fR: ti.template(), fB: ti.template(), gR: ti.template(), gB: 
                 f[i] = a + b
             r = rho[y, x]
             p = phi[y, x]
+            gx, gy = _grad_phi(phi, y, x, ny, nx)
+            g2 = gx * gx + gy * gy
+            inv_g = 0.0
+            if g2 > 1e-12:
+                inv_g = 1.0 / ti.sqrt(g2)
             Fx = bfx
             Fy = bfy
-            if use_force_field:
-                Fx += frx[y, x]
-                Fy += fry[y, x]
+            if ti.static(force_field):
+                Fx += ext_x[y, x]
+                Fy += ext_y[y, x]
+            if ti.static(repulsion):
+                # near-contact repulsion F = -A_h n_out delta_I, delta_I = |grad phi|:
+                # pushes the interface back into its own droplet (Montessori et al.)
+                if g2 > 1e-6 and ti.abs(p) < 0.9:
+                    if _in_near_contact(phi, flag, y, x, ny, nx, p, gx * inv_g, gy * inv_g, h_min):
+                        Fx += A_h * gx
+                        Fy += A_h * gy
             jx = 0.0
             jy = 0.0
             for i in ti.static(range(Q)):
@@ -215,15 +204,12 @@ def collide_stream(fR: ti.template(), fB: ti.template(), gR: ti.template(), gB: 
                     f[i] += even + odd
                     f[o] += even - odd
                 f[0] -= sum_s
-            gx, gy = _grad_phi(phi, y, x, ny, nx)
-            g2 = gx * gx + gy * gy
             # colour fraction rho_R/rho from the red mass itself: 0.5 (1 + phi)
             # cancels catastrophically where phi ~ -1
             cR = r_red * inv_r
             if g2 > 1e-12:
                 # perturbation (A/2)|g| [w_i (c_i.g)^2/|g|^2 - B_i] and
                 # recolouring beta (rho_R rho_B/rho^2) cos(theta_i) w_i rho
-                inv_g = 1.0 / ti.sqrt(g2)
                 g = g2 * inv_g
                 half_A = 0.5 * A
                 seg = beta * 0.25 * r * (1.0 - p * p) * inv_g
@@ -291,18 +277,15 @@ def bounce_back(fR: ti.template(), fB: ti.template(), links: ti.template(), n_li
 @ti.kernel
 def step(fR: ti.template(), fB: ti.template(), gR: ti.template(), gB: ti.template(),
          flag: ti.template(), phi: ti.template(), rho: ti.template(),
-         ux: ti.template(), uy: ti.template(), frx: ti.template(), fry: ti.template(),
-         ext_x: ti.template(), ext_y: ti.template(),
+         ux: ti.template(), uy: ti.template(), ext_x: ti.template(), ext_y: ti.template(),
          in_ux: ti.template(), in_uy: ti.template(), in_phi: ti.template(), links: ti.template(),
          n_links: int, repulsion: ti.template(), force_field: ti.template(),
          omega0: float, a_nu: float, b_nu: float, A: float, beta: float, bfx: float, bfy: float,
          wall_phi: float, outlet_rho: float, A_h: float, h_min: int):
-    """One full time step, (fR, fB) -> (gR, gB), as one launch of four parallel loops."""
+    """One full time step, (fR, fB) -> (gR, gB), as one launch of three parallel loops."""
     moments(fR, fB, flag, phi, rho, wall_phi)
-    if ti.static(repulsion):
-        near_contact_force(phi, flag, ext_x, ext_y, frx, fry, A_h, h_min, ti.static(int(force_field)))
-    collide_stream(fR, fB, gR, gB, flag, phi, rho, ux, uy, frx, fry, in_ux, in_uy, in_phi, omega0,
-                   a_nu, b_nu, A, beta, bfx, bfy, wall_phi, outlet_rho, ti.static(int(repulsion or force_field)))
+    collide_stream(fR, fB, gR, gB, flag, phi, rho, ux, uy, ext_x, ext_y, in_ux, in_uy, in_phi,
+                   repulsion, force_field, omega0, a_nu, b_nu, A, beta, bfx, bfy, outlet_rho, A_h, h_min)
     bounce_back(gR, gB, links, n_links)
 
 

@@ -108,8 +108,8 @@ class ColorGradientSolver:
         self._cur = 0
         self._flag = ti.field(ti.i8, shape=(ny, nx))
         self._flag.from_numpy(flags)
-        (self._phi, self._rho, self._ux, self._uy, self._frx, self._fry, self._ext_fx, self._ext_fy,
-         self._in_ux, self._in_uy, self._in_phi) = (ti.field(real, shape=(ny, nx)) for _ in range(11))
+        (self._phi, self._rho, self._ux, self._uy, self._ext_fx, self._ext_fy,
+         self._in_ux, self._in_uy, self._in_phi) = (ti.field(real, shape=(ny, nx)) for _ in range(9))
         self._has_force_field = False
         self._in_ux.from_numpy(in_ux.astype(self._np_real))
         self._in_uy.from_numpy(in_uy.astype(self._np_real))
@@ -164,8 +164,6 @@ class ColorGradientSolver:
             raise ParameterError("force field contains NaN or inf")
         self._ext_fx.from_numpy(arrays[0])
         self._ext_fy.from_numpy(arrays[1])
-        self._frx.from_numpy(arrays[0])
-        self._fry.from_numpy(arrays[1])
         self._has_force_field = True
 
     def _moments(self):
@@ -179,7 +177,7 @@ class ColorGradientSolver:
         b_nu = 0.5 * (1.0 / p.nu_dispersed - 1.0 / p.nu_continuous)
         use_rep = p.A_h > 0.0
         h_min = int(np.floor(p.h_min))
-        args = (self._flag, self._phi, self._rho, self._ux, self._uy, self._frx, self._fry, self._ext_fx,
+        args = (self._flag, self._phi, self._rho, self._ux, self._uy, self._ext_fx,
                 self._ext_fy, self._in_ux, self._in_uy, self._in_phi, self._links, self._n_links,
                 use_rep, self._has_force_field, 1.0 / p.tau_continuous, a_nu, b_nu, p.A, p.beta,
                 p.body_force[0], p.body_force[1], p.wall_phi, p.outlet_rho, p.A_h, h_min)

@@ -1,0 +1,123 @@
+"""MLUPS of the full two-phase step (repulsion on) against the memory roofline.
+
+    python -m benchmarks.lbm [--arch cpu] [--json]
+
+For each domain (850x250 simple channel, 950x500 tapered channel) a dense
+emulsion fills a walled channel; the step is timed over repeats (median and
+best reported, since shared machines are noisy). In the same run a large
+array copy measures the memory bandwidth B (GB/s, read + write, Taichi kernel
+on the same arch) and the roofline fraction is
+MLUPS * bytes_per_update / B, with bytes_per_update = 144: the compulsory
+traffic of two D2Q9 population sets (18 float32 read + 18 written). The
+implementation actually reads the populations twice (moments pass and
+collision pass), so 1.0 is out of reach by design.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+
+import numpy as np
+
+BYTES_PER_UPDATE = 144
+SHAPES = ((250, 850), (500, 950))
+
+
+def emulsion(shape, radius=12.0, gap=3.0):
+    """Hexagonal packing of tanh droplets (phase field in [-1, 1])."""
+    ny, nx = shape
+    y, x = np.mgrid[0:ny, 0:nx].astype(float)
+    phi = -np.ones(shape)
+    pitch = 2 * radius + gap
+    for j, cy in enumerate(np.arange(radius + 4, ny - radius - 3, pitch * 0.866)):
+        for cx in np.arange(radius + 2 + (pitch / 2) * (j % 2), nx - radius, pitch):
+            phi = np.maximum(phi, -np.tanh((np.hypot(x - cx, y - cy) - radius) / 2))
+    return phi
+
+
+def memory_bandwidth_gbs(arch_real, n=1 << 26, repeats=7) -> float:
+    """Copy bandwidth (GB/s, bytes read + written) of a Taichi kernel over 2 x 256 MiB."""
+    import taichi as ti
+
+    a = ti.field(arch_real, shape=n)
+    b = ti.field(arch_real, shape=n)
+
+    @ti.kernel
+    def fill():
+        for i in a:
+            a[i] = i * 1e-9
+
+    @ti.kernel
+    def copy():
+        for i in a:
+            b[i] = a[i]
+
+    fill()
+    copy()
+    ti.sync()
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        copy()
+        ti.sync()
+        best = min(best, time.perf_counter() - t)
+    return 2 * 4 * n / best / 1e9
+
+
+def time_step(shape, arch, steps, repeats):
+    import taichi as ti
+
+    from lbm.parameters import FluidParameters
+    from lbm.solver import ColorGradientSolver
+
+    solid = np.zeros(shape, bool)
+    solid[0] = solid[-1] = True
+    params = FluidParameters(A=0.01, beta=0.7, A_h=0.02, h_min=3, body_force=(1e-6, 0.0),
+                             check_every=10**9)
+    s = ColorGradientSolver(shape, params, solid=solid, arch=arch)
+    s.set_state(emulsion(shape))
+    s.step(20)  # compile and warm up
+    ti.sync()
+    rates = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        s.step(steps)
+        ti.sync()
+        rates.append(shape[0] * shape[1] * steps / (time.perf_counter() - t) / 1e6)
+    s.check_stability()
+    return s.arch, rates
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m benchmarks.lbm", description=__doc__.split("\n\n")[0])
+    p.add_argument("--arch", default="cpu", help="Taichi arch: cpu, cuda, vulkan, metal, auto (default cpu)")
+    p.add_argument("--steps", type=int, default=200, help="steps per repeat (default 200)")
+    p.add_argument("--repeats", type=int, default=7, help="repeats per shape (default 7)")
+    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+    args = p.parse_args(argv)
+
+    from lbm import backend
+
+    arch = backend.init(args.arch)
+    bandwidth = memory_bandwidth_gbs(backend.real_type())
+    results = []
+    for shape in SHAPES:
+        arch, rates = time_step(shape, args.arch, args.steps, args.repeats)
+        med = statistics.median(rates)
+        r = {"arch": arch, "shape": [shape[1], shape[0]], "mlups": round(med, 2),
+             "mlups_best": round(max(rates), 2), "bytes_per_update": BYTES_PER_UPDATE,
+             "bandwidth_gbs": round(bandwidth, 2),
+             "roofline_fraction": round(med * 1e6 * BYTES_PER_UPDATE / (bandwidth * 1e9), 3),
+             "machine": f"{platform.processor() or platform.machine()}"}
+        results.append(r)
+        print(f"{arch} {shape[1]}x{shape[0]}: {med:.1f} MLUPS median ({max(rates):.1f} best), "
+              f"bandwidth {bandwidth:.1f} GB/s, roofline fraction {r['roofline_fraction']:.2f}")
+    if args.json:
+        print(json.dumps({"results": results}))
+
+
+if __name__ == "__main__":
+    main()
