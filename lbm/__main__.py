@@ -2,9 +2,12 @@
 from __future__ import annotations
 
 import argparse
+import pathlib
 import sys
 
 from .backend import ARCHES
+from .parameters import ParameterError
+from .solver import InstabilityError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -16,7 +19,47 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default="runs/demo", help="output folder (default: runs/demo)")
     d.add_argument("--steps", type=int, default=5000, help="time steps per run (default: 5000)")
     d.add_argument("--arch", default="cpu", choices=ARCHES, help="Taichi arch (default: cpu)")
+    m = sub.add_parser("simulate", help="simulate the simple or tapered channel into DIR/frames.h5",
+                       description="Simulate a channel flow; writes DIR/frames.h5 (frames, exact droplet ground "
+                                   "truth, events). Ctrl-C stops cleanly; --resume continues.")
+    m.add_argument("scenario", choices=("simple", "tapered"))
+    m.add_argument("--out", required=True, help="output folder")
+    m.add_argument("--frames", type=int, help="number of frames (default: the scenario's)")
+    m.add_argument("--steps-per-frame", type=int, help="time steps between frames (default: the scenario's)")
+    m.add_argument("--quick", action="store_true", help="small, fast variant (tests and demos)")
+    m.add_argument("--resume", action="store_true", help="continue DIR/frames.h5 from its checkpoint")
+    m.add_argument("--save-phase", action="store_true", help="also store the phase field (float16)")
+    m.add_argument("--seed", type=int, default=0, help="seed of the initial packing jitter (default 0)")
+    m.add_argument("--u-inlet", type=float, help="inlet velocity, lu/ts")
+    m.add_argument("--A", type=float, help="surface-tension amplitude A (sigma = 2/9 A tau)")
+    m.add_argument("--A-h", type=float, help="near-contact repulsion strength")
+    m.add_argument("--arch", default="cpu", choices=ARCHES, help="Taichi arch (default: cpu)")
     return p
+
+
+def _simulate(args):
+    import dataclasses
+
+    from .scenarios import SCENARIOS
+    from .simulate import simulate
+
+    cls = SCENARIOS[args.scenario]
+    knobs = {"seed": args.seed}
+    for flag, field in (("frames", "frames"), ("steps_per_frame", "steps_per_frame"), ("u_inlet", "u_inlet"),
+                        ("A", "A"), ("A_h", "A_h")):
+        if getattr(args, flag) is not None:
+            knobs[field] = getattr(args, flag)
+    if knobs.get("frames", 2) < 2:
+        raise ValueError("--frames must be at least 2")
+    scenario = cls.quick(**knobs) if args.quick else cls(**knobs)
+    scenario.params()  # validate before anything is written
+    if not args.resume and (pathlib.Path(args.out) / "frames.h5").exists():
+        raise ValueError(f"{args.out}/frames.h5 exists: use --resume to continue it, or another --out")
+    summary = simulate(scenario, args.out, arch=args.arch, resume=args.resume, save_phase=args.save_phase)
+    state = "interrupted (continue with --resume)" if summary["interrupted"] else "done"
+    print(f"{state}: {summary['frames']} frames, {summary['truth_rows']} droplet rows, arch {summary['arch']}, "
+          f"{summary['wall_s']:.0f} s, {summary['mlups']:.1f} MLUPS -> {summary['path']}")
+    return 130 if summary["interrupted"] else 0
 
 
 def main(argv=None) -> int:
@@ -28,7 +71,9 @@ def main(argv=None) -> int:
             if args.steps < 400:
                 raise ValueError("--steps must be at least 400")
             demo.main(args.out, steps=args.steps, arch=args.arch)
-    except (ValueError, OSError) as exc:
+        elif args.command == "simulate":
+            return _simulate(args)
+    except (ValueError, OSError, ParameterError, InstabilityError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -166,6 +166,24 @@ class ColorGradientSolver:
         self._ext_fy.from_numpy(arrays[1])
         self._has_force_field = True
 
+    def update_inlet(self, phi=None, ux=None, uy=None) -> None:
+        """Change what the inlet imposes (arrays (ny, nx) or scalars; only inlet nodes matter).
+
+        Used for time-dependent inlets such as a pulsed dispersed-phase supply.
+        """
+        inlet = self.flags == INLET
+        for value, field, name in ((phi, self._in_phi, "phi"), (ux, self._in_ux, "ux"), (uy, self._in_uy, "uy")):
+            if value is None:
+                continue
+            arr = field.to_numpy()
+            new = np.broadcast_to(np.asarray(value, float), self.shape)
+            if name == "phi" and np.any(np.abs(new[inlet]) > 1):
+                raise ParameterError("inlet phi must lie in [-1, 1]")
+            arr[inlet] = new[inlet]
+            field.from_numpy(arr.astype(self._np_real))
+        a, b, _ = self._inlet_arrays()
+        validate_inlet_velocity(a[inlet], b[inlet])
+
     def _moments(self):
         kernels.update_moments(self._fR[self._cur], self._fB[self._cur], self._flag, self._phi,
                                self._rho, self.params.wall_phi)

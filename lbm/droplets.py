@@ -1,0 +1,71 @@
+"""Droplets from the phase field: exact centroids, boxes, shapes (the ground truth).
+
+A droplet is a connected component (8-connectivity) of phi > 0 outside the
+walls. For each one we report, in pixels (= lattice units, image order):
+
+* cx, cy: mass-weighted sub-pixel centroid with weight (1 + phi)/2 over the
+  component's nodes;
+* x, y, w, h: bounding box of its phi > 0 nodes, (x, y) top-left corner
+  *edge* (a node at column i covers [i - 0.5, i + 0.5]), so w, h count nodes;
+* area: number of phi > 0 nodes (px^2); diameter: 2 sqrt(area/pi);
+* aspect: sqrt(lambda_max/lambda_min) of the weighted second-moment tensor
+  (1 for a disk, a/b for an ellipse);
+* cut: True if the droplet touches the domain's left or right edge (it is
+  entering or leaving, its shape is partial).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+_EIGHT = np.ones((3, 3), bool)
+
+TRUTH_DTYPE = np.dtype([
+    ("frame", "i4"), ("droplet_id", "i4"), ("cx", "f4"), ("cy", "f4"), ("x", "f4"), ("y", "f4"),
+    ("w", "f4"), ("h", "f4"), ("area", "f4"), ("diameter", "f4"), ("aspect", "f4"),
+    ("parent_id", "i4"), ("cut", "?"),
+])
+
+
+def label_droplets(phi: np.ndarray, solid: np.ndarray | None = None):
+    """Label droplets; return (labels (ny, nx) int32 with 0 = none, table of properties).
+
+    The table is a structured array with TRUTH_DTYPE fields; ``frame``,
+    ``droplet_id`` and ``parent_id`` are left at -1 (identities are assigned
+    by :class:`lbm.identity.IdentityTracker`).
+    """
+    phi = np.asarray(phi, dtype=np.float64)
+    inside = phi > 0
+    if solid is not None:
+        inside &= ~np.asarray(solid, bool)
+    labels, n = ndimage.label(inside, structure=_EIGHT)
+    labels = labels.astype(np.int32)
+    table = np.zeros(n, TRUTH_DTYPE)
+    table["frame"] = table["droplet_id"] = table["parent_id"] = -1
+    if n == 0:
+        return labels, table
+    ny, nx = phi.shape
+    idx = np.arange(1, n + 1)
+    wgt = np.where(inside, (1.0 + phi) / 2.0, 0.0)
+    yy, xx = np.mgrid[0:ny, 0:nx]
+    m = ndimage.sum(wgt, labels, idx)
+    cx = ndimage.sum(wgt * xx, labels, idx) / m
+    cy = ndimage.sum(wgt * yy, labels, idx) / m
+    sxx = ndimage.sum(wgt * xx * xx, labels, idx) / m - cx * cx
+    syy = ndimage.sum(wgt * yy * yy, labels, idx) / m - cy * cy
+    sxy = ndimage.sum(wgt * xx * yy, labels, idx) / m - cx * cy
+    # eigenvalues of [[sxx, sxy], [sxy, syy]]; a single node has zero moments
+    tr, det = sxx + syy, sxx * syy - sxy * sxy
+    disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
+    lmax, lmin = tr / 2 + disc, np.maximum(tr / 2 - disc, 1e-12)
+    area = ndimage.sum(inside, labels, idx)
+    for k, sl in enumerate(ndimage.find_objects(labels)):
+        ys, xs = sl
+        table["x"][k], table["y"][k] = xs.start - 0.5, ys.start - 0.5
+        table["w"][k], table["h"][k] = xs.stop - xs.start, ys.stop - ys.start
+        table["cut"][k] = xs.start == 0 or xs.stop == nx
+    table["cx"], table["cy"] = cx, cy
+    table["area"] = area
+    table["diameter"] = 2 * np.sqrt(area / np.pi)
+    table["aspect"] = np.sqrt(np.maximum(lmax, 1e-12) / lmin)
+    return labels, table

@@ -1,0 +1,116 @@
+"""The frames file (HDF5): rendered frames, the solid mask, time and exact ground truth.
+
+Layout (``../shared/DESIGN.md``)::
+
+    /frames   uint8 (T, ny, nx)   rendered density images (lbm.render)
+    /phase    float16 (T, ny, nx) phase field (optional)
+    /solid    bool (ny, nx)
+    /time     int64 (T,)          lattice step of each frame
+    /truth    TRUTH_DTYPE rows    one per droplet per frame (lbm.droplets)
+    /events   EVENT_DTYPE rows    birth / exit / breakup / merge (lbm.identity)
+    attrs     scenario, parameters (JSON), steps_per_frame, arch, version, git revision
+    /checkpoint                   latest solver state for --resume (lbm.checkpoint)
+
+Frames are appended one at a time and flushed, chunked per frame and
+gzip-compressed, so an interrupted file stays readable.
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+import subprocess
+
+import h5py
+import numpy as np
+
+from .droplets import TRUTH_DTYPE
+from .identity import EVENT_DTYPE
+
+VERSION = "0.1.0"
+
+
+def git_revision() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                             cwd=pathlib.Path(__file__).parent, timeout=5)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+class FramesWriter:
+    """Append frames and ground truth to a new or existing frames file."""
+
+    def __init__(self, path, shape=None, solid=None, attrs=None, save_phase=False, mode="w"):
+        self.path = pathlib.Path(path)
+        self.h5 = h5py.File(self.path, mode)
+        if mode == "w":
+            ny, nx = shape
+            h = self.h5
+            h.create_dataset("frames", (0, ny, nx), np.uint8, maxshape=(None, ny, nx), chunks=(1, ny, nx),
+                             compression="gzip", compression_opts=4)
+            if save_phase:
+                h.create_dataset("phase", (0, ny, nx), np.float16, maxshape=(None, ny, nx),
+                                 chunks=(1, ny, nx), compression="gzip", compression_opts=4)
+            h.create_dataset("solid", data=np.asarray(solid, bool), compression="gzip")
+            h.create_dataset("time", (0,), np.int64, maxshape=(None,), chunks=(1024,))
+            h.create_dataset("truth", (0,), TRUTH_DTYPE, maxshape=(None,), chunks=(4096,), compression="gzip")
+            h.create_dataset("events", (0,), EVENT_DTYPE, maxshape=(None,), chunks=(1024,), compression="gzip")
+            attrs = dict(attrs or {})
+            attrs.setdefault("version", VERSION)
+            attrs.setdefault("git_revision", git_revision())
+            for k, v in attrs.items():
+                h.attrs[k] = v if isinstance(v, (str, int, float, np.integer, np.floating)) else json.dumps(v)
+            h.flush()
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.h5["frames"].shape[0])
+
+    def append(self, frame: np.ndarray, step: int, truth: np.ndarray, events: np.ndarray, phase=None):
+        h = self.h5
+        t = self.n_frames
+        for name, value in (("frames", frame), ("phase", phase)):
+            if name in h and value is not None:
+                h[name].resize(t + 1, axis=0)
+                h[name][t] = value
+        h["time"].resize(t + 1, axis=0)
+        h["time"][t] = step
+        for name, rows in (("truth", truth), ("events", events)):
+            if len(rows):
+                n = h[name].shape[0]
+                h[name].resize(n + len(rows), axis=0)
+                h[name][n:] = rows
+        h.flush()
+
+    def truncate(self, n_frames: int) -> None:
+        """Drop frames (and their truth and events) from index n_frames on (for --resume)."""
+        h = self.h5
+        for name in ("frames", "phase", "time"):
+            if name in h:
+                h[name].resize(n_frames, axis=0)
+        for name in ("truth", "events"):
+            keep = h[name]["frame"] < n_frames if h[name].shape[0] else np.zeros(0, bool)
+            rows = h[name][()][keep]
+            h[name].resize(len(rows), axis=0)
+            if len(rows):
+                h[name][:] = rows
+        h.flush()
+
+    def close(self):
+        self.h5.close()
+
+
+def read_frames_file(path):
+    """Open a frames file for reading; raises ValueError with one clear line if it is not one."""
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise ValueError(f"{path}: no such file")
+    try:
+        h5 = h5py.File(path, "r")
+    except OSError:
+        raise ValueError(f"{path}: not an HDF5 file") from None
+    if "frames" not in h5:
+        h5.close()
+        raise ValueError(f"{path}: HDF5 file without /frames (not a frames file)")
+    return h5

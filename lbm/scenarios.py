@@ -1,0 +1,223 @@
+"""The two flows of the paper as small, editable configurations.
+
+Each scenario is a dataclass: its fields are the knobs a user turns
+(geometry in lattice units lu, velocities in lu/ts, times in time steps ts);
+its methods turn them into the solver's inputs (solid mask, inlet, outlet,
+parameters, initial phase field, the inlet's phase at a given step).
+Copy one, change fields, and hand it to :func:`lbm.simulate.simulate`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .parameters import FluidParameters
+
+
+def _tanh_disks(shape, centres, radii, width=1.5):
+    """Phase field of tanh disks: +1 inside, -1 outside (lu)."""
+    ny, nx = shape
+    phi = -np.ones(shape)
+    for (cx, cy), r in zip(centres, radii):
+        x0, x1 = int(max(0, cx - r - 8)), int(min(nx, cx + r + 9))
+        y0, y1 = int(max(0, cy - r - 8)), int(min(ny, cy + r + 9))
+        yy, xx = np.mgrid[y0:y1, x0:x1].astype(float)
+        disk = -np.tanh((np.hypot(xx - cx, yy - cy) - r) / width)
+        phi[y0:y1, x0:x1] = np.maximum(phi[y0:y1, x0:x1], disk)
+    return phi
+
+
+@dataclasses.dataclass
+class _Scenario:
+    nx: int
+    ny: int
+    u_inlet: float
+    tau_dispersed: float = 1.0
+    tau_continuous: float = 1.0
+    A: float = 0.04
+    beta: float = 0.7
+    A_h: float = 0.02
+    h_min: float = 3.0
+    steps_per_frame: int = 200
+    frames: int = 150
+    seed: int = 0
+
+    name = "scenario"
+
+    def params(self) -> FluidParameters:
+        return FluidParameters(tau_dispersed=self.tau_dispersed, tau_continuous=self.tau_continuous,
+                               A=self.A, beta=self.beta, A_h=self.A_h, h_min=self.h_min)
+
+    @property
+    def shape(self):
+        return (self.ny, self.nx)
+
+    def boundaries(self):
+        """(inlet mask, outlet mask): the first and last fluid columns."""
+        solid = self.solid()
+        inlet = np.zeros(self.shape, bool)
+        outlet = np.zeros(self.shape, bool)
+        inlet[:, 0] = ~solid[:, 0]
+        outlet[:, -1] = ~solid[:, -1]
+        return inlet, outlet
+
+    def inlet_velocity(self):
+        """(ux, uy) imposed at the inlet: plug flow u_inlet (lu/ts)."""
+        return np.full(self.shape, self.u_inlet), np.zeros(self.shape)
+
+    def inlet_phi(self, step: int) -> np.ndarray:
+        """Phase imposed at the inlet at time step ``step`` (continuous phase by default)."""
+        return -np.ones(self.shape)
+
+    def inlet_switch_period(self) -> int:
+        """Steps between possible changes of :meth:`inlet_phi` (the run advances in such chunks)."""
+        return self.steps_per_frame
+
+    def description(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["name"] = self.name
+        return d
+
+
+@dataclasses.dataclass
+class SimpleChannel(_Scenario):
+    """Droplets produced one by one from a thin nozzle, flowing down a straight channel.
+
+    The left boundary feeds plug flow at ``u_inlet``. A thin nozzle (two
+    thin walls, inner width ``nozzle_width``, length ``nozzle_length``)
+    sits on the channel axis; through it the dispersed phase is injected in
+    pulses (``pulse_on`` of every ``pulse_period`` steps), the continuous phase
+    flows around it. Each pulse makes one plug that rounds up into a droplet
+    past the nozzle: a pulsed co-flow generator. (A steady planar thread does
+    not pinch off in 2D: there is no Rayleigh-Plateau instability.)
+    """
+
+    nx: int = 850
+    ny: int = 250
+    u_inlet: float = 0.03
+    nozzle_width: int = 40
+    nozzle_length: int = 20
+    wall_thickness: int = 2
+    pulse_on: int = 1200
+    pulse_period: int = 3000
+    steps_per_frame: int = 250
+    frames: int = 200
+
+    name = "simple"
+
+    def solid(self) -> np.ndarray:
+        s = np.zeros(self.shape, bool)
+        s[0] = s[-1] = True
+        yc = self.ny // 2
+        half = self.nozzle_width // 2
+        t = self.wall_thickness
+        s[yc - half - t:yc - half, :self.nozzle_length] = True
+        s[yc + half:yc + half + t, :self.nozzle_length] = True
+        return s
+
+    def _nozzle_rows(self):
+        yc = self.ny // 2
+        half = self.nozzle_width // 2
+        return slice(yc - half, yc + half)
+
+    def inlet_phi(self, step: int) -> np.ndarray:
+        phi = -np.ones(self.shape)
+        if step % self.pulse_period < self.pulse_on:
+            phi[self._nozzle_rows(), 0] = 1.0
+        return phi
+
+    def inlet_switch_period(self) -> int:
+        return math.gcd(self.steps_per_frame, math.gcd(self.pulse_on, self.pulse_period))
+
+    def initial_phase(self) -> np.ndarray:
+        return -np.ones(self.shape)
+
+    @classmethod
+    def quick(cls, **kw):
+        """A small, fast variant for tests and demos."""
+        base = dict(nx=320, ny=96, nozzle_width=16, nozzle_length=30, u_inlet=0.04, pulse_on=400,
+                    pulse_period=1000, steps_per_frame=100, frames=40)
+        base.update(kw)
+        return cls(**base)
+
+
+@dataclasses.dataclass
+class TaperedChannel(_Scenario):
+    """A dense emulsion squeezed through a convergent nozzle into a thin channel.
+
+    The wide section (height ``wide_height``, length ``wide_length``) starts
+    packed with droplets of diameter ``droplet_diameter`` on a hexagonal
+    lattice with ``gap`` lu films (jittered by ``jitter`` lu with ``seed``);
+    the walls converge linearly over ``taper_length`` to a straight channel
+    of height ``narrow_height``. Continuous phase enters at the left at
+    ``u_inlet``; the outlet is at the right.
+    """
+
+    nx: int = 950
+    ny: int = 500
+    u_inlet: float = 0.012
+    wide_height: int = 460
+    wide_length: int = 420
+    taper_length: int = 230
+    narrow_height: int = 90
+    droplet_diameter: float = 34.0
+    gap: float = 3.5
+    jitter: float = 0.8
+    A: float = 0.02
+    steps_per_frame: int = 200
+    frames: int = 120
+
+    name = "tapered"
+
+    def half_height(self) -> np.ndarray:
+        """Half-height of the fluid region at each column (lu)."""
+        x = np.arange(self.nx, dtype=float)
+        t = np.clip((x - self.wide_length) / self.taper_length, 0.0, 1.0)
+        return (self.wide_height + t * (self.narrow_height - self.wide_height)) / 2.0
+
+    def solid(self) -> np.ndarray:
+        y = np.arange(self.ny, dtype=float)[:, None] - (self.ny - 1) / 2.0
+        s = np.abs(y) > self.half_height()[None, :]
+        s[0] = s[-1] = True
+        return s
+
+    def droplet_centres(self):
+        """Centres (x, y) of the initial hexagonal packing in the wide section (lu)."""
+        rng = np.random.default_rng(self.seed)
+        r = self.droplet_diameter / 2
+        pitch = self.droplet_diameter + self.gap
+        y_top = (self.ny - self.wide_height) / 2 + self.gap / 2 + r
+        y_bot = (self.ny + self.wide_height) / 2 - self.gap / 2 - r
+        centres = []
+        for j, cy in enumerate(np.arange(y_top, y_bot + 1e-9, pitch * math.sqrt(3) / 2)):
+            x0 = 6 + r + (pitch / 2) * (j % 2)
+            for cx in np.arange(x0, self.wide_length - r, pitch):
+                centres.append((cx, cy))
+        centres = np.array(centres)
+        centres += rng.uniform(-self.jitter, self.jitter, centres.shape)
+        return centres
+
+    def initial_phase(self) -> np.ndarray:
+        c = self.droplet_centres()
+        phi = _tanh_disks(self.shape, c, np.full(len(c), self.droplet_diameter / 2))
+        phi[self.solid()] = -1.0
+        return phi
+
+    def initial_area_fraction(self) -> float:
+        """Dispersed area / fluid area in the wide section at the start."""
+        phi = self.initial_phase()
+        wide = ~self.solid()
+        wide[:, self.wide_length:] = False
+        return float(((phi > 0) & wide).sum() / wide.sum())
+
+    @classmethod
+    def quick(cls, **kw):
+        base = dict(nx=360, ny=180, wide_height=160, wide_length=150, taper_length=90, narrow_height=50,
+                    droplet_diameter=22.0, gap=3.0, u_inlet=0.02, steps_per_frame=100, frames=40)
+        base.update(kw)
+        return cls(**base)
+
+
+SCENARIOS = {"simple": SimpleChannel, "tapered": TaperedChannel}
