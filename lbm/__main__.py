@@ -6,8 +6,7 @@ import pathlib
 import sys
 
 from .backend import ARCHES
-from .parameters import ParameterError
-from .solver import InstabilityError
+from .errors import InstabilityError, ParameterError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -34,6 +33,9 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--A", type=float, help="surface-tension amplitude A (sigma = 2/9 A tau)")
     m.add_argument("--A-h", type=float, help="near-contact repulsion strength")
     m.add_argument("--arch", default="cpu", choices=ARCHES, help="Taichi arch (default: cpu)")
+    i = sub.add_parser("inspect", help="print ground-truth statistics of a frames file",
+                       description="Droplet counts, size spread, aspect ratios and events of a frames file.")
+    i.add_argument("file", help="frames.h5")
     return p
 
 
@@ -73,6 +75,10 @@ def main(argv=None) -> int:
             demo.main(args.out, steps=args.steps, arch=args.arch)
         elif args.command == "simulate":
             return _simulate(args)
+        elif args.command == "inspect":
+            from .flowstats import format_summary, summarize
+
+            print(format_summary(summarize(args.file)))
     except (ValueError, OSError, ParameterError, InstabilityError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

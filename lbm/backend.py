@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import os
 
-import taichi as ti
-
 ARCHES = ("auto", "cpu", "cuda", "vulkan", "metal")
 _state: dict = {"arch": None, "precision": None}
 
@@ -28,6 +26,8 @@ def init(arch: str = "cpu", precision: str = "f32") -> str:
         raise ValueError(f"unknown arch {arch!r}; choose one of {', '.join(ARCHES)}")
     if precision not in ("f32", "f64"):
         raise ValueError(f"precision must be 'f32' or 'f64', not {precision!r}")
+    import taichi as ti  # here, so that importing this module does not start Taichi
+
     if _state["arch"] is not None:
         if precision != _state["precision"]:
             raise RuntimeError(
@@ -60,4 +60,6 @@ def current_arch() -> str | None:
 
 def real_type():
     """Taichi float type of the lattice fields."""
+    import taichi as ti
+
     return ti.f32 if (_state["precision"] or "f32") == "f32" else ti.f64

@@ -4,7 +4,8 @@ A droplet is a connected component (8-connectivity) of phi > 0 outside the
 walls. For each one we report, in pixels (= lattice units, image order):
 
 * cx, cy: mass-weighted sub-pixel centroid with weight (1 + phi)/2 over the
-  component's nodes;
+  component's nodes and the outer part of its diffuse interface (nodes within
+  HALO px, each given to the nearest droplet);
 * x, y, w, h: bounding box of its phi > 0 nodes, (x, y) top-left corner
   *edge* (a node at column i covers [i - 0.5, i + 0.5]), so w, h count nodes;
 * area: number of phi > 0 nodes (px^2); diameter: 2 sqrt(area/pi);
@@ -19,6 +20,7 @@ import numpy as np
 from scipy import ndimage
 
 _EIGHT = np.ones((3, 3), bool)
+HALO = 4  # px of diffuse interface outside phi = 0 counted in a droplet's mass
 
 TRUTH_DTYPE = np.dtype([
     ("frame", "i4"), ("droplet_id", "i4"), ("cx", "f4"), ("cy", "f4"), ("x", "f4"), ("y", "f4"),
@@ -46,14 +48,22 @@ def label_droplets(phi: np.ndarray, solid: np.ndarray | None = None):
         return labels, table
     ny, nx = phi.shape
     idx = np.arange(1, n + 1)
-    wgt = np.where(inside, (1.0 + phi) / 2.0, 0.0)
+    # The droplet's dispersed mass includes the outer half of its diffuse
+    # interface (phi < 0): each node within HALO px of a droplet is given to the
+    # nearest one, so the weight (1 + phi)/2 fades smoothly to 0 instead of
+    # being cut at phi = 0 (a cut biases sub-pixel centroids by ~0.05 px).
+    dist, (iy, ix) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+    owner = np.where(dist <= HALO, labels[iy, ix], 0)
+    if solid is not None:
+        owner[np.asarray(solid, bool)] = 0
+    wgt = np.clip((1.0 + phi) / 2.0, 0.0, 1.0)
     yy, xx = np.mgrid[0:ny, 0:nx]
-    m = ndimage.sum(wgt, labels, idx)
-    cx = ndimage.sum(wgt * xx, labels, idx) / m
-    cy = ndimage.sum(wgt * yy, labels, idx) / m
-    sxx = ndimage.sum(wgt * xx * xx, labels, idx) / m - cx * cx
-    syy = ndimage.sum(wgt * yy * yy, labels, idx) / m - cy * cy
-    sxy = ndimage.sum(wgt * xx * yy, labels, idx) / m - cx * cy
+    m = ndimage.sum(wgt, owner, idx)
+    cx = ndimage.sum(wgt * xx, owner, idx) / m
+    cy = ndimage.sum(wgt * yy, owner, idx) / m
+    sxx = ndimage.sum(wgt * xx * xx, owner, idx) / m - cx * cx
+    syy = ndimage.sum(wgt * yy * yy, owner, idx) / m - cy * cy
+    sxy = ndimage.sum(wgt * xx * yy, owner, idx) / m - cx * cy
     # eigenvalues of [[sxx, sxy], [sxy, syy]]; a single node has zero moments
     tr, det = sxx + syy, sxx * syy - sxy * sxy
     disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))

@@ -11,8 +11,7 @@ import json
 import math
 
 
-class ParameterError(ValueError):
-    """A parameter outside the range where the model is valid or stable."""
+from .errors import ParameterError  # noqa: F401  (re-exported)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -100,10 +100,10 @@ class SimpleChannel(_Scenario):
     nozzle_width: int = 40
     nozzle_length: int = 20
     wall_thickness: int = 2
-    pulse_on: int = 1200
-    pulse_period: int = 3000
+    pulse_on: int = 1250
+    pulse_period: int = 2500
     steps_per_frame: int = 250
-    frames: int = 200
+    frames: int = 160
 
     name = "simple"
 
@@ -166,6 +166,8 @@ class TaperedChannel(_Scenario):
     gap: float = 3.5
     jitter: float = 0.8
     A: float = 0.02
+    A_h: float = 0.05
+    h_min: float = 5.0
     steps_per_frame: int = 200
     frames: int = 120
 
@@ -215,7 +217,7 @@ class TaperedChannel(_Scenario):
     @classmethod
     def quick(cls, **kw):
         base = dict(nx=360, ny=180, wide_height=160, wide_length=150, taper_length=90, narrow_height=50,
-                    droplet_diameter=22.0, gap=3.0, u_inlet=0.02, steps_per_frame=100, frames=40)
+                    droplet_diameter=22.0, gap=3.5, u_inlet=0.02, steps_per_frame=100, frames=40)
         base.update(kw)
         return cls(**base)
 

@@ -137,11 +137,15 @@ def simulate(scenario, out_dir, arch="cpu", resume=False, save_phase=False, chec
                 write_frame()
                 checkpoint()
             frames_this_call = 0
+            last_inlet = None
             while writer.n_frames < scenario.frames:
                 if flag["stop"] or (max_frames is not None and frames_this_call >= max_frames):
                     interrupted = True
                     break
-                solver.update_inlet(phi=scenario.inlet_phi(solver.step_count))
+                phi_in = scenario.inlet_phi(solver.step_count)
+                if not np.array_equal(phi_in, last_inlet):
+                    solver.update_inlet(phi=phi_in)
+                    last_inlet = phi_in
                 solver.step(chunk)
                 bar.update(chunk)
                 if solver.step_count % spf == 0:

@@ -12,7 +12,8 @@ import taichi as ti
 from . import backend, kernels
 from .kernels import FLUID, INLET, OUTLET, SOLID
 from .lattice import CX, CY, OPPOSITE, Q
-from .parameters import FluidParameters, ParameterError, validate_inlet_velocity
+from .errors import InstabilityError, ParameterError
+from .parameters import FluidParameters, validate_inlet_velocity
 
 
 def wall_links(solid: np.ndarray) -> np.ndarray:
@@ -34,8 +35,6 @@ def wall_links(solid: np.ndarray) -> np.ndarray:
     return np.concatenate(rows).astype(np.int32) if rows else np.zeros((0, 6), np.int32)
 
 
-class InstabilityError(RuntimeError):
-    """The run produced NaN or a velocity above the stability limit."""
 
 
 class ColorGradientSolver:
