@@ -20,6 +20,7 @@ import numpy as np
 from scipy import ndimage
 
 _EIGHT = np.ones((3, 3), bool)
+MIN_AREA = 5  # nodes; smaller phi > 0 components are interface debris
 HALO = 4  # px of diffuse interface outside phi = 0 counted in a droplet's mass
 
 TRUTH_DTYPE = np.dtype([
@@ -29,8 +30,12 @@ TRUTH_DTYPE = np.dtype([
 ])
 
 
-def label_droplets(phi: np.ndarray, solid: np.ndarray | None = None):
+def label_droplets(phi: np.ndarray, solid: np.ndarray | None = None, min_area: int = MIN_AREA):
     """Label droplets; return (labels (ny, nx) int32 with 0 = none, table of properties).
+
+    Components smaller than ``min_area`` nodes are debris of a diffuse
+    interface (for example where a droplet leaves through the outlet), not
+    droplets, and are dropped.
 
     The table is a structured array with TRUTH_DTYPE fields; ``frame``,
     ``droplet_id`` and ``parent_id`` are left at -1 (identities are assigned
@@ -41,6 +46,14 @@ def label_droplets(phi: np.ndarray, solid: np.ndarray | None = None):
     if solid is not None:
         inside &= ~np.asarray(solid, bool)
     labels, n = ndimage.label(inside, structure=_EIGHT)
+    if n and min_area > 1:
+        sizes = np.bincount(labels.ravel(), minlength=n + 1)
+        keep = sizes >= min_area
+        keep[0] = False
+        remap = np.zeros(n + 1, np.int32)
+        remap[keep] = np.arange(1, keep.sum() + 1)
+        labels, n = remap[labels], int(keep.sum())
+        inside = labels > 0
     labels = labels.astype(np.int32)
     table = np.zeros(n, TRUTH_DTYPE)
     table["frame"] = table["droplet_id"] = table["parent_id"] = -1

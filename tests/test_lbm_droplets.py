@@ -103,3 +103,10 @@ def test_render_mapping():
     assert img.dtype == np.uint8
     assert img[0, 0] == CONTINUOUS_LEVEL and img[0, 2] == WALL_LEVEL
     assert img[0, 1] == round((CONTINUOUS_LEVEL + DISPERSED_LEVEL) / 2)
+
+
+def test_interface_debris_below_min_area_is_not_a_droplet():
+    phi = tanh_ellipse((40, 60), 20, 20, 8, 8)
+    phi[5, 50] = phi[5, 51] = 0.5  # a 2-node speck
+    _, t = label_droplets(phi)
+    assert len(t) == 1

@@ -1,0 +1,98 @@
+"""Droplet appearance embedder: a small CNN mapping a crop to a 128-d unit feature.
+
+Crops are cut from the frame around each box (enlarged by CONTEXT, so the
+neighbours that frame a droplet in a dense emulsion are part of its
+appearance) and resampled bilinearly to CROP x CROP in numpy, all boxes at
+once. The network (3 strided convs + batch norm + ReLU, global average pool,
+linear, L2 normalisation) costs ~0.7 MMAC per crop.
+"""
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import torch
+from torch import nn
+
+from .embedder_data import CONTEXT, CROP
+
+FEATURE_DIM = 128
+DEFAULT_WEIGHTS = pathlib.Path(__file__).resolve().parents[1] / "data" / "models" / "droplet_embedder.pt"
+
+
+class EmbedderNet(nn.Module):
+    def __init__(self, dim: int = FEATURE_DIM):
+        super().__init__()
+
+        def block(i, o):
+            return nn.Sequential(nn.Conv2d(i, o, 3, stride=2, padding=1, bias=False), nn.BatchNorm2d(o),
+                                 nn.ReLU(inplace=True))
+
+        self.features = nn.Sequential(block(1, 16), block(16, 32), block(32, 64), block(64, 64))
+        self.head = nn.Linear(64, dim)
+
+    def forward(self, x):
+        x = self.features(x).mean(dim=(2, 3))
+        return nn.functional.normalize(self.head(x), dim=1)
+
+
+def extract_crops(image: np.ndarray, boxes: np.ndarray, size: int = CROP, context: float = CONTEXT) -> np.ndarray:
+    """Bilinear CROP x CROP crops (M, size, size) in [0, 1] around (x, y, w, h) boxes of a uint8/float image.
+
+    The crop is the square of side context * max(w, h) centred on the box;
+    pixels outside the image read as the nearest edge pixel.
+    """
+    img = np.asarray(image)
+    if img.ndim != 2:
+        raise ValueError(f"expected a single-channel image (H, W), got shape {img.shape}")
+    img = img.astype(np.float32) / (255.0 if img.dtype == np.uint8 else 1.0)
+    b = np.asarray(boxes, float).reshape(-1, 4)
+    if len(b) == 0:
+        return np.zeros((0, size, size), np.float32)
+    side = context * np.maximum(b[:, 2], b[:, 3])
+    cx, cy = b[:, 0] + b[:, 2] / 2, b[:, 1] + b[:, 3] / 2
+    t = (np.arange(size) + 0.5) / size - 0.5  # sample positions across the crop, in units of side
+    xs = cx[:, None] + side[:, None] * t[None]  # (M, size)
+    ys = cy[:, None] + side[:, None] * t[None]
+    H, W = img.shape
+    xs = np.clip(xs, 0, W - 1)
+    ys = np.clip(ys, 0, H - 1)
+    x0 = np.minimum(np.floor(xs).astype(int), W - 2 if W > 1 else 0)
+    y0 = np.minimum(np.floor(ys).astype(int), H - 2 if H > 1 else 0)
+    fx, fy = xs - x0, ys - y0
+    x1, y1 = np.minimum(x0 + 1, W - 1), np.minimum(y0 + 1, H - 1)
+    Y0, Y1, FY = y0[:, :, None], y1[:, :, None], fy[:, :, None]
+    X0, X1, FX = x0[:, None, :], x1[:, None, :], fx[:, None, :]
+    top = img[Y0, X0] * (1 - FX) + img[Y0, X1] * FX
+    bot = img[Y1, X0] * (1 - FX) + img[Y1, X1] * FX
+    return (top * (1 - FY) + bot * FY).astype(np.float32)
+
+
+class Embedder:
+    """Callable appearance model: ``features = embedder(image, boxes)`` -> (M, 128) float32."""
+
+    def __init__(self, weights=DEFAULT_WEIGHTS, device: str = "cpu"):
+        weights = pathlib.Path(weights)
+        if not weights.exists():
+            raise ValueError(f"{weights}: embedder weights not found (train with python -m vision.train_embedder)")
+        try:
+            state = torch.load(weights, map_location=device, weights_only=True)
+        except Exception as exc:  # torch raises several types for a corrupt file
+            raise ValueError(f"{weights}: not a readable embedder weights file ({type(exc).__name__})") from None
+        self.net = EmbedderNet()
+        try:
+            self.net.load_state_dict({k: v.float() for k, v in state.items()})
+        except RuntimeError:
+            raise ValueError(f"{weights}: weights do not match the embedder network") from None
+        self.net.eval().to(device)
+        self.device = device
+
+    @torch.inference_mode()
+    def embed_crops(self, crops: np.ndarray) -> np.ndarray:
+        if len(crops) == 0:
+            return np.zeros((0, FEATURE_DIM), np.float32)
+        x = torch.from_numpy(np.ascontiguousarray(crops, np.float32))[:, None].to(self.device)
+        return self.net(x).cpu().numpy()
+
+    def __call__(self, image: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+        return self.embed_crops(extract_crops(image, boxes))
