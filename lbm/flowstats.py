@@ -18,6 +18,8 @@ def summarize(path, min_track_frames: int = 5, stuck_px: float = 2.0) -> dict:
     * size_cv: coefficient of variation of the per-droplet median equivalent
       diameter (droplets seen in >= ``min_track_frames`` frames, never cut);
     * mean_aspect / max_aspect: over rows not cut by the domain edge;
+    * max_aspect_in_nozzle (tapered channel): largest aspect ratio downstream
+      of the wide section;
     * stuck: droplets seen for >= 20 frames whose centroid moved less than
       ``stuck_px`` px over their life.
     """
@@ -41,6 +43,12 @@ def summarize(path, min_track_frames: int = 5, stuck_px: float = 2.0) -> dict:
     diam = np.array(diam)
     kinds = events["kind"].astype(str) if len(events) else np.array([], str)
     per_frame = np.bincount(truth["frame"], minlength=n_frames) if len(truth) else np.zeros(n_frames, int)
+    config = json.loads(attrs.get("scenario_config", "{}"))
+    nozzle = {}
+    if "wide_length" in config and ok.any():
+        # the convergent nozzle and thin channel: downstream of the wide section
+        down = ok & (truth["cx"] >= config["wide_length"])
+        nozzle["max_aspect_in_nozzle"] = float(truth["aspect"][down].max()) if down.any() else float("nan")
     return {
         "scenario": attrs.get("scenario"), "frames": n_frames,
         "droplets": int(len(ids)), "produced": int(sum(1 for i in ids if first[i] > 0)),
@@ -51,7 +59,7 @@ def summarize(path, min_track_frames: int = 5, stuck_px: float = 2.0) -> dict:
         "mean_aspect": float(truth["aspect"][ok].mean()) if ok.any() else float("nan"),
         "max_aspect": float(truth["aspect"][ok].max()) if ok.any() else float("nan"),
         "breakups": int((kinds == "breakup").sum()), "merges": int((kinds == "merge").sum()),
-        "exits": int((kinds == "exit").sum()), "stuck": stuck,
+        "exits": int((kinds == "exit").sum()), "stuck": stuck, **nozzle,
     }
 
 
