@@ -2,9 +2,16 @@
 
     python -m benchmarks.lbm [--arch cpu] [--json]
 
-For each domain (850x250 simple channel, 950x500 tapered channel) a dense
-emulsion fills a walled channel; the step is timed over repeats (median and
-best reported, since shared machines are noisy). In the same run a large
+Three workloads, each timed over repeats (median and best reported, since
+shared machines are noisy):
+
+* ``simple``: the simple-channel geometry (850x250, nozzle) with a train of
+  droplets on its axis, as in its frames;
+* ``tapered``: the tapered-channel geometry (950x500) with its initial dense
+  emulsion (area fraction 0.6); about a third of its nodes are walls, which
+  cost almost nothing, so ``mflups`` (fluid nodes only) is given too;
+* ``dense``: a stress case, a dense emulsion filling a straight 850x250
+  channel with a body force, interface nodes nearly everywhere. In the same run a large
 array copy measures the memory bandwidth B (GB/s, read + write, Taichi kernel
 on the same arch) and the roofline fraction is
 MLUPS * bytes_per_update / B, with bytes_per_update = 144: the compulsory
@@ -23,7 +30,7 @@ import time
 import numpy as np
 
 BYTES_PER_UPDATE = 144
-SHAPES = ((250, 850), (500, 950))
+WORKLOADS = ("simple", "tapered", "dense")
 
 
 def emulsion(shape, radius=12.0, gap=3.0):
@@ -67,18 +74,40 @@ def memory_bandwidth_gbs(arch_real, n=1 << 26, repeats=7) -> float:
     return 2 * 4 * n / best / 1e9
 
 
-def time_step(shape, arch, steps, repeats):
-    import taichi as ti
+def build(workload, arch):
+    """Solver and initial phase field of one workload."""
+    import dataclasses
 
     from lbm.parameters import FluidParameters
+    from lbm.scenarios import SimpleChannel, TaperedChannel, _tanh_disks
     from lbm.solver import ColorGradientSolver
 
-    solid = np.zeros(shape, bool)
-    solid[0] = solid[-1] = True
-    params = FluidParameters(A=0.01, beta=0.7, A_h=0.02, h_min=3, body_force=(1e-6, 0.0),
-                             check_every=10**9)
-    s = ColorGradientSolver(shape, params, solid=solid, arch=arch)
-    s.set_state(emulsion(shape))
+    if workload == "dense":
+        shape = (250, 850)
+        solid = np.zeros(shape, bool)
+        solid[0] = solid[-1] = True
+        params = FluidParameters(A=0.01, beta=0.7, A_h=0.02, h_min=3, body_force=(1e-6, 0.0))
+        s = ColorGradientSolver(shape, params, solid=solid, arch=arch)
+        return s, emulsion(shape)
+    sc = SimpleChannel() if workload == "simple" else TaperedChannel()
+    inlet, outlet = sc.boundaries()
+    ux, uy = sc.inlet_velocity()
+    params = dataclasses.replace(sc.params(), check_every=10**9)
+    s = ColorGradientSolver(sc.shape, params, solid=sc.solid(), outlet=outlet, arch=arch,
+                            inlet={"mask": inlet, "ux": ux, "uy": uy, "phi": sc.inlet_phi(0)})
+    if workload == "simple":
+        xs = np.arange(60, sc.nx - 30, 90.0)
+        phi = _tanh_disks(sc.shape, [(x, sc.ny / 2) for x in xs], np.full(len(xs), 22.0))
+    else:
+        phi = sc.initial_phase()
+    return s, phi
+
+
+def time_step(workload, arch, steps, repeats):
+    import taichi as ti
+
+    s, phi = build(workload, arch)
+    s.set_state(phi)
     s.step(20)  # compile and warm up
     ti.sync()
     rates = []
@@ -88,7 +117,7 @@ def time_step(shape, arch, steps, repeats):
         ti.sync()
         rates.append(shape[0] * shape[1] * steps / (time.perf_counter() - t) / 1e6)
     s.check_stability()
-    return s.arch, rates
+    return s, rates
 
 
 def main(argv=None):
@@ -104,16 +133,20 @@ def main(argv=None):
     arch = backend.init(args.arch)
     bandwidth = memory_bandwidth_gbs(backend.real_type())
     results = []
-    for shape in SHAPES:
-        arch, rates = time_step(shape, args.arch, args.steps, args.repeats)
+    for workload in WORKLOADS:
+        s, rates = time_step(workload, args.arch, args.steps, args.repeats)
+        arch, shape = s.arch, s.shape
         med = statistics.median(rates)
-        r = {"arch": arch, "shape": [shape[1], shape[0]], "mlups": round(med, 2),
-             "mlups_best": round(max(rates), 2), "bytes_per_update": BYTES_PER_UPDATE,
+        fluid = float((~s.solid).mean())
+        r = {"workload": workload, "arch": arch, "shape": [shape[1], shape[0]], "mlups": round(med, 2),
+             "mlups_best": round(max(rates), 2), "mflups": round(med * fluid, 2),
+             "bytes_per_update": BYTES_PER_UPDATE,
              "bandwidth_gbs": round(bandwidth, 2),
              "roofline_fraction": round(med * 1e6 * BYTES_PER_UPDATE / (bandwidth * 1e9), 3),
              "machine": f"{platform.processor() or platform.machine()}"}
         results.append(r)
-        print(f"{arch} {shape[1]}x{shape[0]}: {med:.1f} MLUPS median ({max(rates):.1f} best), "
+        print(f"{workload:8s} {arch} {shape[1]}x{shape[0]}: {med:.1f} MLUPS median ({max(rates):.1f} best, "
+              f"{med * fluid:.1f} MFLUPS), "
               f"bandwidth {bandwidth:.1f} GB/s, roofline fraction {r['roofline_fraction']:.2f}")
     if args.json:
         print(json.dumps({"results": results}))

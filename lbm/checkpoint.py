@@ -1,7 +1,7 @@
 """Save and restore the full solver state to HDF5.
 
 A checkpoint holds the post-collision populations of both colours, the
-velocity field (the pressure outlet reads the previous step's velocity),
+velocity field (so that read-outs right after a restore are complete),
 the node flags, inlet arrays, the step count and every parameter. A run
 restored from it continues bit-for-bit like the uninterrupted run on the
 same arch and precision.

@@ -44,25 +44,52 @@ def _wrap(i, n):
 
 
 @ti.func
-def _pull2(fR: ti.template(), fB: ti.template(), i: ti.template(), y, x, ny, nx):
+def _nb(i, n, periodic: ti.template()):
+    # neighbour index; interior nodes (periodic=False) never leave the domain
+    j = i
+    if ti.static(periodic):
+        j = _wrap(i, n)
+    return j
+
+
+@ti.func
+def _border_node(k, ny, nx):
+    """(y, x) of the k-th node on the domain's edge rows and columns."""
+    y = 0
+    x = 0
+    if k < nx:
+        x = k
+    elif k < 2 * nx:
+        y = ny - 1
+        x = k - nx
+    else:
+        j = k - 2 * nx
+        y = 1 + j % (ny - 2)
+        if j >= ny - 2:
+            x = nx - 1
+    return y, x
+
+
+@ti.func
+def _pull2(fR: ti.template(), fB: ti.template(), i: ti.template(), y, x, ny, nx, periodic: ti.template()):
     # Both colours of direction i from the upstream node. No wall test here:
     # solid nodes hold the bounced-back values (see bounce_back).
     ys = y
     xs = x
     if ti.static(CY[i] != 0):
-        ys = _wrap(y - CY[i], ny)
+        ys = _nb(y - CY[i], ny, periodic)
     if ti.static(CX[i] != 0):
-        xs = _wrap(x - CX[i], nx)
+        xs = _nb(x - CX[i], nx, periodic)
     return fR[i, ys, xs], fB[i, ys, xs]
 
 
 @ti.func
-def _grad_phi(phi: ti.template(), y, x, ny, nx):
+def _grad_phi(phi: ti.template(), y, x, ny, nx, periodic: ti.template()):
     gx = 0.0
     gy = 0.0
     for i in ti.static(range(1, Q)):
-        yn = _wrap(y + CY[i], ny)
-        xn = _wrap(x + CX[i], nx)
+        yn = _nb(y + CY[i], ny, periodic)
+        xn = _nb(x + CX[i], nx, periodic)
         p = phi[yn, xn]  # solid nodes hold wall_phi (set in moments)
         gx += 3.0 * W[i] * CX[i] * p
         gy += 3.0 * W[i] * CY[i] * p
@@ -70,23 +97,35 @@ def _grad_phi(phi: ti.template(), y, x, ny, nx):
 
 
 @ti.func
+def _moments_node(fR: ti.template(), fB: ti.template(), flag: ti.template(), phi: ti.template(),
+                  rho: ti.template(), wall_phi, y, x, ny, nx, periodic: ti.template()):
+    if flag[y, x] == SOLID:
+        phi[y, x] = wall_phi
+        rho[y, x] = 1.0
+    else:
+        r = 0.0
+        b = 0.0
+        for i in ti.static(range(Q)):
+            a, c = _pull2(fR, fB, i, y, x, ny, nx, periodic)
+            r += a
+            b += c
+        rho[y, x] = r + b
+        phi[y, x] = (r - b) / (r + b)
+
+
+@ti.func
 def moments(fR: ti.template(), fB: ti.template(), flag: ti.template(),
             phi: ti.template(), rho: ti.template(), wall_phi: float):
-    """Stream (pull) both colours and store phi and rho at every node."""
+    """Stream (pull) both colours and store phi and rho at every node.
+
+    Interior nodes run without periodic wrapping, the edge nodes in a second loop.
+    """
     ny, nx = phi.shape
-    for y, x in phi:
-        if flag[y, x] == SOLID:
-            phi[y, x] = wall_phi
-            rho[y, x] = 1.0
-        else:
-            r = 0.0
-            b = 0.0
-            for i in ti.static(range(Q)):
-                a, c = _pull2(fR, fB, i, y, x, ny, nx)
-                r += a
-                b += c
-            rho[y, x] = r + b
-            phi[y, x] = (r - b) / (r + b)
+    for y, x in ti.ndrange((1, ny - 1), (1, nx - 1)):
+        _moments_node(fR, fB, flag, phi, rho, wall_phi, y, x, ny, nx, False)
+    for k in range(2 * nx + 2 * (ny - 2)):
+        y, x = _border_node(k, ny, nx)
+        _moments_node(fR, fB, flag, phi, rho, wall_phi, y, x, ny, nx, True)
 
 
 @ti.func
@@ -118,6 +157,152 @@ def _in_near_contact(phi: ti.template(), flag: ti.template(), y, x, ny, nx, p0, 
 
 
 @ti.func
+def _collide_node(fR: ti.template(), fB: ti.template(), gR: ti.template(), gB: ti.template(),
+                  flag: ti.template(), phi: ti.template(), rho: ti.template(),
+                  ux_f: ti.template(), uy_f: ti.template(), ext_x: ti.template(), ext_y: ti.template(),
+                  in_ux: ti.template(), in_uy: ti.template(), in_phi: ti.template(),
+                  repulsion: ti.template(), force_field: ti.template(),
+                  omega0: float, a_nu: float, b_nu: float, A: float, beta: float,
+                  bfx: float, bfy: float, outlet_rho: float, A_h: float, h_min: int,
+                  y, x, ny, nx, periodic: ti.template()):
+    kind = flag[y, x]
+    if kind == FLUID:
+        f = ti.Vector([0.0] * Q)
+        r_red = 0.0
+        for i in ti.static(range(Q)):
+            a, b = _pull2(fR, fB, i, y, x, ny, nx, periodic)
+            r_red += a
+            f[i] = a + b
+        r = rho[y, x]
+        p = phi[y, x]
+        gx, gy = _grad_phi(phi, y, x, ny, nx, periodic)
+        g2 = gx * gx + gy * gy
+        inv_g = 0.0
+        if g2 > 1e-12:
+            inv_g = 1.0 / ti.sqrt(g2)
+        Fx = bfx
+        Fy = bfy
+        if ti.static(force_field):
+            Fx += ext_x[y, x]
+            Fy += ext_y[y, x]
+        if ti.static(repulsion):
+            # near-contact repulsion F = -A_h n_out delta_I, delta_I = |grad phi|:
+            # pushes the interface back into its own droplet (Montessori et al.)
+            if g2 > 1e-6 and ti.abs(p) < 0.9:
+                if _in_near_contact(phi, flag, y, x, ny, nx, p, gx * inv_g, gy * inv_g, h_min):
+                    Fx += A_h * gx
+                    Fy += A_h * gy
+        jx = 0.0
+        jy = 0.0
+        for i in ti.static(range(Q)):
+            if ti.static(CX[i] != 0):
+                jx += CX[i] * f[i]
+            if ti.static(CY[i] != 0):
+                jy += CY[i] * f[i]
+        inv_r = 1.0 / r
+        ux = (jx + 0.5 * Fx) * inv_r
+        uy = (jy + 0.5 * Fy) * inv_r
+        ux_f[y, x] = ux
+        uy_f[y, x] = uy
+        # harmonic viscosity interpolation: 1/nu = a + b phi
+        omega = omega0
+        if b_nu != 0.0:
+            omega = 1.0 / (3.0 / (a_nu + b_nu * p) + 0.5)
+        usq = 1.5 * (ux * ux + uy * uy)
+        # BGK toward f^eq, pairwise: opposite directions share the even
+        # part of f^eq and flip the odd one. The rest population takes
+        # the remainder so that sum_i f_i^eq = rho holds to rounding (the
+        # float32 weights do not sum to exactly 1, which otherwise makes
+        # the mass creep up ~1e-8 per step).
+        sum_eq = 0.0
+        for k in ti.static(range(4)):
+            i, o = ti.static(PAIRS[k])
+            cu = CX[i] * ux + CY[i] * uy
+            wr = W[i] * r
+            even = wr * (1.0 + 4.5 * cu * cu - usq)
+            odd = 3.0 * wr * cu
+            sum_eq += 2.0 * even
+            f[i] += omega * (even + odd - f[i])
+            f[o] += omega * (even - odd - f[o])
+        f[0] += omega * (r - sum_eq - f[0])
+        if Fx != 0.0 or Fy != 0.0:
+            # Guo forcing S_i = (1 - omega/2) w_i [3 (c_i - u).F + 9 (c_i.u)(c_i.F)]
+            guo = 1.0 - 0.5 * omega
+            uF3 = 3.0 * (ux * Fx + uy * Fy)
+            sum_s = 0.0
+            for k in ti.static(range(4)):
+                i, o = ti.static(PAIRS[k])
+                cu = CX[i] * ux + CY[i] * uy
+                cF = CX[i] * Fx + CY[i] * Fy
+                gw = guo * W[i]
+                even = gw * (9.0 * cu * cF - uF3)
+                odd = 3.0 * gw * cF
+                sum_s += 2.0 * even
+                f[i] += even + odd
+                f[o] += even - odd
+            f[0] -= sum_s
+        # colour fraction rho_R/rho from the red mass itself: 0.5 (1 + phi)
+        # cancels catastrophically where phi ~ -1
+        cR = r_red * inv_r
+        if g2 > 1e-12:
+            # perturbation (A/2)|g| [w_i (c_i.g)^2/|g|^2 - B_i] and
+            # recolouring beta (rho_R rho_B/rho^2) cos(theta_i) w_i rho
+            g = g2 * inv_g
+            half_A = 0.5 * A
+            seg = beta * 0.25 * r * (1.0 - p * p) * inv_g
+            sum_pert = 0.0
+            for k in ti.static(range(4)):
+                i, o = ti.static(PAIRS[k])
+                cg = CX[i] * gx + CY[i] * gy
+                pert = half_A * (W[i] * cg * cg * inv_g - B[i] * g)
+                sum_pert += 2.0 * pert
+                rec = seg * W[i] * INV_NORM[i] * cg
+                fi = f[i] + pert
+                fo = f[o] + pert
+                fri = cR * fi + rec
+                fro = cR * fo - rec
+                gR[i, y, x] = fri
+                gB[i, y, x] = fi - fri
+                gR[o, y, x] = fro
+                gB[o, y, x] = fo - fro
+            f0 = f[0] - sum_pert  # sum_i [w_i (c_i.n)^2 - B_i] = 0
+            fr0 = cR * f0
+            gR[0, y, x] = fr0
+            gB[0, y, x] = f0 - fr0
+        else:
+            for i in ti.static(range(Q)):
+                fr = cR * f[i]
+                gR[i, y, x] = fr
+                gB[i, y, x] = f[i] - fr
+    elif kind == INLET or kind == OUTLET:
+        # velocity inlet (first column): imposed u and phi, density of the
+        # downstream neighbour, so the inflow keeps its flux against any
+        # pressure the flow builds up (the inlet node's own moments mix in
+        # populations wrapped from the outlet)
+        r = rho[y, x + 1]
+        ux = in_ux[y, x]
+        uy = in_uy[y, x]
+        p = in_phi[y, x]
+        if kind == OUTLET:
+            # pressure outlet: imposed density, velocity and colour of the
+            # upstream neighbour (outlets sit on the edge column, collided after
+            # the interior, so this is the current step's velocity)
+            r = outlet_rho
+            ux = ux_f[y, x - 1]
+            uy = uy_f[y, x - 1]
+            p = phi[y, x - 1]
+        ux_f[y, x] = ux
+        uy_f[y, x] = uy
+        usq = 1.5 * (ux * ux + uy * uy)
+        cR = 0.5 * (1.0 + p)
+        for i in ti.static(range(Q)):
+            cu = CX[i] * ux + CY[i] * uy
+            feq = W[i] * r * (1.0 + 3.0 * cu + 4.5 * cu * cu - usq)
+            gR[i, y, x] = cR * feq
+            gB[i, y, x] = feq - cR * feq
+
+
+@ti.func
 def collide_stream(fR: ti.template(), fB: ti.template(), gR: ti.template(), gB: ti.template(),
                    flag: ti.template(), phi: ti.template(), rho: ti.template(),
                    ux_f: ti.template(), uy_f: ti.template(), ext_x: ti.template(), ext_y: ti.template(),
@@ -125,139 +310,17 @@ def collide_stream(fR: ti.template(), fB: ti.template(), gR: ti.template(), gB: 
                    repulsion: ti.template(), force_field: ti.template(),
                    omega0: float, a_nu: float, b_nu: float, A: float, beta: float,
                    bfx: float, bfy: float, outlet_rho: float, A_h: float, h_min: int):
-    """Pull f^R, f^B from (fR, fB), collide, recolour, write (gR, gB)."""
+    """Pull f^R, f^B from (fR, fB), collide, recolour, write (gR, gB) (interior, then edges)."""
     ny, nx = phi.shape
-    for y, x in phi:
-        kind = flag[y, x]
-        if kind == FLUID:
-            f = ti.Vector([0.0] * Q)
-            r_red = 0.0
-            for i in ti.static(range(Q)):
-                a, b = _pull2(fR, fB, i, y, x, ny, nx)
-                r_red += a
-                f[i] = a + b
-            r = rho[y, x]
-            p = phi[y, x]
-            gx, gy = _grad_phi(phi, y, x, ny, nx)
-            g2 = gx * gx + gy * gy
-            inv_g = 0.0
-            if g2 > 1e-12:
-                inv_g = 1.0 / ti.sqrt(g2)
-            Fx = bfx
-            Fy = bfy
-            if ti.static(force_field):
-                Fx += ext_x[y, x]
-                Fy += ext_y[y, x]
-            if ti.static(repulsion):
-                # near-contact repulsion F = -A_h n_out delta_I, delta_I = |grad phi|:
-                # pushes the interface back into its own droplet (Montessori et al.)
-                if g2 > 1e-6 and ti.abs(p) < 0.9:
-                    if _in_near_contact(phi, flag, y, x, ny, nx, p, gx * inv_g, gy * inv_g, h_min):
-                        Fx += A_h * gx
-                        Fy += A_h * gy
-            jx = 0.0
-            jy = 0.0
-            for i in ti.static(range(Q)):
-                if ti.static(CX[i] != 0):
-                    jx += CX[i] * f[i]
-                if ti.static(CY[i] != 0):
-                    jy += CY[i] * f[i]
-            inv_r = 1.0 / r
-            ux = (jx + 0.5 * Fx) * inv_r
-            uy = (jy + 0.5 * Fy) * inv_r
-            ux_f[y, x] = ux
-            uy_f[y, x] = uy
-            # harmonic viscosity interpolation: 1/nu = a + b phi
-            omega = omega0
-            if b_nu != 0.0:
-                omega = 1.0 / (3.0 / (a_nu + b_nu * p) + 0.5)
-            usq = 1.5 * (ux * ux + uy * uy)
-            # BGK toward f^eq, pairwise: opposite directions share the even
-            # part of f^eq and flip the odd one. The rest population takes
-            # the remainder so that sum_i f_i^eq = rho holds to rounding (the
-            # float32 weights do not sum to exactly 1, which otherwise makes
-            # the mass creep up ~1e-8 per step).
-            sum_eq = 0.0
-            for k in ti.static(range(4)):
-                i, o = ti.static(PAIRS[k])
-                cu = CX[i] * ux + CY[i] * uy
-                wr = W[i] * r
-                even = wr * (1.0 + 4.5 * cu * cu - usq)
-                odd = 3.0 * wr * cu
-                sum_eq += 2.0 * even
-                f[i] += omega * (even + odd - f[i])
-                f[o] += omega * (even - odd - f[o])
-            f[0] += omega * (r - sum_eq - f[0])
-            if Fx != 0.0 or Fy != 0.0:
-                # Guo forcing S_i = (1 - omega/2) w_i [3 (c_i - u).F + 9 (c_i.u)(c_i.F)]
-                guo = 1.0 - 0.5 * omega
-                uF3 = 3.0 * (ux * Fx + uy * Fy)
-                sum_s = 0.0
-                for k in ti.static(range(4)):
-                    i, o = ti.static(PAIRS[k])
-                    cu = CX[i] * ux + CY[i] * uy
-                    cF = CX[i] * Fx + CY[i] * Fy
-                    gw = guo * W[i]
-                    even = gw * (9.0 * cu * cF - uF3)
-                    odd = 3.0 * gw * cF
-                    sum_s += 2.0 * even
-                    f[i] += even + odd
-                    f[o] += even - odd
-                f[0] -= sum_s
-            # colour fraction rho_R/rho from the red mass itself: 0.5 (1 + phi)
-            # cancels catastrophically where phi ~ -1
-            cR = r_red * inv_r
-            if g2 > 1e-12:
-                # perturbation (A/2)|g| [w_i (c_i.g)^2/|g|^2 - B_i] and
-                # recolouring beta (rho_R rho_B/rho^2) cos(theta_i) w_i rho
-                g = g2 * inv_g
-                half_A = 0.5 * A
-                seg = beta * 0.25 * r * (1.0 - p * p) * inv_g
-                sum_pert = 0.0
-                for k in ti.static(range(4)):
-                    i, o = ti.static(PAIRS[k])
-                    cg = CX[i] * gx + CY[i] * gy
-                    pert = half_A * (W[i] * cg * cg * inv_g - B[i] * g)
-                    sum_pert += 2.0 * pert
-                    rec = seg * W[i] * INV_NORM[i] * cg
-                    fi = f[i] + pert
-                    fo = f[o] + pert
-                    fri = cR * fi + rec
-                    fro = cR * fo - rec
-                    gR[i, y, x] = fri
-                    gB[i, y, x] = fi - fri
-                    gR[o, y, x] = fro
-                    gB[o, y, x] = fo - fro
-                f0 = f[0] - sum_pert  # sum_i [w_i (c_i.n)^2 - B_i] = 0
-                fr0 = cR * f0
-                gR[0, y, x] = fr0
-                gB[0, y, x] = f0 - fr0
-            else:
-                for i in ti.static(range(Q)):
-                    fr = cR * f[i]
-                    gR[i, y, x] = fr
-                    gB[i, y, x] = f[i] - fr
-        elif kind == INLET or kind == OUTLET:
-            r = rho[y, x]
-            ux = in_ux[y, x]
-            uy = in_uy[y, x]
-            p = in_phi[y, x]
-            if kind == OUTLET:
-                # pressure outlet: imposed density, velocity and colour of the
-                # upstream neighbour (previous step's velocity)
-                r = outlet_rho
-                ux = ux_f[y, x - 1]
-                uy = uy_f[y, x - 1]
-                p = phi[y, x - 1]
-            ux_f[y, x] = ux
-            uy_f[y, x] = uy
-            usq = 1.5 * (ux * ux + uy * uy)
-            cR = 0.5 * (1.0 + p)
-            for i in ti.static(range(Q)):
-                cu = CX[i] * ux + CY[i] * uy
-                feq = W[i] * r * (1.0 + 3.0 * cu + 4.5 * cu * cu - usq)
-                gR[i, y, x] = cR * feq
-                gB[i, y, x] = feq - cR * feq
+    for y, x in ti.ndrange((1, ny - 1), (1, nx - 1)):
+        _collide_node(fR, fB, gR, gB, flag, phi, rho, ux_f, uy_f, ext_x, ext_y, in_ux, in_uy, in_phi,
+                      repulsion, force_field, omega0, a_nu, b_nu, A, beta, bfx, bfy, outlet_rho, A_h,
+                      h_min, y, x, ny, nx, False)
+    for k in range(2 * nx + 2 * (ny - 2)):
+        y, x = _border_node(k, ny, nx)
+        _collide_node(fR, fB, gR, gB, flag, phi, rho, ux_f, uy_f, ext_x, ext_y, in_ux, in_uy, in_phi,
+                      repulsion, force_field, omega0, a_nu, b_nu, A, beta, bfx, bfy, outlet_rho, A_h,
+                      h_min, y, x, ny, nx, True)
 
 
 @ti.func

@@ -49,12 +49,13 @@ class ColorGradientSolver:
     solid : bool array (ny, nx), optional
         Wall nodes (half-way bounce-back). Default: none (fully periodic).
     inlet : dict, optional
-        Velocity inlet: ``{"mask": bool (ny, nx), "ux": ..., "uy": ...,
-        "phi": ...}`` with arrays (or scalars) giving the velocity (lu/ts)
-        and phase imposed at the masked nodes.
+        Velocity inlet in the first column: ``{"mask": bool (ny, nx), "ux":
+        ..., "uy": ..., "phi": ...}`` with arrays (or scalars) giving the
+        velocity (lu/ts) and phase imposed at the masked nodes (equilibrium
+        populations with the density of the node to their right).
     outlet : bool array (ny, nx), optional
         Pressure-outlet nodes (density ``params.outlet_rho``, velocity and
-        colour of the node to their left). Typically the last column.
+        colour of the node to their left), in the last column.
     arch : str
         Taichi arch ("cpu", "cuda", "vulkan", "metal", "auto").
 
@@ -93,12 +94,14 @@ class ColorGradientSolver:
             validate_inlet_velocity(ux[m], uy[m])
             if np.any(np.abs(ph[m]) > 1):
                 raise ParameterError("inlet phi must lie in [-1, 1]")
+            if np.any(m[:, 1:]):
+                raise ParameterError("inlet nodes must lie in the first column (the inflow is from the left)")
             flags[m & ~self.solid] = INLET
             in_ux[m], in_uy[m], in_phi[m] = ux[m], uy[m], ph[m]
         if outlet is not None:
             m = self._mask(outlet, "outlet mask")
-            if np.any(m[:, 0]):
-                raise ParameterError("outlet nodes need a fluid neighbour to their left (not column 0)")
+            if np.any(m[:, :-1]):
+                raise ParameterError("outlet nodes must lie in the last column (the outflow is to the right)")
             flags[m & ~self.solid & (flags != INLET)] = OUTLET
         self.flags = flags
 

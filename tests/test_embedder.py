@@ -8,8 +8,8 @@ from vision.train_embedder import triplet_accuracy
 
 def test_crops_are_centred_resampled_boxes():
     img = np.zeros((60, 80), np.uint8)
-    img[20:40, 30:50] = 255  # a 20 x 20 bright square
-    crops = extract_crops(img, np.array([[30, 20, 20, 20]]), size=26, context=1.3)
+    img[20:40, 30:50] = 255  # a 20 x 20 bright square: pixel centres 30..49, box edges 29.5..49.5
+    crops = extract_crops(img, np.array([[29.5, 19.5, 20, 20]]), size=26, context=1.3)
     assert crops.shape == (1, 26, 26)
     c = crops[0]
     assert c[13, 13] == pytest.approx(1.0) and c[0, 0] == pytest.approx(0.0)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from lbm.droplets import TRUTH_DTYPE
+from lbm.flowstats import summarize
 from lbm.framefile import FramesWriter, read_frames_file
 from lbm.identity import EVENT_DTYPE
 from lbm.scenarios import SimpleChannel, TaperedChannel
@@ -58,6 +59,8 @@ def test_interrupted_then_resumed_run_equals_uninterrupted(tmp_path):
         np.testing.assert_array_equal(a["truth"][()], b["truth"][()])
         np.testing.assert_array_equal(a["events"][()], b["events"][()])
         assert a["truth"].shape[0] > 0  # droplets were produced
+    stats = summarize(tmp_path / "a/frames.h5")
+    assert stats["frames"] == 8 and stats["produced"] >= 1 and stats["merges"] == 0
 
 
 def test_resume_refuses_another_scenario(tmp_path):

@@ -46,6 +46,17 @@ def triplet_accuracy(net, seed=12345, n_ids=400):
     return float(np.mean(d_ap < d_an))
 
 
+def rank1_retrieval(net, seed=12345, n_ids=400):
+    """Harder: fraction of anchors whose own second view is the nearest of all n_ids candidates."""
+    rng = np.random.default_rng(seed)
+    crops, _ = triplet_batch(rng, n_ids, views=2)
+    net.eval()
+    with torch.inference_mode():
+        f = net(torch.from_numpy(crops)[:, None]).numpy()
+    sims = f[0::2] @ f[1::2].T
+    return float(np.mean(np.argmax(sims, axis=1) == np.arange(n_ids)))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m vision.train_embedder", description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=1500)
@@ -72,6 +83,7 @@ def main(argv=None):
         bar.set_postfix(loss=f"{loss.item():.3f}")
     wall = time.perf_counter() - t0
     acc = triplet_accuracy(net)
+    rank1 = rank1_retrieval(net)
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save({k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}, out)
@@ -79,9 +91,11 @@ def main(argv=None):
             "input": "32x32 grey crop, box enlarged x1.3", "data": "vision.embedder_data synthetic identities",
             "loss": "batch-hard triplet, margin 0.3, cosine", "steps": args.steps, "ids_per_batch": args.ids,
             "seed": args.seed, "wall_s": round(wall, 1), "heldout_triplet_accuracy": acc,
+            "heldout_rank1_retrieval_of_400": rank1,
             "machine": "2-core x86_64 CPU (the development machine)"}
     out.with_suffix(".json").write_text(json.dumps(card, indent=1) + "\n")
-    print(f"triplet accuracy {acc:.4f} on held-out synthetic crops; {wall:.0f} s; wrote {out}")
+    print(f"triplet accuracy {acc:.4f}, rank-1 retrieval among 400 {rank1:.4f} on held-out synthetic crops; "
+          f"{wall:.0f} s; wrote {out}")
 
 
 if __name__ == "__main__":
