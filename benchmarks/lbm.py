@@ -115,7 +115,7 @@ def time_step(workload, arch, steps, repeats):
         t = time.perf_counter()
         s.step(steps)
         ti.sync()
-        rates.append(shape[0] * shape[1] * steps / (time.perf_counter() - t) / 1e6)
+        rates.append(s.shape[0] * s.shape[1] * steps / (time.perf_counter() - t) / 1e6)
     s.check_stability()
     return s, rates
 

@@ -1,7 +1,8 @@
 """Droplets from the phase field: exact centroids, boxes, shapes (the ground truth).
 
-A droplet is a connected component (8-connectivity) of phi > 0 outside the
-walls. For each one we report, in pixels (= lattice units, image order):
+A droplet is a core, a connected component (4-connectivity) of
+phi > CORE_PHI outside the walls, together with the phi > 0 nodes nearest to
+it. For each one we report, in pixels (= lattice units, image order):
 
 * cx, cy: mass-weighted sub-pixel centroid with weight (1 + phi)/2 over the
   component's nodes and the outer part of its diffuse interface (nodes within
@@ -19,8 +20,9 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-_EIGHT = np.ones((3, 3), bool)
-MIN_AREA = 5  # nodes; smaller phi > 0 components are interface debris
+_FOUR = ndimage.generate_binary_structure(2, 1)
+MIN_AREA = 20  # core nodes (D < 5 px, about the interface width): smaller cores are debris
+CORE_PHI = 0.5  # phi above which a node is the core of a droplet
 HALO = 4  # px of diffuse interface outside phi = 0 counted in a droplet's mass
 
 TRUTH_DTYPE = np.dtype([
@@ -33,27 +35,36 @@ TRUTH_DTYPE = np.dtype([
 def label_droplets(phi: np.ndarray, solid: np.ndarray | None = None, min_area: int = MIN_AREA):
     """Label droplets; return (labels (ny, nx) int32 with 0 = none, table of properties).
 
-    Components smaller than ``min_area`` nodes are debris of a diffuse
-    interface (for example where a droplet leaves through the outlet), not
-    droplets, and are dropped.
+    Cores smaller than ``min_area`` nodes are debris of a diffuse interface
+    (for example where a droplet leaves through the outlet), not droplets,
+    and are dropped.
 
     The table is a structured array with TRUTH_DTYPE fields; ``frame``,
     ``droplet_id`` and ``parent_id`` are left at -1 (identities are assigned
     by :class:`lbm.identity.IdentityTracker`).
     """
     phi = np.asarray(phi, dtype=np.float64)
-    inside = phi > 0
-    if solid is not None:
-        inside &= ~np.asarray(solid, bool)
-    labels, n = ndimage.label(inside, structure=_EIGHT)
+    fluid = np.ones(phi.shape, bool) if solid is None else ~np.asarray(solid, bool)
+    # Droplets are told apart by their cores (phi > CORE_PHI): two droplets
+    # pressed against each other keep a film whose phi may creep above 0
+    # where it is thinner than the interface, which would join them in a
+    # plain phi > 0 labelling and make identities flicker. Each phi > 0 node
+    # belongs to the nearest core.
+    cores, n = ndimage.label((phi > CORE_PHI) & fluid, structure=_FOUR)
     if n and min_area > 1:
-        sizes = np.bincount(labels.ravel(), minlength=n + 1)
+        sizes = np.bincount(cores.ravel(), minlength=n + 1)
         keep = sizes >= min_area
         keep[0] = False
         remap = np.zeros(n + 1, np.int32)
         remap[keep] = np.arange(1, keep.sum() + 1)
-        labels, n = remap[labels], int(keep.sum())
+        cores, n = remap[cores], int(keep.sum())
+    inside = (phi > 0) & fluid
+    if n:
+        _, (iy, ix) = ndimage.distance_transform_edt(cores == 0, return_indices=True)
+        labels = np.where(inside, cores[iy, ix], 0)
         inside = labels > 0
+    else:
+        labels = np.zeros(phi.shape, np.int32)
     labels = labels.astype(np.int32)
     table = np.zeros(n, TRUTH_DTYPE)
     table["frame"] = table["droplet_id"] = table["parent_id"] = -1

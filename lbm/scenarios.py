@@ -157,19 +157,19 @@ class TaperedChannel(_Scenario):
 
     nx: int = 950
     ny: int = 500
-    u_inlet: float = 0.012
+    u_inlet: float = 0.008
     wide_height: int = 460
-    wide_length: int = 420
-    taper_length: int = 230
+    wide_length: int = 360
+    taper_length: int = 200
     narrow_height: int = 90
     droplet_diameter: float = 34.0
     gap: float = 3.5
     jitter: float = 0.8
-    A: float = 0.02
-    A_h: float = 0.05
+    A: float = 0.08
+    A_h: float = 0.12
     h_min: float = 5.0
     steps_per_frame: int = 200
-    frames: int = 120
+    frames: int = 150
 
     name = "tapered"
 
@@ -217,7 +217,8 @@ class TaperedChannel(_Scenario):
     @classmethod
     def quick(cls, **kw):
         base = dict(nx=360, ny=180, wide_height=160, wide_length=150, taper_length=90, narrow_height=50,
-                    droplet_diameter=22.0, gap=3.5, u_inlet=0.02, steps_per_frame=100, frames=40)
+                    droplet_diameter=22.0, gap=3.5, u_inlet=0.01, A=0.1, A_h=0.15, steps_per_frame=100,
+                    frames=40)
         base.update(kw)
         return cls(**base)
 

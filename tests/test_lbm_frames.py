@@ -73,3 +73,35 @@ def test_tapered_default_packing_is_dense():
     sc = TaperedChannel()
     assert len(sc.droplet_centres()) >= 40
     assert sc.initial_area_fraction() >= 0.6
+
+
+def test_ctrl_c_leaves_a_resumable_file(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "lbm", "simulate", "simple", "--quick", "--frames", "30", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline:  # wait until a few frames are on disk
+        try:
+            with h5py.File(out / "frames.h5", "r", locking=False) as h:
+                if h["frames"].shape[0] >= 3:
+                    break
+        except (OSError, KeyError):
+            pass
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    text, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, text
+    assert "interrupted" in text
+    with read_frames_file(out / "frames.h5") as h:
+        done = h["frames"].shape[0]
+        assert 3 <= done < 30 and "checkpoint" in h
+    rc = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=180)
+    assert rc.returncode == 0, rc.stdout + rc.stderr
+    with read_frames_file(out / "frames.h5") as h:
+        assert h["frames"].shape[0] == 30
+        np.testing.assert_array_equal(h["time"][()], np.arange(30) * 100)

@@ -150,8 +150,10 @@ class Tracker:
         confirmed = all_tracks[self.state == TrackState.CONFIRMED]
         unconfirmed = all_tracks[self.state != TrackState.CONFIRMED]
         if features is not None and len(confirmed):
-            cost = self.metric.distance(np.asarray(features), self.ids[confirmed])
             gate = self.kf.gating_distance(self.mean[confirmed], self.cov[confirmed], z)
+            inside = gate <= self.gating_threshold
+            # appearance distances only inside the gate: the rest is infinite anyway
+            cost = self.metric.distance(np.asarray(features), self.ids[confirmed], candidates=inside)
             cost = gate_cost_matrix(cost, gate, self.gating_threshold)
             m, unmatched_c, free = matching_cascade(cost, self.metric.matching_threshold, self.tsu[confirmed],
                                                     self.max_age)
