@@ -10,8 +10,10 @@ footprint. With overlap counts between the previous and current labels:
 * a current without overlap: a birth (a droplet entering or produced);
 * a previous without overlap: an exit.
 
-Only overlaps of at least ``min_overlap`` nodes count (a grazing contact of
-interfaces is not a lineage).
+An overlap counts as a link only if it has at least ``min_overlap`` nodes
+and covers at least ``min_share`` of the previous or of the current droplet:
+in a dense emulsion a droplet that moved by more than the film thickness
+also overlaps its neighbours' old footprints, by a sliver.
 """
 from __future__ import annotations
 
@@ -29,8 +31,9 @@ class IdentityTracker:
         The id the next new droplet gets (ids start at 1).
     """
 
-    def __init__(self, min_overlap: int = 3):
+    def __init__(self, min_overlap: int = 3, min_share: float = 0.3):
         self.min_overlap = int(min_overlap)
+        self.min_share = float(min_share)
         self.next_id = 1
         self._prev_labels: np.ndarray | None = None
         self._prev_ids = np.zeros(1, np.int64)  # label -> id, index 0 unused
@@ -55,7 +58,14 @@ class IdentityTracker:
             both = (self._prev_labels > 0) & (labels > 0)
             pair = self._prev_labels[both].astype(np.int64) * (n_cur + 1) + labels[both]
             counts = np.bincount(pair, minlength=(n_prev + 1) * (n_cur + 1)).reshape(n_prev + 1, n_cur + 1)
-            links = counts >= self.min_overlap
+            area_prev = counts.sum(axis=1, keepdims=True) + np.bincount(
+                self._prev_labels[~both].ravel(), minlength=n_prev + 1)[:, None]
+            area_cur = counts.sum(axis=0, keepdims=True) + np.bincount(
+                labels[~both].ravel(), minlength=n_cur + 1)[None, :]
+            # a lineage link needs a substantial share of one of the two droplets:
+            # in a dense packing a droplet also grazes its neighbours' old footprints
+            share = np.maximum(counts / np.maximum(area_prev, 1), counts / np.maximum(area_cur, 1))
+            links = (counts >= self.min_overlap) & (share >= self.min_share)
             links[0, :] = links[:, 0] = False
             n_children = links.sum(axis=1)  # per previous droplet
             n_parents = links.sum(axis=0)   # per current droplet
