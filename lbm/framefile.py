@@ -108,6 +108,8 @@ def read_frames_file(path):
         raise ValueError(f"{path}: no such file")
     try:
         h5 = h5py.File(path, "r")
+    except BlockingIOError:
+        raise ValueError(f"{path}: locked by another process (is a simulation still writing it?)") from None
     except OSError:
         raise ValueError(f"{path}: not an HDF5 file") from None
     if "frames" not in h5:
