@@ -1,0 +1,155 @@
+"""Synthetic training images of droplets, with YOLO labels, deterministic for a seed.
+
+Two named recipes:
+
+* ``paper`` (Durve et al.): 1040 x 450 images, 7 droplets of varying aspect
+  ratio placed at random on a uniformly dark background;
+* ``emulsion`` (default): what our solver frames contain: from a few
+  droplets up to dense hexagonal packings whose neighbours are separated by
+  thin dark films, deformed outlines (ellipses with polar harmonics), a
+  smooth tanh interface, channel walls (straight or tapered) at a distinct
+  grey level, mild noise and contrast changes. Droplet sizes match the
+  frames' pixel scale (diameters 12-50 px).
+
+Grey levels imitate the frames (continuous phase ~20, droplets ~230, walls
+~110, see lbm.render) without importing lbm. Each droplet's label is the
+bounding box of its phi > 0 pixels, the same definition as the solver's
+ground truth.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+RECIPES = ("emulsion", "paper")
+
+
+@dataclasses.dataclass
+class Droplet:
+    cx: float
+    cy: float
+    a: float  # semi-axis along the orientation (px)
+    b: float
+    angle: float
+    harm: np.ndarray  # polar harmonic amplitudes (k = 2..5)
+    phase: np.ndarray
+
+
+def _droplet_phi(d: Droplet, xx, yy, width):
+    dx, dy = xx - d.cx, yy - d.cy
+    c, s = np.cos(d.angle), np.sin(d.angle)
+    u, v = dx * c + dy * s, -dx * s + dy * c
+    theta = np.arctan2(v, u)
+    outline = 1 + sum(h * np.cos((k + 2) * theta + p) for k, (h, p) in enumerate(zip(d.harm, d.phase)))
+    rho = np.sqrt((u / d.a) ** 2 + (v / d.b) ** 2) / outline
+    return -np.tanh((rho - 1) * np.sqrt(d.a * d.b) / width)
+
+
+def render(droplets, shape, rng, width=1.5, walls=None, levels=(20, 230, 110), noise=2.0):
+    """uint8 image and (N, 4) boxes (x, y, w, h, px, edges at pixel borders) of visible droplets."""
+    h, w = shape
+    bg, fg, wall = levels
+    img = np.full(shape, float(bg))
+    boxes = []
+    for d in droplets:
+        r = max(d.a, d.b) * 1.4 + 4
+        x0, x1 = int(max(0, d.cx - r)), int(min(w, d.cx + r + 1))
+        y0, y1 = int(max(0, d.cy - r)), int(min(h, d.cy + r + 1))
+        if x0 >= x1 or y0 >= y1:
+            continue
+        yy, xx = np.mgrid[y0:y1, x0:x1].astype(float)
+        phi = _droplet_phi(d, xx, yy, width)
+        if walls is not None:
+            phi = np.where(walls[y0:y1, x0:x1], -1.0, phi)
+        inside = phi > 0
+        if inside.sum() < 12:
+            continue
+        patch = img[y0:y1, x0:x1]
+        np.maximum(patch, bg + (fg - bg) * (phi + 1) / 2, out=patch)
+        ys, xs = np.nonzero(inside)
+        boxes.append((x0 + xs.min() - 0.5, y0 + ys.min() - 0.5, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1))
+    if walls is not None:
+        img[walls] = wall
+    img += rng.normal(0, noise, shape)
+    return np.clip(np.round(img), 0, 255).astype(np.uint8), np.array(boxes, float).reshape(-1, 4)
+
+
+def _random_droplet(rng, cx, cy, size, max_aspect):
+    aspect = rng.uniform(1.0, max_aspect)
+    a = size / 2 * np.sqrt(aspect)
+    return Droplet(cx, cy, a, a / aspect, rng.uniform(0, np.pi), rng.normal(0, 0.03, 4), rng.uniform(0, 6.3, 4))
+
+
+def paper_image(rng, shape=(450, 1040)):
+    """The paper's recipe: 7 droplets of varying aspect ratio at random on a dark background."""
+    h, w = shape
+    drops = []
+    while len(drops) < 7:
+        size = rng.uniform(40, 110)
+        cx, cy = rng.uniform(size, w - size), rng.uniform(size, h - size)
+        if all(np.hypot(cx - d.cx, cy - d.cy) > size / 2 + max(d.a, d.b) + 4 for d in drops):
+            drops.append(_random_droplet(rng, cx, cy, size, 2.5))
+    levels = (rng.uniform(0, 30), rng.uniform(180, 255), 0)
+    return render(drops, shape, rng, width=rng.uniform(0.8, 2.0), levels=levels, noise=rng.uniform(0, 3))
+
+
+def emulsion_image(rng, shape=(256, 256)):
+    """Our default recipe (see the module docstring)."""
+    h, w = shape
+    size = rng.uniform(12, 50)
+    mode = rng.choice(["sparse", "dense", "train"], p=[0.3, 0.5, 0.2])
+    walls = None
+    if rng.random() < 0.6:
+        yy, xx = np.mgrid[0:h, 0:w]
+        top = rng.uniform(-20, h * 0.3)
+        bot = rng.uniform(h * 0.7, h + 20)
+        slope = rng.uniform(-0.4, 0.4) if rng.random() < 0.5 else 0.0  # a tapered outline
+        walls = (yy < top + slope * (xx - w / 2)) | (yy > bot - slope * (xx - w / 2))
+    drops = []
+    if mode == "dense":
+        gap = rng.uniform(2.0, 5.0)
+        pitch = size + gap
+        for j, cy in enumerate(np.arange(-pitch, h + pitch, pitch * 0.866)):
+            for cx in np.arange(-pitch + (pitch / 2) * (j % 2), w + pitch, pitch):
+                if rng.random() < 0.93:
+                    s = size * rng.uniform(0.9, 1.0)
+                    drops.append(_random_droplet(rng, cx + rng.normal(0, 0.8), cy + rng.normal(0, 0.8), s, 1.3))
+    else:
+        n = rng.integers(1, 8) if mode == "sparse" else rng.integers(3, 9)
+        for _ in range(60):
+            if len(drops) >= n:
+                break
+            s = size * rng.uniform(0.8, 1.2)
+            cx = rng.uniform(0, w)
+            cy = rng.uniform(0, h) if mode == "sparse" else h / 2 + rng.normal(0, 8)
+            if all(np.hypot(cx - d.cx, cy - d.cy) > s / 2 * 2.2 + max(d.a, d.b) for d in drops):
+                drops.append(_random_droplet(rng, cx, cy, s, 3.0 if mode == "sparse" else 1.4))
+    if walls is not None:
+        yi = np.clip(np.array([int(d.cy) for d in drops]), 0, h - 1) if drops else np.array([], int)
+        xi = np.clip(np.array([int(d.cx) for d in drops]), 0, w - 1) if drops else np.array([], int)
+        drops = [d for d, y, x in zip(drops, yi, xi) if not walls[y, x]]
+    bg = rng.uniform(5, 45)
+    levels = (bg, rng.uniform(170, 250), rng.uniform(80, 140))
+    return render(drops, shape, rng, width=rng.uniform(0.8, 2.2), walls=walls, levels=levels,
+                  noise=rng.uniform(0.5, 4))
+
+
+def make_image(recipe: str, rng):
+    if recipe == "emulsion":
+        return emulsion_image(rng)
+    if recipe == "paper":
+        return paper_image(rng)
+    raise ValueError(f"unknown recipe {recipe!r}; choose one of {', '.join(RECIPES)}")
+
+
+def yolo_labels(boxes, shape) -> np.ndarray:
+    """(x, y, w, h) px boxes -> YOLO rows (class, cx, cy, w, h) normalised, clipped to the image."""
+    h, w = shape
+    b = np.asarray(boxes, float).reshape(-1, 4)
+    x0, y0 = np.clip(b[:, 0], -0.5, w - 0.5), np.clip(b[:, 1], -0.5, h - 0.5)
+    x1, y1 = np.clip(b[:, 0] + b[:, 2], -0.5, w - 0.5), np.clip(b[:, 1] + b[:, 3], -0.5, h - 0.5)
+    keep = (x1 - x0 > 2) & (y1 - y0 > 2)
+    cx, cy = (x0 + x1) / 2 + 0.5, (y0 + y1) / 2 + 0.5
+    out = np.stack([np.zeros(keep.sum()), cx[keep] / w, cy[keep] / h, (x1 - x0)[keep] / w, (y1 - y0)[keep] / h], 1)
+    return out

@@ -1,0 +1,188 @@
+"""Train YOLOv3-tiny on a Darknet-layout dataset (CPU or CUDA), resumable.
+
+    python -m vision.train --data DIR --out runs/yolo [--iters 2000] [--batch 16] [--resume]
+
+Darknet's recipe: SGD, momentum 0.9, weight decay 5e-4 on convolution
+weights only, learning rate 1e-3 with a burn-in (lr * (i/burn_in)^4) and
+x0.1 steps at 80 % and 90 % of the run; the loss of ``vision.yolo_loss``.
+Fixed input size: the synthetic tiles are 256 x 256 at the frames' pixel
+scale, so the network learns droplets at the size it meets them in
+850x250 / 950x500 frames (letterboxed to 864x256 / 960x512, fully
+convolutional), which multi-scale training would blur; it is also what 2
+CPU cores can afford. Random flips and 90-degree turns augment.
+Checkpoints (``last.pt``: model, optimiser, iteration, history) every
+``--checkpoint-every`` iterations; AP@0.5 on the validation split every
+``--eval-every``; ``training.png`` shows the loss with the AP curve inset.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from .average_precision import average_precision
+from .boxes import postprocess
+from .dataset import read_split
+from .yolo_loss import yolo_loss
+from .yolo_model import DarknetModel
+
+DEFAULT_CFG = pathlib.Path(__file__).resolve().parents[1] / "data" / "models" / "yolov3-tiny-droplet.cfg"
+
+
+def heads_info(model):
+    """(all anchors (6, 2) px, per-head mask indices, per-head anchors) from the cfg's [yolo] sections."""
+    yolo = [s for s in model.sections[1:] if s["type"] == "yolo"]
+    a = [int(v) for v in yolo[0]["anchors"].split(",")]
+    anchors = np.array(a, float).reshape(-1, 2)
+    masks = [[int(v) for v in s["mask"].split(",")] for s in yolo]
+    return anchors, masks, [[tuple(anchors[m]) for m in mask] for mask in masks]
+
+
+def to_input(images: np.ndarray) -> torch.Tensor:
+    """uint8 (B, H, W) -> float (B, 3, H, W) in [0, 1], grey replicated on three channels."""
+    x = torch.from_numpy(np.ascontiguousarray(images)).float().div_(255.0)
+    return x[:, None].expand(-1, 3, -1, -1).contiguous()
+
+
+def _augment(img, boxes, rng):
+    b = boxes.copy()
+    if rng.random() < 0.5:
+        img = img[:, ::-1]
+        b[:, 0] = 1 - b[:, 0]
+    if rng.random() < 0.5:
+        img = img[::-1, :]
+        b[:, 1] = 1 - b[:, 1]
+    if img.shape[0] == img.shape[1] and rng.random() < 0.5:
+        img = img.T
+        b = b[:, [1, 0, 3, 2]]
+    return np.ascontiguousarray(img), b
+
+
+def evaluate_ap(model, images, boxes, anchors_per_head, batch=16, conf=0.005):
+    """AP@0.5 of ``model`` on equally sized uint8 images with normalised cxcywh boxes."""
+    model.eval()
+    dets, truths = [], []
+    with torch.inference_mode():
+        for k in range(0, len(images), batch):
+            imgs = np.stack(images[k:k + batch])
+            h, w = imgs.shape[1:]
+            dets += postprocess(model(to_input(imgs)), anchors_per_head, (w, h), conf, 0.45)
+    for b, img in zip(boxes, images):
+        h, w = img.shape
+        t = np.asarray(b, float).reshape(-1, 4) * [w, h, w, h]
+        truths.append(np.column_stack([t[:, 0] - t[:, 2] / 2, t[:, 1] - t[:, 3] / 2, t[:, 2], t[:, 3]]))
+    return average_precision(dets, truths)
+
+
+def plot_history(history, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    it = [h["iter"] for h in history["loss"]]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(it, [h["loss"] for h in history["loss"]], lw=0.8)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("loss")
+    ax.set_yscale("log")
+    if history["ap"]:
+        ins = ax.inset_axes([0.5, 0.5, 0.45, 0.4])
+        ins.plot([h["iter"] for h in history["ap"]], [h["ap50"] for h in history["ap"]], "o-", ms=3)
+        ins.set_title("AP@0.5 (validation)", fontsize=8)
+        ins.set_ylim(0, 1)
+        ins.tick_params(labelsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m vision.train", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", required=True, help="Darknet-layout dataset folder (python -m vision.dataset)")
+    ap.add_argument("--cfg", default=str(DEFAULT_CFG))
+    ap.add_argument("--out", default="runs/yolo")
+    ap.add_argument("--iters", type=int, default=2000)
+    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--burn-in", type=int, default=200)
+    ap.add_argument("--eval-every", type=int, default=200)
+    ap.add_argument("--checkpoint-every", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    ap.add_argument("--resume", action="store_true")
+    args = ap.parse_args(argv)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(args.seed)
+    model = DarknetModel(args.cfg).to(args.device)
+    anchors, masks, anchors_per_head = heads_info(model)
+    decay, no_decay = [], []
+    for m in model.modules():
+        if isinstance(m, torch.nn.Conv2d):
+            decay.append(m.weight)
+            if m.bias is not None:
+                no_decay.append(m.bias)
+        elif isinstance(m, torch.nn.BatchNorm2d):
+            no_decay += [m.weight, m.bias]
+    opt = torch.optim.SGD([{"params": decay, "weight_decay": 5e-4}, {"params": no_decay, "weight_decay": 0.0}],
+                          lr=args.lr, momentum=0.9)
+    images, boxes = read_split(args.data, "train")
+    v_images, v_boxes = read_split(args.data, "valid")
+    start, history = 0, {"loss": [], "ap": []}
+    ck = out / "last.pt"
+    if args.resume and ck.exists():
+        state = torch.load(ck, map_location=args.device, weights_only=False)
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["opt"])
+        start, history = state["iter"], state["history"]
+    rng = np.random.default_rng([args.seed, start])
+    net_wh = (images[0].shape[1], images[0].shape[0])
+    t0 = time.perf_counter()
+    bar = tqdm(range(start, args.iters), initial=start, total=args.iters, desc="yolo", mininterval=2.0)
+
+    def save(i):
+        torch.save({"model": model.state_dict(), "opt": opt.state_dict(), "iter": i, "history": history,
+                    "cfg": args.cfg}, ck)
+        plot_history(history, out / "training.png")
+        (out / "history.json").write_text(json.dumps(history))
+
+    try:
+        for i in bar:
+            lr = args.lr * min(1.0, ((i + 1) / args.burn_in) ** 4)
+            if i >= 0.8 * args.iters:
+                lr *= 0.1
+            if i >= 0.9 * args.iters:
+                lr *= 0.1
+            for g in opt.param_groups:
+                g["lr"] = lr
+            idx = rng.integers(0, len(images), args.batch)
+            pairs = [_augment(images[k], boxes[k], rng) for k in idx]
+            x = to_input(np.stack([p[0] for p in pairs])).to(args.device)
+            model.train()
+            loss, parts = yolo_loss(model(x), [p[1] for p in pairs], anchors, masks, net_wh)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            history["loss"].append({"iter": i + 1, "loss": float(loss), **parts})
+            bar.set_postfix(loss=f"{float(loss):.2f}", lr=f"{lr:.1e}")
+            if (i + 1) % args.eval_every == 0 or i + 1 == args.iters:
+                ap50 = evaluate_ap(model, v_images, v_boxes, anchors_per_head)
+                history["ap"].append({"iter": i + 1, "ap50": ap50, "wall_s": time.perf_counter() - t0})
+                tqdm.write(f"iter {i + 1}: AP@0.5 = {ap50:.4f}")
+            if (i + 1) % args.checkpoint_every == 0 or i + 1 == args.iters:
+                save(i + 1)
+    except KeyboardInterrupt:
+        save(i)
+        print(f"interrupted at iteration {i}; continue with --resume")
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
