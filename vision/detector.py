@@ -1,0 +1,124 @@
+"""Droplet detector: YOLOv3-tiny inference on frames of any size, torch or ONNX Runtime.
+
+Frames are padded (right and bottom, edge pixels repeated, no rescaling: the
+network was trained at the frames' pixel scale) to a multiple of 32, run
+through the network in batches, decoded, thresholded and NMS-ed; boxes come
+back in frame pixels as (x, y, w, h, score), top-left corner at pixel
+edges (a box around columns i..j has x = i - 0.5, w = j - i + 1).
+"""
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import torch
+
+from .boxes import nms
+from .darknet_weights import WeightsError, load_darknet_weights
+from .train import DEFAULT_CFG, heads_info, to_input
+from .yolo_model import DarknetModel
+
+DEFAULT_WEIGHTS = DEFAULT_CFG.with_name("yolov3-tiny-droplet.pt")
+BACKENDS = ("torch", "onnxruntime")
+
+
+def load_model(cfg=DEFAULT_CFG, weights=DEFAULT_WEIGHTS) -> DarknetModel:
+    """Build from the cfg and load a PyTorch state dict (.pt, float16 or 32) or Darknet .weights."""
+    model = DarknetModel(cfg)
+    weights = pathlib.Path(weights)
+    if not weights.exists():
+        raise WeightsError(f"{weights}: weights file not found")
+    if weights.suffix == ".weights":
+        load_darknet_weights(model, weights)
+    else:
+        try:
+            state = torch.load(weights, map_location="cpu", weights_only=True)
+        except Exception as exc:
+            raise WeightsError(f"{weights}: not a readable weights file ({type(exc).__name__})") from None
+        state = state.get("model", state) if isinstance(state, dict) else state
+        try:
+            model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})
+        except RuntimeError:
+            raise WeightsError(f"{weights}: weights do not match the cfg {pathlib.Path(cfg).name}") from None
+    return model.eval()
+
+
+def as_grey(image) -> np.ndarray:
+    """Validate one frame: (H, W) or (H, W, 3) uint8, or float in [0, 1] -> uint8 (H, W)."""
+    a = np.asarray(image)
+    if a.ndim == 3 and a.shape[2] in (3, 4):
+        a = a[..., :3].mean(axis=2).astype(a.dtype) if a.dtype == np.uint8 else a[..., :3].mean(axis=2)
+    if a.ndim != 2:
+        raise ValueError(f"frame of shape {a.shape}: expected (H, W) grey or (H, W, 3) colour")
+    if a.dtype == np.uint8:
+        return a
+    if np.issubdtype(a.dtype, np.floating):
+        if a.size and (a.min() < 0 or a.max() > 1):
+            raise ValueError("float frames must lie in [0, 1]")
+        return np.round(a * 255).astype(np.uint8)
+    raise ValueError(f"frame dtype {a.dtype} not supported (uint8, or float in [0, 1])")
+
+
+def pad32(images: np.ndarray) -> np.ndarray:
+    """Pad (B, H, W) right/bottom to multiples of 32 by repeating edge pixels."""
+    _, h, w = images.shape
+    H, W = -(-h // 32) * 32, -(-w // 32) * 32
+    return np.pad(images, ((0, 0), (0, H - h), (0, W - w)), mode="edge")
+
+
+class Detector:
+    """``Detector()(frames)`` -> list of (N, 5) arrays (x, y, w, h, score) in frame pixels.
+
+    Parameters
+    ----------
+    cfg, weights : paths
+        Darknet cfg and weights (.pt state dict or Darknet .weights).
+    backend : {"torch", "onnxruntime"}
+    device : "cpu" or "cuda" (torch; onnxruntime uses CUDA if its CUDA provider is installed)
+    conf_threshold, nms_threshold : float
+    batch : int
+        Frames per forward pass.
+    """
+
+    def __init__(self, cfg=DEFAULT_CFG, weights=DEFAULT_WEIGHTS, backend="torch", device="cpu",
+                 conf_threshold=0.25, nms_threshold=0.45, batch=8):
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+        self.model = load_model(cfg, weights).to(device)
+        _, _, self.anchors = heads_info(self.model)
+        self.backend, self.device = backend, device
+        self.conf, self.iou, self.batch = conf_threshold, nms_threshold, batch
+        self._ort = None
+        if backend == "onnxruntime":
+            import onnxruntime as ort
+
+            from .export import export_onnx
+
+            path = export_onnx(self.model, pathlib.Path.home() / ".cache" / "lbtrack" / "detector.onnx")
+            providers = [p for p in ("CUDAExecutionProvider", "CPUExecutionProvider") if p in ort.get_available_providers()]
+            self._ort = ort.InferenceSession(str(path), providers=providers)
+
+    def _heads(self, x: np.ndarray):
+        if self._ort is not None:
+            outs = self._ort.run(None, {"images": x})
+            return [torch.from_numpy(o) for o in outs]
+        with torch.inference_mode():
+            return [h.float().cpu() for h in self.model(torch.from_numpy(x).to(self.device))]
+
+    def __call__(self, frames) -> list[np.ndarray]:
+        single = isinstance(frames, np.ndarray) and frames.ndim == 2
+        seq = [frames] if single else list(frames)
+        grey = [as_grey(f) for f in seq]
+        if len({g.shape for g in grey}) > 1:
+            raise ValueError("all frames of one call must have the same size")
+        results = []
+        from .boxes import decode
+
+        for k in range(0, len(grey), self.batch):
+            chunk = pad32(np.stack(grey[k:k + self.batch]))
+            x = to_input(chunk).numpy()
+            h, w = chunk.shape[1:]
+            for d in decode(self._heads(x), self.anchors, (w, h)):
+                d = d[d[:, 4] >= self.conf]
+                results.append(nms(d, self.iou))
+        return results[0:1] if single else results
