@@ -5,7 +5,7 @@
 Darknet's recipe: SGD, momentum 0.9, weight decay 5e-4 on convolution
 weights only, learning rate 1e-3 with a burn-in (lr * (i/burn_in)^4) and
 x0.1 steps at 80 % and 90 % of the run; the loss of ``vision.yolo_loss``.
-Fixed input size: the synthetic tiles are 256 x 256 at the frames' pixel
+Gradients are clipped to norm 10. Fixed input size: the synthetic tiles are 256 x 256 at the frames' pixel
 scale, so the network learns droplets at the size it meets them in
 850x250 / 950x500 frames (letterboxed to 864x256 / 960x512, fully
 convolutional), which multi-scale training would blur; it is also what 2
@@ -87,7 +87,11 @@ def plot_history(history, path):
 
     it = [h["iter"] for h in history["loss"]]
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(it, [h["loss"] for h in history["loss"]], lw=0.8)
+    loss = np.array([h["loss"] for h in history["loss"]])
+    ax.plot(it, loss, lw=0.5, alpha=0.4, label="loss")
+    if len(loss) >= 50:  # running mean over 50 iterations
+        ax.plot(it[49:], np.convolve(loss, np.ones(50) / 50, mode="valid"), lw=1.2, label="mean of 50")
+        ax.legend(loc="lower left", fontsize=7)
     ax.set_xlabel("iteration")
     ax.set_ylabel("loss")
     ax.set_yscale("log")
@@ -96,10 +100,27 @@ def plot_history(history, path):
         ins.plot([h["iter"] for h in history["ap"]], [h["ap50"] for h in history["ap"]], "o-", ms=3)
         ins.set_title("AP@0.5 (validation)", fontsize=8)
         ins.set_ylim(0, 1)
+        ins.set_xlim(0, max(it))
         ins.tick_params(labelsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def ship(checkpoint, out, data_desc: str, extra: dict | None = None) -> pathlib.Path:
+    """Write a checkpoint's model as float16 weights ``out`` (.pt) plus a model card (.json)."""
+    state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    out = pathlib.Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    torch.save({k: v.half() if v.is_floating_point() else v for k, v in state["model"].items()}, out)
+    hist = state["history"]
+    card = {"model": "yolov3-tiny, 1 class (data/models/yolov3-tiny-droplet.cfg)", "data": data_desc,
+            "iterations": state["iter"], "input": "256x256 synthetic tiles at the frames' pixel scale, grey x3",
+            "wall_s": round(hist["ap"][-1]["wall_s"], 1) if hist["ap"] else None,
+            "ap50_validation": hist["ap"][-1]["ap50"] if hist["ap"] else None,
+            "ap50_curve": hist["ap"], "machine": "2-core x86_64 CPU (the development machine)", **(extra or {})}
+    out.with_suffix(".json").write_text(json.dumps(card, indent=1) + "\n")
+    return out
 
 
 def main(argv=None):
@@ -168,6 +189,11 @@ def main(argv=None):
             loss, parts = yolo_loss(model(x), [p[1] for p in pairs], anchors, masks, net_wh)
             opt.zero_grad()
             loss.backward()
+            if not torch.isfinite(loss):
+                raise FloatingPointError(f"loss is {float(loss)} at iteration {i}: lower --lr")
+            # from scratch the first iterations see huge objectness gradients; clipping keeps
+            # SGD on track through the burn-in
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
             opt.step()
             history["loss"].append({"iter": i + 1, "loss": float(loss), **parts})
             bar.set_postfix(loss=f"{float(loss):.2f}", lr=f"{lr:.1e}")
