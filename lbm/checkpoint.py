@@ -11,7 +11,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 
-from .kernels import INLET, OUTLET
+from .kernels import INLET, OUTLET, SOLID
 from .parameters import FluidParameters
 from .solver import ColorGradientSolver
 
@@ -58,7 +58,7 @@ def load_checkpoint(source, group: str = "checkpoint", arch: str = "cpu") -> Col
         if inlet_mask.any():
             inlet = {"mask": inlet_mask, "ux": g["inlet_ux"][()], "uy": g["inlet_uy"][()],
                      "phi": g["inlet_phi"][()]}
-        solver = ColorGradientSolver(flags.shape, params, solid=flags == 1, inlet=inlet,
+        solver = ColorGradientSolver(flags.shape, params, solid=flags == SOLID, inlet=inlet,
                                      outlet=flags == OUTLET, arch=arch,
                                      precision=str(g.attrs.get("precision", "f32")))
         solver._load_populations(g["fR"][()], g["fB"][()], g["ux"][()], g["uy"][()], int(g.attrs["step"]))

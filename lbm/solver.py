@@ -35,8 +35,6 @@ def wall_links(solid: np.ndarray) -> np.ndarray:
     return np.concatenate(rows).astype(np.int32) if rows else np.zeros((0, 6), np.int32)
 
 
-
-
 class ColorGradientSolver:
     """Colour-gradient lattice Boltzmann solver for two immiscible fluids.
 

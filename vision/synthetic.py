@@ -9,7 +9,8 @@ Two named recipes:
   thin dark films, deformed outlines (ellipses with polar harmonics), a
   smooth tanh interface, channel walls (straight or tapered) at a distinct
   grey level, mild noise and contrast changes. Droplet sizes match the
-  frames' pixel scale (diameters 12-50 px).
+  frames' pixel scale (diameters 20-50 px; yolov3-tiny's finest grid has a 16 px stride,
+  so a dense packing of smaller droplets puts several in one cell).
 
 Grey levels imitate the frames (continuous phase ~20, droplets ~230, walls
 ~110, see lbm.render) without importing lbm. Each droplet's label is the
@@ -97,7 +98,7 @@ def paper_image(rng, shape=(450, 1040)):
 def emulsion_image(rng, shape=(256, 256)):
     """Our default recipe (see the module docstring)."""
     h, w = shape
-    size = rng.uniform(12, 50)
+    size = rng.uniform(20, 50)  # the frames: ~30 px (tapered) to ~45 px (simple)
     mode = rng.choice(["sparse", "dense", "train"], p=[0.3, 0.5, 0.2])
     walls = None
     if rng.random() < 0.6:
