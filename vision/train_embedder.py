@@ -32,14 +32,18 @@ def batch_hard_loss(f, labels, margin=0.3):
     return torch.relu(hardest_pos - hardest_neg + margin).mean()
 
 
-def triplet_accuracy(net, seed=12345, n_ids=400):
-    """Fraction of (anchor, positive, negative) triplets with d(a, p) < d(a, n), held-out identities."""
-    rng = np.random.default_rng(seed)
-    crops, labels = triplet_batch(rng, n_ids, views=2)
+def _heldout_features(net, seed, n_ids):
+    """Features of two views each of n_ids held-out synthetic identities: (views 1, views 2)."""
+    crops, _ = triplet_batch(np.random.default_rng(seed), n_ids, views=2)
     net.eval()
     with torch.inference_mode():
         f = net(torch.from_numpy(crops)[:, None]).numpy()
-    a, p = f[0::2], f[1::2]
+    return f[0::2], f[1::2]
+
+
+def triplet_accuracy(net, seed=12345, n_ids=400):
+    """Fraction of (anchor, positive, negative) triplets with d(a, p) < d(a, n), held-out identities."""
+    a, p = _heldout_features(net, seed, n_ids)
     neg = np.roll(p, 1, axis=0)  # another identity's view
     d_ap = 1 - np.sum(a * p, axis=1)
     d_an = 1 - np.sum(a * neg, axis=1)
@@ -48,13 +52,8 @@ def triplet_accuracy(net, seed=12345, n_ids=400):
 
 def rank1_retrieval(net, seed=12345, n_ids=400):
     """Harder: fraction of anchors whose own second view is the nearest of all n_ids candidates."""
-    rng = np.random.default_rng(seed)
-    crops, _ = triplet_batch(rng, n_ids, views=2)
-    net.eval()
-    with torch.inference_mode():
-        f = net(torch.from_numpy(crops)[:, None]).numpy()
-    sims = f[0::2] @ f[1::2].T
-    return float(np.mean(np.argmax(sims, axis=1) == np.arange(n_ids)))
+    a, p = _heldout_features(net, seed, n_ids)
+    return float(np.mean(np.argmax(a @ p.T, axis=1) == np.arange(n_ids)))
 
 
 def main(argv=None):
