@@ -79,7 +79,7 @@ def build(workload, arch):
     import dataclasses
 
     from lbm.parameters import FluidParameters
-    from lbm.scenarios import SimpleChannel, TaperedChannel, _tanh_disks
+    from lbm.scenarios import SimpleChannel, TaperedChannel, tanh_disks
     from lbm.solver import ColorGradientSolver
 
     if workload == "dense":
@@ -97,7 +97,7 @@ def build(workload, arch):
                             inlet={"mask": inlet, "ux": ux, "uy": uy, "phi": sc.inlet_phi(0)})
     if workload == "simple":
         xs = np.arange(60, sc.nx - 30, 90.0)
-        phi = _tanh_disks(sc.shape, [(x, sc.ny / 2) for x in xs], np.full(len(xs), 22.0))
+        phi = tanh_disks(sc.shape, [(x, sc.ny / 2) for x in xs], np.full(len(xs), 22.0))
     else:
         phi = sc.initial_phase()
     return s, phi

@@ -40,7 +40,6 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _simulate(args):
-    import dataclasses
 
     from .scenarios import SCENARIOS
     from .simulate import simulate

@@ -9,7 +9,6 @@ same arch and precision.
 from __future__ import annotations
 
 import h5py
-import numpy as np
 
 from .kernels import INLET, OUTLET, SOLID
 from .parameters import FluidParameters

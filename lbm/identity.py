@@ -68,7 +68,6 @@ class IdentityTracker:
             links = (counts >= self.min_overlap) & (share >= self.min_share)
             links[0, :] = links[:, 0] = False
             n_children = links.sum(axis=1)  # per previous droplet
-            n_parents = links.sum(axis=0)   # per current droplet
             for c in range(1, n_cur + 1):
                 ps = np.flatnonzero(links[:, c])
                 if len(ps) == 0:

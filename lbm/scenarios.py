@@ -16,7 +16,7 @@ import numpy as np
 from .parameters import FluidParameters
 
 
-def _tanh_disks(shape, centres, radii, width=1.5):
+def tanh_disks(shape, centres, radii, width=1.5):
     """Phase field of tanh disks: +1 inside, -1 outside (lu)."""
     ny, nx = shape
     phi = -np.ones(shape)
@@ -203,7 +203,7 @@ class TaperedChannel(_Scenario):
 
     def initial_phase(self) -> np.ndarray:
         c = self.droplet_centres()
-        phi = _tanh_disks(self.shape, c, np.full(len(c), self.droplet_diameter / 2))
+        phi = tanh_disks(self.shape, c, np.full(len(c), self.droplet_diameter / 2))
         phi[self.solid()] = -1.0
         return phi
 

@@ -10,7 +10,7 @@ import numpy as np
 import taichi as ti
 
 from . import backend, kernels
-from .kernels import FLUID, INLET, OUTLET, SOLID
+from .kernels import INLET, OUTLET, SOLID
 from .lattice import CX, CY, OPPOSITE, Q
 from .errors import InstabilityError, ParameterError
 from .parameters import FluidParameters, validate_inlet_velocity

@@ -16,7 +16,6 @@ def test_boxes_frame_bright_droplets():
         img, boxes = make_image("emulsion", np.random.default_rng([0, k]))
         h, w = img.shape
         for x, y, bw, bh in boxes:
-            x0, y0 = int(np.ceil(x)), int(np.ceil(y))
             cx, cy = int(x + bw / 2), int(y + bh / 2)
             if 0 <= cx < w and 0 <= cy < h and bw > 8 and bh > 8:
                 # the box centre of a convex-ish droplet is inside it: brighter than the background
