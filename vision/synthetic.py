@@ -6,8 +6,10 @@ Two named recipes:
   ratio placed at random on a uniformly dark background;
 * ``emulsion`` (default): what our solver frames contain: from a few
   droplets up to dense hexagonal packings whose neighbours are separated by
-  thin dark films, deformed outlines (ellipses with polar harmonics), a
-  smooth tanh interface, channel walls (straight or tapered) at a distinct
+  thin dark films, deformed outlines (ellipses with polar harmonics),
+  squeezed foams (Voronoi cells of a compressed lattice with rounded
+  corners: the polygonal, elongated droplets of a jammed emulsion pushed
+  through a nozzle), a smooth tanh interface, channel walls (straight or tapered) at a distinct
   grey level, mild noise and contrast changes. Droplet sizes match the
   frames' pixel scale (diameters 20-50 px; yolov3-tiny's finest grid has a 16 px stride,
   so a dense packing of smaller droplets puts several in one cell).
@@ -47,8 +49,11 @@ def _droplet_phi(d: Droplet, xx, yy, width):
     return -np.tanh((rho - 1) * np.sqrt(d.a * d.b) / width)
 
 
-def render(droplets, shape, rng, width=1.5, walls=None, levels=(20, 230, 110), noise=2.0):
-    """uint8 image and (N, 4) boxes (x, y, w, h, px, edges at pixel borders) of visible droplets."""
+def render(droplets, shape, rng, width=1.5, walls=None, levels=(20, 230, 110), noise=2.0, patches=()):
+    """uint8 image and (N, 4) boxes (x, y, w, h, px, edges at pixel borders) of visible droplets.
+
+    ``patches``: extra droplets given as (x0, y0, phi) phase-field patches placed at column x0, row y0.
+    """
     h, w = shape
     bg, fg, wall = levels
     img = np.full(shape, float(bg))
@@ -70,6 +75,22 @@ def render(droplets, shape, rng, width=1.5, walls=None, levels=(20, 230, 110), n
         np.maximum(patch, bg + (fg - bg) * (phi + 1) / 2, out=patch)
         ys, xs = np.nonzero(inside)
         boxes.append((x0 + xs.min() - 0.5, y0 + ys.min() - 0.5, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1))
+    for x0, y0, phi in patches:
+        ph, pw = phi.shape
+        x1, y1 = min(w, x0 + pw), min(h, y0 + ph)
+        xa, ya = max(0, x0), max(0, y0)
+        if xa >= x1 or ya >= y1:
+            continue
+        phi = phi[ya - y0:y1 - y0, xa - x0:x1 - x0]
+        if walls is not None:
+            phi = np.where(walls[ya:y1, xa:x1], -1.0, phi)
+        inside = phi > 0
+        if inside.sum() < 12:
+            continue
+        patch = img[ya:y1, xa:x1]
+        np.maximum(patch, bg + (fg - bg) * (phi + 1) / 2, out=patch)
+        ys, xs = np.nonzero(inside)
+        boxes.append((xa + xs.min() - 0.5, ya + ys.min() - 0.5, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1))
     if walls is not None:
         img[walls] = wall
     img += rng.normal(0, noise, shape)
@@ -99,7 +120,9 @@ def emulsion_image(rng, shape=(256, 256)):
     """Our default recipe (see the module docstring)."""
     h, w = shape
     size = rng.uniform(20, 50)  # the frames: ~30 px (tapered) to ~45 px (simple)
-    mode = rng.choice(["sparse", "dense", "train"], p=[0.3, 0.5, 0.2])
+    mode = rng.choice(["sparse", "dense", "train", "foam"], p=[0.25, 0.3, 0.15, 0.3])
+    if mode == "foam":
+        return foam_image(rng, shape)
     walls = None
     if rng.random() < 0.6:
         yy, xx = np.mgrid[0:h, 0:w]
@@ -134,6 +157,61 @@ def emulsion_image(rng, shape=(256, 256)):
     levels = (bg, rng.uniform(170, 250), rng.uniform(80, 140))
     return render(drops, shape, rng, width=rng.uniform(0.8, 2.2), walls=walls, levels=levels,
                   noise=rng.uniform(0.5, 4))
+
+
+def foam_patches(rng, shape, pitch, squeeze, gap, width, corner=2.0, fill=1.05):
+    """Droplets of a squeezed foam: phase-field patches (x0, y0, phi) of Voronoi cells.
+
+    Seeds on a hexagonal lattice of spacing ``pitch`` (px) compressed by ``squeeze``
+    along x (stretched by 1/squeeze along y, area kept), jittered. Each cell's
+    signed distance (px) is the smooth minimum (softness ``corner`` px, which
+    rounds the corners like Plateau borders) of its distances to the
+    perpendicular bisectors with its neighbours, less half the film
+    ``gap``, capped by the squeezed circle of radius ``fill * pitch / 2`` (a
+    loose packing gives round droplets, a tight one polygons); phi = tanh(d / width).
+    """
+    h, w = shape
+    sx, sy = pitch * squeeze, pitch * 0.866 / squeeze
+    seeds = np.array([(sx * (i + 0.5 * (j % 2)), sy * j)
+                      for j in np.arange(-1, h / sy + 2) for i in np.arange(-1, w / sx + 2)])
+    seeds += rng.normal(0, 0.06 * min(sx, sy), seeds.shape)
+    radius = fill * pitch / 2 * rng.uniform(0.95, 1.05, len(seeds))
+    out = []
+    for p, r in zip(seeds, radius):
+        rx, ry = r * squeeze, r / squeeze  # the cap's semi-axes (px)
+        x0, y0 = int(np.floor(p[0] - rx - 3)), int(np.floor(p[1] - ry - 3))
+        if x0 > w or y0 > h or p[0] + rx + 3 < 0 or p[1] + ry + 3 < 0:
+            continue
+        yy, xx = np.mgrid[y0:int(p[1] + ry) + 5, x0:int(p[0] + rx) + 5].astype(float)
+        dx, dy = xx - p[0], yy - p[1]
+        d2 = ((seeds - p) ** 2).sum(1)
+        dist = [(r - np.hypot(dx / rx, dy / ry) * r) * min(squeeze, 1 / squeeze) + gap / 2]
+        for q in seeds[(d2 > 0) & (d2 < (1.3 * max(sx, sy)) ** 2)]:  # distance to the p|q bisector, + on p's side
+            e = q - p
+            le = np.hypot(*e)
+            dist.append(le / 2 - (dx * e[0] + dy * e[1]) / le)
+        smooth = -corner * np.log(np.exp(-np.stack(dist) / corner).sum(0))
+        out.append((x0, y0, np.tanh((smooth - gap / 2) / width)))
+    return out
+
+
+def foam_image(rng, shape=(256, 256)):
+    """A squeezed, jammed emulsion: polygonal and elongated droplets separated by thin films."""
+    pitch = rng.uniform(20, 50)
+    squeeze = rng.choice([1.0, rng.uniform(0.35, 0.9), 1 / rng.uniform(0.5, 0.9)])
+    width = rng.uniform(0.8, 2.0)
+    patches = foam_patches(rng, shape, pitch, squeeze, rng.uniform(1.5, 4.5), width, rng.uniform(1.0, 3.0),
+                           fill=rng.uniform(0.9, 1.2))
+    bg = rng.uniform(5, 45)
+    levels = (bg, rng.uniform(170, 250), rng.uniform(80, 140))
+    walls = None
+    if rng.random() < 0.5:  # a nozzle wall, straight or converging, at the top or bottom
+        h, w = shape
+        yy, xx = np.mgrid[0:h, 0:w]
+        edge = rng.uniform(0.1, 0.4) * h + rng.uniform(-0.5, 0.5) * (xx - w / 2)
+        walls = (yy < edge) if rng.random() < 0.5 else (yy > h - edge)
+    return render([], shape, rng, width=width, walls=walls, levels=levels, noise=rng.uniform(0.5, 4),
+                  patches=patches)
 
 
 def make_image(recipe: str, rng):

@@ -9,7 +9,9 @@ Gradients are clipped to norm 10. Fixed input size: the synthetic tiles are 256 
 scale, so the network learns droplets at the size it meets them in
 850x250 / 950x500 frames (letterboxed to 864x256 / 960x512, fully
 convolutional), which multi-scale training would blur; it is also what 2
-CPU cores can afford. Random flips and 90-degree turns augment.
+CPU cores can afford. Larger images (the paper recipe's 1040x450) are
+randomly cropped to the input size, so both recipes train at the same cost.
+Random flips and 90-degree turns augment.
 Checkpoints (``last.pt``: model, optimiser, iteration, history) every
 ``--checkpoint-every`` iterations; AP@0.5 on the validation split every
 ``--eval-every``; ``training.png`` shows the loss with the AP curve inset.
@@ -63,13 +65,40 @@ def _augment(img, boxes, rng):
     return np.ascontiguousarray(img), b
 
 
+def random_crop(img, boxes, size, rng, keep=0.4):
+    """A random ``size`` x ``size`` window of a larger image; boxes (normalised cxcywh) clipped to it.
+
+    A droplet cut by the window stays labelled (its clipped box) while at least
+    ``keep`` of its box area is inside, as Darknet's jitter crops do.
+    """
+    h, w = img.shape
+    if (h, w) == (size, size):
+        return img, boxes
+    y0, x0 = rng.integers(0, max(h - size, 0) + 1), rng.integers(0, max(w - size, 0) + 1)
+    b = np.asarray(boxes, float).reshape(-1, 4) * [w, h, w, h]
+    xa, ya = np.clip(b[:, 0] - b[:, 2] / 2 - x0, 0, size), np.clip(b[:, 1] - b[:, 3] / 2 - y0, 0, size)
+    xb, yb = np.clip(b[:, 0] + b[:, 2] / 2 - x0, 0, size), np.clip(b[:, 1] + b[:, 3] / 2 - y0, 0, size)
+    ok = ((xb - xa) * (yb - ya) >= keep * b[:, 2] * b[:, 3]) & (xb - xa > 2) & (yb - ya > 2)
+    out = np.stack([(xa + xb) / 2, (ya + yb) / 2, xb - xa, yb - ya], 1)[ok] / size
+    return pad_to(img[y0:y0 + size, x0:x0 + size], size, size), out
+
+
+def pad_to(img, h, w):
+    """Pad a grey image right/bottom (edge pixels) to h x w."""
+    return np.pad(img, ((0, h - img.shape[0]), (0, w - img.shape[1])), mode="edge")
+
+
 def evaluate_ap(model, images, boxes, anchors_per_head, batch=16, conf=0.005):
-    """AP@0.5 of ``model`` on equally sized uint8 images with normalised cxcywh boxes."""
+    """AP@0.5 of ``model`` on equally sized uint8 images with normalised cxcywh boxes.
+
+    Images are padded right/bottom to multiples of 32 (boxes keep their pixel positions).
+    """
     model.eval()
     dets, truths = [], []
     with torch.inference_mode():
         for k in range(0, len(images), batch):
-            imgs = np.stack(images[k:k + batch])
+            h0, w0 = images[k].shape
+            imgs = np.stack([pad_to(im, -(-h0 // 32) * 32, -(-w0 // 32) * 32) for im in images[k:k + batch]])
             h, w = imgs.shape[1:]
             dets += postprocess(model(to_input(imgs)), anchors_per_head, (w, h), conf, 0.45)
     for b, img in zip(boxes, images):
@@ -134,10 +163,14 @@ def main(argv=None):
     ap.add_argument("--burn-in", type=int, default=200)
     ap.add_argument("--eval-every", type=int, default=200)
     ap.add_argument("--checkpoint-every", type=int, default=50)
+    ap.add_argument("--input", type=int, default=256,
+                    help="square training input (px, multiple of 32); larger images are randomly cropped to it")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     ap.add_argument("--resume", action="store_true")
     args = ap.parse_args(argv)
+    if args.input % 32:
+        ap.error("--input must be a multiple of 32")
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(args.seed)
@@ -163,7 +196,7 @@ def main(argv=None):
         opt.load_state_dict(state["opt"])
         start, history = state["iter"], state["history"]
     rng = np.random.default_rng([args.seed, start])
-    net_wh = (images[0].shape[1], images[0].shape[0])
+    net_wh = (args.input, args.input)
     t0 = time.perf_counter()
     bar = tqdm(range(start, args.iters), initial=start, total=args.iters, desc="yolo", mininterval=2.0)
 
@@ -183,7 +216,7 @@ def main(argv=None):
             for g in opt.param_groups:
                 g["lr"] = lr
             idx = rng.integers(0, len(images), args.batch)
-            pairs = [_augment(images[k], boxes[k], rng) for k in idx]
+            pairs = [_augment(*random_crop(images[k], boxes[k], args.input, rng), rng) for k in idx]
             x = to_input(np.stack([p[0] for p in pairs])).to(args.device)
             model.train()
             loss, parts = yolo_loss(model(x), [p[1] for p in pairs], anchors, masks, net_wh)
