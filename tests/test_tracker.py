@@ -154,3 +154,14 @@ def test_mot_and_csv_outputs(tmp_path):
     lines = (tmp_path / "t.csv").read_text().splitlines()
     assert lines[0] == "frame,track_id,x,y,w,h,cx,cy" and lines[1].startswith("0,1,10.00,20.00")
     assert lines[1].endswith("12.500,23.000")
+
+
+def test_tracks_name_the_detection_they_were_associated_with():
+    tracker = Tracker(n_init=1)
+    for k in range(5):
+        boxes = np.array([[200.0 - 3 * k, 50, 20, 20], [10.0 + 5 * k, 10, 20, 20]])
+        live = tracker.step(boxes[::-1] if k % 2 else boxes)
+        for t in live:
+            d = (boxes[::-1] if k % 2 else boxes)[t.detection]
+            assert abs(d[0] - t.box[0]) < 3  # the same droplet as the filtered box
+    assert {t.detection for t in tracker.tracks} == {0, 1}

@@ -120,5 +120,8 @@ class Detector:
             h, w = chunk.shape[1:]
             for d in decode(self._heads(x), self.anchors, (w, h)):
                 d = d[d[:, 4] >= self.conf]
+                # the network works in Darknet's convention (pixel k spans [k, k+1]); frames have
+                # pixel centres at integer coordinates (see vision.synthetic.yolo_labels)
+                d[:, :2] -= 0.5
                 results.append(nms(d, self.iou))
         return results[0:1] if single else results

@@ -34,6 +34,8 @@ class Track:
         Frames since the last associated detection (0 = updated this frame).
     velocity : ndarray (2,)
         Filtered centre velocity (px/frame).
+    detection : int
+        Index of the detection associated in the last update (-1 if none).
     """
 
     track_id: int
@@ -43,6 +45,7 @@ class Track:
     hits: int
     time_since_update: int
     velocity: np.ndarray
+    detection: int = -1
 
     def is_confirmed(self) -> bool:
         return self.state == TrackState.CONFIRMED

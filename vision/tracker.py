@@ -61,6 +61,7 @@ class Tracker:
         self.hits = np.zeros(0, int)
         self.age = np.zeros(0, int)
         self.tsu = np.zeros(0, int)
+        self.det = np.zeros(0, int)  # index of the detection each track got this frame, -1 if none
         self._features: dict[int, list] = {}  # features not yet handed to the metric, per track id
 
     # ------------------------------------------------------------------ API
@@ -80,7 +81,9 @@ class Tracker:
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         z = xywh_to_xyah(boxes)
         matches, unmatched_tracks, unmatched_dets = self._match(z, boxes, features)
+        self.det = np.full(len(self.ids), -1)
         if len(matches):
+            self.det[matches[:, 0]] = matches[:, 1]
             t, d = matches[:, 0], matches[:, 1]
             self.mean[t], self.cov[t] = self.kf.update(self.mean[t], self.cov[t], z[d])
             self.hits[t] += 1
@@ -96,11 +99,12 @@ class Tracker:
             for t, d in matches:
                 self._features.setdefault(int(self.ids[t]), []).append(features[d])
         new_ids = self._initiate(z[unmatched_dets])
+        self.det = np.concatenate([self.det, np.asarray(unmatched_dets, int)])
         if features is not None:
             for i, d in zip(new_ids, unmatched_dets):
                 self._features[int(i)] = [features[d]]
         alive = self.state != TrackState.DELETED
-        for name in ("mean", "cov", "ids", "state", "hits", "age", "tsu"):
+        for name in ("mean", "cov", "ids", "state", "hits", "age", "tsu", "det"):
             setattr(self, name, getattr(self, name)[alive])
         if features is not None:
             # as the reference: features reach the metric once their track is confirmed
@@ -123,7 +127,8 @@ class Tracker:
         """All live tracks (tentative and confirmed) as read-only views."""
         boxes = xyah_to_xywh(self.mean) if len(self.ids) else np.zeros((0, 4))
         return [Track(int(i), boxes[k], TrackState(int(self.state[k])), int(self.age[k]), int(self.hits[k]),
-                      int(self.tsu[k]), self.mean[k, 4:6].copy()) for k, i in enumerate(self.ids)]
+                      int(self.tsu[k]), self.mean[k, 4:6].copy(), int(self.det[k]))
+                for k, i in enumerate(self.ids)]
 
     # ------------------------------------------------------------- internals
     def _initiate(self, z: np.ndarray) -> np.ndarray:

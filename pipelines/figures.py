@@ -1,0 +1,88 @@
+"""Figures of the report (PNG, matplotlib with the Agg backend)."""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def id_colour(track_id: int):
+    """A stable colour per id (RGB floats in [0, 1])."""
+    return plt.get_cmap("tab20")(int(track_id) * 7 % 20)[:3]
+
+
+def _frame_axes(ax, frame):
+    ax.imshow(frame, cmap="gray", vmin=0, vmax=255, interpolation="nearest")
+    ax.set_xlim(-0.5, frame.shape[1] - 0.5)
+    ax.set_ylim(frame.shape[0] - 0.5, -0.5)
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def snapshot(frame, rows, path, title=""):
+    """One frame with its tracked boxes and ids (rows: frame, id, x, y, w, h, ...)."""
+    h, w = frame.shape
+    fig, ax = plt.subplots(figsize=(9, 9 * h / w + 0.4))
+    _frame_axes(ax, frame)
+    for r in rows:
+        c = id_colour(r[1])
+        ax.add_patch(plt.Rectangle((r[2], r[3]), r[4], r[5], fill=False, ec=c, lw=1.2))
+        ax.text(r[2], r[3] - 1, str(int(r[1])), color=c, fontsize=6, va="bottom")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def trajectories(background, tracks, truth_rows, path):
+    """Trajectories of box centres coloured by id: tracker (left/top) beside the ground truth.
+
+    tracks: rows (frame, id, x, y, w, h, ...); truth_rows: (frame, id, cx, cy).
+    """
+    h, w = background.shape
+    wide = w / h > 2
+    fig, axes = plt.subplots(2 if wide else 1, 1 if wide else 2, figsize=(9, 2 * 4.5 * h / w + 0.8) if wide
+                             else (12, 6 * h / w + 0.6))
+    panels = ((axes[0], "tracker (DeepSORT on YOLO detections)", tracks[:, 1], tracks[:, 0],
+               tracks[:, 2] + tracks[:, 4] / 2, tracks[:, 3] + tracks[:, 5] / 2),
+              (axes[1], "ground truth (solver's phase field)", truth_rows[:, 1], truth_rows[:, 0],
+               truth_rows[:, 2], truth_rows[:, 3]))
+    for ax, title, ids, fr, x, y in panels:
+        _frame_axes(ax, (background * 0.35).astype(np.uint8))
+        for i in np.unique(ids):
+            sel = ids == i
+            o = np.argsort(fr[sel])
+            ax.plot(x[sel][o], y[sel][o], "-", lw=0.9, color=id_colour(i))
+        ax.set_title(f"{title}: {len(np.unique(ids))} ids", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def counts(n_truth, n_detected, n_tracked, path):
+    fig, ax = plt.subplots(figsize=(7, 3))
+    f = np.arange(len(n_truth))
+    ax.plot(f, n_truth, "k-", lw=1.5, label="ground truth")
+    ax.plot(f, n_detected, "-", lw=1, label="detected")
+    ax.plot(f, n_tracked, "--", lw=1, label="tracked (confirmed)")
+    ax.set_xlabel("frame")
+    ax.set_ylabel("droplets")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def centroid_histogram(errors, target, path):
+    fig, ax = plt.subplots(figsize=(5, 3))
+    if len(errors):
+        ax.hist(errors, bins=np.linspace(0, max(errors.max(), target * 1.5), 40), color="C0")
+    ax.axvline(target, color="C3", ls="--", lw=1, label=f"target RMSE {target:g} px")
+    ax.set_xlabel("|track box centre - exact centroid| (px)")
+    ax.set_ylabel("matches")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,38 @@
+"""The solver's exact ground truth, read from a frames file, in the pipelines' row formats.
+
+Rows are ``(frame, id, x, y, w, h)`` with 0-based frames and (x, y, w, h)
+the bounding box of phi > 0 in px (edges on pixel borders), plus the
+mass-weighted centroid (cx, cy) for the physics checks.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def read_truth(h5) -> tuple[np.ndarray, np.ndarray]:
+    """(truth table, events table) of an open frames file; empty tables if it has none."""
+    if "truth" not in h5:
+        raise ValueError(f"{h5.filename}: no /truth table (a frames file without ground truth)")
+    truth = h5["truth"][()]
+    events = h5["events"][()] if "events" in h5 else np.zeros(0, [("frame", "i4"), ("kind", "S8"),
+                                                                    ("droplet_id", "i4"), ("other_ids", "S64")])
+    return truth, events
+
+
+def gt_rows(truth: np.ndarray) -> np.ndarray:
+    """(N, 6) float rows (frame, droplet_id, x, y, w, h)."""
+    return np.stack([truth["frame"], truth["droplet_id"], truth["x"], truth["y"], truth["w"], truth["h"]],
+                    1).astype(float).reshape(-1, 6)
+
+
+def write_gt(path, truth: np.ndarray) -> None:
+    """MOTChallenge ground truth: frame,id,x,y,w,h,1,1,1 with 1-based frames."""
+    with open(path, "w") as f:
+        for fr, i, x, y, w, h in gt_rows(truth)[np.lexsort((truth["droplet_id"], truth["frame"]))]:
+            f.write(f"{int(fr) + 1},{int(i)},{x:.2f},{y:.2f},{w:.2f},{h:.2f},1,1,1\n")
+
+
+def per_frame_boxes(truth: np.ndarray, n_frames: int) -> list[np.ndarray]:
+    """Ground-truth boxes (n, 4) of each frame."""
+    rows = gt_rows(truth)
+    return [rows[rows[:, 0] == k, 2:6] for k in range(n_frames)]

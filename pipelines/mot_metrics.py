@@ -1,0 +1,62 @@
+"""Tracking scores (HOTA, CLEAR MOT, identity) with TrackEval's metric classes.
+
+TrackEval (PyPI ``trackeval``, a maintained fork of the MOTChallenge code)
+computes the metrics; this module only turns our rows into its per-sequence
+input: per frame the ground-truth and tracker ids (relabelled 0..n-1) and
+their box IoU matrix. HOTA is averaged over IoU thresholds 0.05..0.95 as
+TrackEval does; CLEAR (MOTA, MOTP, ID switches, fragmentations, MT/PT/ML)
+and IDF1 use IoU >= 0.5.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU matrix between (N, 4) and (M, 4) boxes in (x, y, w, h)."""
+    a = np.asarray(a, float).reshape(-1, 4)
+    b = np.asarray(b, float).reshape(-1, 4)
+    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
+    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
+    x1 = np.minimum((a[:, 0] + a[:, 2])[:, None], (b[:, 0] + b[:, 2])[None])
+    y1 = np.minimum((a[:, 1] + a[:, 3])[:, None], (b[:, 1] + b[:, 3])[None])
+    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
+    union = (a[:, 2] * a[:, 3])[:, None] + (b[:, 2] * b[:, 3])[None] - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
+def sequence_data(gt: np.ndarray, tracks: np.ndarray, n_frames: int) -> dict:
+    """TrackEval's per-sequence dict from rows (frame, id, x, y, w, h), 0-based frames."""
+    gt = np.asarray(gt, float).reshape(-1, 6)
+    tracks = np.asarray(tracks, float).reshape(-1, 6)
+    gt_map = {v: k for k, v in enumerate(np.unique(gt[:, 1]).tolist())}
+    tr_map = {v: k for k, v in enumerate(np.unique(tracks[:, 1]).tolist())}
+    data = {"num_timesteps": n_frames, "num_gt_ids": len(gt_map), "num_tracker_ids": len(tr_map),
+            "num_gt_dets": len(gt), "num_tracker_dets": len(tracks),
+            "gt_ids": [], "tracker_ids": [], "similarity_scores": []}
+    for f in range(n_frames):
+        g, t = gt[gt[:, 0] == f], tracks[tracks[:, 0] == f]
+        data["gt_ids"].append(np.array([gt_map[i] for i in g[:, 1].tolist()], int))
+        data["tracker_ids"].append(np.array([tr_map[i] for i in t[:, 1].tolist()], int))
+        data["similarity_scores"].append(box_iou(g[:, 2:6], t[:, 2:6]))
+    return data
+
+
+def tracking_metrics(gt, tracks, n_frames: int) -> dict:
+    """HOTA, DetA, AssA, LocA, MOTA, MOTP, IDF1, IDSW, Frag, MT, PT, ML and counts, as plain floats/ints.
+
+    gt, tracks: rows (frame, id, x, y, w, h) with 0-based frames; boxes in px.
+    """
+    from trackeval.metrics import CLEAR, HOTA, Identity
+
+    data = sequence_data(gt, tracks, n_frames)
+    hota = HOTA().eval_sequence(data)
+    clear = CLEAR({"THRESHOLD": 0.5, "PRINT_CONFIG": False}).eval_sequence(data)
+    ident = Identity({"THRESHOLD": 0.5, "PRINT_CONFIG": False}).eval_sequence(data)
+    out = {k: float(np.mean(hota[k])) for k in ("HOTA", "DetA", "AssA", "LocA")}
+    out.update({k: float(clear[k]) for k in ("MOTA", "MOTP", "MODA")})
+    out.update({k: int(clear[k]) for k in ("IDSW", "Frag", "MT", "PT", "ML", "CLR_TP", "CLR_FN", "CLR_FP")})
+    out.update({"IDF1": float(ident["IDF1"]), "IDP": float(ident["IDP"]), "IDR": float(ident["IDR"]),
+                "gt_ids": data["num_gt_ids"], "tracker_ids": data["num_tracker_ids"],
+                "gt_dets": data["num_gt_dets"], "tracker_dets": data["num_tracker_dets"]})
+    return out

@@ -1,0 +1,112 @@
+"""report.html: one self-contained page (figures embedded as base64 PNG) from metrics.json's content."""
+from __future__ import annotations
+
+import base64
+import html
+import json
+import pathlib
+
+# The paper's Table 1 (Durve et al.): detect+track frames per second
+PAPER_FPS = {"simple_channel": {"1x Intel i3-2328M": 1.61, "16x Intel Xeon Platinum 8176": 8.14,
+                                "NVIDIA RTX 2060 Super": 400.0},
+             "tapered_channel": {"1x Intel i3-2328M": 0.69, "16x Intel Xeon Platinum 8176": 5.10,
+                                 "NVIDIA RTX 2060 Super": 370.0}}
+
+STYLE = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222;line-height:1.4}
+table{border-collapse:collapse;margin:0.6em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}
+th{background:#eee}td:first-child,th:first-child{text-align:left}.pass{color:#0a6b0a;font-weight:bold}
+.fail{color:#b00;font-weight:bold}img{max-width:100%;border:1px solid #ddd}code{background:#f4f4f4}
+.note{background:#fff8e0;border-left:4px solid #e0b000;padding:0.4em 0.8em}"""
+
+
+def _img(path) -> str:
+    data = base64.b64encode(pathlib.Path(path).read_bytes()).decode()
+    return f'<img src="data:image/png;base64,{data}" alt="{html.escape(pathlib.Path(path).stem)}">'
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "n/a"
+    if isinstance(v, float):
+        return f"{v:.4g}" if abs(v) < 1000 else f"{v:.0f}"
+    return html.escape(str(v))
+
+
+def _table(header, rows) -> str:
+    out = ["<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>"]
+    for r in rows:
+        out.append("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>")
+    return "\n".join(out) + "</table>"
+
+
+def _verdict(ok) -> str:
+    if ok is None:
+        return "n/a"
+    return '<span class="pass">pass</span>' if ok else '<span class="fail">MISSED</span>'
+
+
+def write_report(path, m: dict, figures: dict) -> pathlib.Path:
+    """Write report.html from the metrics dict ``m`` and figure paths {name: png}."""
+    name = m["scenario"]
+    t, ph, det = m["tracking"], m["physics"], m["detection"]
+    s = [f"<!doctype html><html><head><meta charset='utf-8'><title>lbtrack: {html.escape(name)}</title>"
+         f"<style>{STYLE}</style></head><body>",
+         f"<h1>lbtrack validation report: {html.escape(name.replace('_', ' '))}</h1>",
+         f"<p>{m['frames']} frames of {m['shape'][1]} x {m['shape'][0]} px, simulated by the colour-gradient "
+         f"lattice Boltzmann solver (arch {html.escape(str(m['arch']['lbm']))}); droplets detected by YOLOv3-tiny "
+         f"trained on synthetic images only ({html.escape(m['arch']['detector'])}), linked by DeepSORT with the "
+         "droplet appearance embedder; everything scored against the solver's exact phase-field droplets. "
+         f"Machine: {html.escape(m['machine'])}. Generated {html.escape(m['created'])}.</p>"]
+    missed = [k for k, v in m["pass"].items() if v is False]
+    if missed:
+        s.append(f"<p class='note'>Targets missed: {', '.join(html.escape(k) for k in missed)}. "
+                 "The figures below are what was measured.</p>")
+    s.append("<h2>Scenario</h2>")
+    s.append(_table(["parameter", "value"], [(html.escape(k), _fmt(v)) for k, v in m["scenario_config"].items()]))
+    s.append("<h2>Snapshot</h2>" + _img(figures["snapshot"]))
+    s.append("<h2>Trajectories</h2><p>Box centres of each track (top or left) and exact centroids of each "
+             "droplet (bottom or right), coloured by id.</p>" + _img(figures["trajectories"]))
+    if (pathlib.Path(path).parent / "video.mp4").exists():
+        s.append("<p>Video: <a href='video.mp4'>video.mp4</a> (boxes, ids, trailing trajectories).</p>"
+                 "<video src='video.mp4' controls muted style='max-width:100%'></video>")
+    s.append("<h2>Counts per frame</h2>" + _img(figures["counts"]))
+    s.append("<h2>Metrics</h2>")
+    rows = []
+    for key, value, target, sense in m["target_table"]:
+        ok = m["pass"].get(key)
+        rows.append((html.escape(key), _fmt(value), "" if target is None else f"{sense} {target:g}", _verdict(ok)))
+    s.append(_table(["metric", "measured", "target", ""], rows))
+    s.append(_table(["more", "value"], [
+        ("DetA / AssA / LocA", f"{_fmt(t['DetA'])} / {_fmt(t['AssA'])} / {_fmt(t['LocA'])}"),
+        ("MOTP (IoU)", _fmt(t["MOTP"])), ("ID switches", _fmt(t["IDSW"])), ("fragmentations", _fmt(t["Frag"])),
+        ("mostly tracked / partly / mostly lost", f"{t['MT']} / {t['PT']} / {t['ML']}"),
+        ("ground-truth droplets / track ids", f"{t['gt_ids']} / {t['tracker_ids']}"),
+        ("TP / FN / FP (CLEAR)", f"{t['CLR_TP']} / {t['CLR_FN']} / {t['CLR_FP']}"),
+        ("detection AP@0.5", _fmt(det["ap50"])),
+        ("centroid error median / max (px)", f"{_fmt(ph['centroid_median_px'])} / {_fmt(ph['centroid_max_px'])}"),
+        ("velocity error RMSE (px/frame; relative to mean speed)",
+         f"{_fmt(ph['velocity_rmse_px_per_frame'])} ({_fmt(ph['velocity_relative_rmse'])})"),
+        ("break-ups: children with a new track / parent's track / unmatched",
+         f"{ph['breakup']['new_track']} / {ph['breakup']['parent_track']} / {ph['breakup']['unmatched']} "
+         f"of {ph['breakup']['children']} ({ph['breakup']['breakups']} break-ups)")]))
+    s.append("<h3>Centroid error</h3>" + _img(figures["centroid_errors"]))
+    if m.get("ablations"):
+        s.append("<h2>Ablations (same frames)</h2>")
+        s.append(_table(["variant", "AP@0.5", "MOTA", "IDF1", "HOTA", "ID switches", "centroid RMSE (px)"],
+                        [(html.escape(k), _fmt(a.get("ap50")), _fmt(a["MOTA"]), _fmt(a["IDF1"]), _fmt(a["HOTA"]),
+                          _fmt(a["IDSW"]), _fmt(a.get("centroid_rmse_px"))) for k, a in m["ablations"].items()]))
+    sp = m["speed"]
+    s.append("<h2>Speed</h2><p>Detection and tracking measured on this run's frames read from disk "
+             "(detector forward passes and post-processing; tracker including the embedder).</p>")
+    rows = [(f"this run: {html.escape(m['machine'])}", _fmt(sp["detect_fps"]), _fmt(sp["track_fps"]),
+             _fmt(sp["detect_track_fps"]), _fmt(sp.get("lbm_mlups")))]
+    rows += [(f"paper: {html.escape(k)}", "", "", _fmt(v), "") for k, v in PAPER_FPS.get(name, {}).items()]
+    s.append(_table(["machine", "detect fps", "track fps", "detect+track fps", "LBM MLUPS"], rows))
+    s.append("<p>All numbers are in <code>metrics.json</code> beside this page.</p></body></html>")
+    path = pathlib.Path(path)
+    path.write_text("\n".join(s))
+    return path
+
+
+def write_metrics(path, m: dict) -> None:
+    pathlib.Path(path).write_text(json.dumps(m, indent=1, default=float) + "\n")

@@ -1,0 +1,5 @@
+"""``python -m pipelines.simple_channel``: the simple channel end to end (see pipelines.run; ``--help`` for the options)."""
+from .run import main
+
+if __name__ == "__main__":
+    raise SystemExit(main("simple_channel"))

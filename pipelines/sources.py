@@ -1,0 +1,141 @@
+"""Frame sources: a frames file, a folder of images or a video, read as grey uint8 (ny, nx) frames.
+
+``open_source(path)`` picks the reader from what ``path`` is and raises
+ValueError with one clear line when it cannot be read.
+"""
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v")
+
+
+def to_grey(image: np.ndarray) -> np.ndarray:
+    """(H, W), (H, W, 3) or (H, W, 4) image of any integer or float dtype -> uint8 grey (H, W)."""
+    a = np.asarray(image)
+    if a.ndim == 3 and a.shape[2] in (3, 4):
+        a = a[..., :3].astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)
+    elif a.ndim != 2:
+        raise ValueError(f"frame of shape {a.shape}: expected a grey or RGB image")
+    if a.dtype == np.uint8:
+        return a
+    if np.issubdtype(a.dtype, np.floating) and a.max(initial=0) <= 1.0:
+        a = a * 255.0
+    elif a.dtype == np.uint16:
+        a = a / 257.0
+    return np.clip(np.round(a), 0, 255).astype(np.uint8)
+
+
+class FramesFileSource:
+    """Frames of an HDF5 frames file (``/frames``, optionally ``/truth``)."""
+
+    kind = "frames file"
+
+    def __init__(self, path):
+        from lbm.framefile import read_frames_file
+
+        self.path = pathlib.Path(path)
+        self.h5 = read_frames_file(self.path)
+        self.frames = self.h5["frames"]
+        if self.frames.ndim != 3 or self.frames.shape[0] == 0:
+            self.h5.close()
+            raise ValueError(f"{path}: /frames must be a non-empty (T, ny, nx) array")
+
+    def __len__(self):
+        return self.frames.shape[0]
+
+    @property
+    def shape(self):
+        return tuple(self.frames.shape[1:])
+
+    def __iter__(self):
+        for k in range(0, len(self), 32):  # read in slabs: one HDF5 call per 32 frames
+            yield from (to_grey(f) for f in self.frames[k:k + 32])
+
+    def close(self):
+        self.h5.close()
+
+
+class ImageFolderSource:
+    """Images of a folder in name order (all of one size)."""
+
+    kind = "image folder"
+
+    def __init__(self, path):
+        self.path = pathlib.Path(path)
+        self.files = sorted(p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        if not self.files:
+            raise ValueError(f"{path}: no images ({', '.join(IMAGE_SUFFIXES)}) in this folder")
+        self.shape = self._read(self.files[0]).shape
+
+    def _read(self, p):
+        from PIL import Image, UnidentifiedImageError
+
+        try:
+            return to_grey(np.asarray(Image.open(p)))
+        except (UnidentifiedImageError, OSError):
+            raise ValueError(f"{p}: not a readable image") from None
+
+    def __len__(self):
+        return len(self.files)
+
+    def __iter__(self):
+        for p in self.files:
+            img = self._read(p)
+            if img.shape != self.shape:
+                raise ValueError(f"{p}: size {img.shape} differs from the first image's {self.shape}")
+            yield img
+
+    def close(self):
+        pass
+
+
+class VideoSource:
+    """Frames of a video file decoded with OpenCV."""
+
+    kind = "video"
+
+    def __init__(self, path):
+        import cv2
+
+        self.path = pathlib.Path(path)
+        self.cap = cv2.VideoCapture(str(self.path))
+        ok, first = self.cap.read() if self.cap.isOpened() else (False, None)
+        if not ok:
+            raise ValueError(f"{path}: video cannot be decoded")
+        self.shape = first.shape[:2]
+        self.n = int(self.cap.get(cv2.CAP_PROP_FRAME_COUNT)) or 0
+        self.cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+
+    def __len__(self):
+        return self.n
+
+    def __iter__(self):
+        import cv2
+
+        self.cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+        while True:
+            ok, frame = self.cap.read()
+            if not ok:
+                return
+            yield to_grey(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+
+    def close(self):
+        self.cap.release()
+
+
+def open_source(path):
+    """A frame source for a frames file (.h5/.hdf5), a folder of images or a video file."""
+    p = pathlib.Path(path)
+    if not p.exists():
+        raise ValueError(f"{path}: no such file or folder")
+    if p.is_dir():
+        return ImageFolderSource(p)
+    if p.suffix.lower() in VIDEO_SUFFIXES:
+        return VideoSource(p)
+    if p.suffix.lower() in IMAGE_SUFFIXES:
+        raise ValueError(f"{path}: a single image; give the folder that holds the sequence")
+    return FramesFileSource(p)
