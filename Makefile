@@ -1,5 +1,5 @@
 # Two entry points for a fresh machine with Python 3.11 and pip:
-#   make run    the main job (a solver demo until the pipelines exist)
+#   make run    the main job: the simple-channel pipeline (simulate, detect, track, validate, report)
 #   make test   the test suite
 # Both create or refresh the virtual environment in .venv themselves.
 
@@ -21,7 +21,7 @@ $(VENV)/.installed: pyproject.toml
 venv: $(VENV)/.installed
 
 run: venv
-	$(PY) -m lbm demo --out runs/demo
+	$(PY) -m pipelines.simple_channel
 
 test: venv
 	$(PY) -m pytest -q

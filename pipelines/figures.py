@@ -43,8 +43,8 @@ def trajectories(background, tracks, truth_rows, path):
     """
     h, w = background.shape
     wide = w / h > 2
-    fig, axes = plt.subplots(2 if wide else 1, 1 if wide else 2, figsize=(9, 2 * 4.5 * h / w + 0.8) if wide
-                             else (12, 6 * h / w + 0.6))
+    fig, axes = plt.subplots(2 if wide else 1, 1 if wide else 2, figsize=(9, 2 * 9 * h / w * 1.12 + 0.7) if wide
+                             else (12, 6 * h / w * 1.12 + 0.6))
     panels = ((axes[0], "tracker (DeepSORT on YOLO detections)", tracks[:, 1], tracks[:, 0],
                tracks[:, 2] + tracks[:, 4] / 2, tracks[:, 3] + tracks[:, 5] / 2),
               (axes[1], "ground truth (solver's phase field)", truth_rows[:, 1], truth_rows[:, 0],
@@ -83,6 +83,25 @@ def centroid_histogram(errors, target, path):
     ax.set_xlabel("|track box centre - exact centroid| (px)")
     ax.set_ylabel("matches")
     ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def positions_in_time(tracks, truth_rows, path):
+    """Streamwise position of every droplet against frame: tracks (coloured) over the exact centroids (black)."""
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for i in np.unique(truth_rows[:, 1]):
+        sel = truth_rows[:, 1] == i
+        o = np.argsort(truth_rows[sel, 0])
+        ax.plot(truth_rows[sel, 0][o], truth_rows[sel, 2][o], "-", color="k", lw=2.2, alpha=0.35)
+    for i in np.unique(tracks[:, 1]):
+        sel = tracks[:, 1] == i
+        o = np.argsort(tracks[sel, 0])
+        ax.plot(tracks[sel, 0][o], (tracks[sel, 2] + tracks[sel, 4] / 2)[o], "-", lw=0.9, color=id_colour(i))
+    ax.set_xlabel("frame")
+    ax.set_ylabel("x (px)")
+    ax.set_title("x against time: tracks (coloured by id) over the exact centroids (grey)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -66,6 +66,7 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
     s.append("<h2>Snapshot</h2>" + _img(figures["snapshot"]))
     s.append("<h2>Trajectories</h2><p>Box centres of each track (top or left) and exact centroids of each "
              "droplet (bottom or right), coloured by id.</p>" + _img(figures["trajectories"]))
+    s.append(_img(figures["positions"]))
     if (pathlib.Path(path).parent / "video.mp4").exists():
         s.append("<p>Video: <a href='video.mp4'>video.mp4</a> (boxes, ids, trailing trajectories).</p>"
                  "<video src='video.mp4' controls muted style='max-width:100%'></video>")

@@ -236,11 +236,12 @@ def main(name: str, argv=None) -> int:
         snap_k = int(np.argmax(np.bincount(truth["frame"], minlength=n))) if len(truth) else n // 2
         snap_k = min(max(snap_k, n // 2), n - 1) if spec.name == "simple_channel" else snap_k
         figs = {"snapshot": out / "snapshot.png", "trajectories": out / "trajectories.png",
-                "counts": out / "counts.png", "centroid_errors": out / "centroid_errors.png"}
+                "counts": out / "counts.png", "positions": out / "x_vs_time.png", "centroid_errors": out / "centroid_errors.png"}
         figures.snapshot(frames_all[snap_k], tr[tr[:, 0] == snap_k], figs["snapshot"],
                          f"frame {snap_k}: tracked droplets with their ids")
-        figures.trajectories(frames_all[0], tr, np.stack([truth["frame"], truth["droplet_id"], truth["cx"],
-                                                          truth["cy"]], 1).astype(float), figs["trajectories"])
+        centroids = np.stack([truth["frame"], truth["droplet_id"], truth["cx"], truth["cy"]], 1).astype(float)
+        figures.trajectories(frames_all[0], tr, centroids, figs["trajectories"])
+        figures.positions_in_time(tr, centroids, figs["positions"])
         figures.counts(np.bincount(truth["frame"], minlength=n), [len(d) for d in dets], n_tracked, figs["counts"])
         figures.centroid_histogram(errors, spec.targets["centroid_rmse_px"], figs["centroid_errors"])
         if not args.no_video:

@@ -8,6 +8,7 @@ edges (a box around columns i..j has x = i - 0.5, w = j - i + 1).
 """
 from __future__ import annotations
 
+import io
 import pathlib
 
 import numpy as np
@@ -94,9 +95,10 @@ class Detector:
 
             from .export import export_onnx
 
-            path = export_onnx(self.model, pathlib.Path.home() / ".cache" / "lbtrack" / "detector.onnx")
+            buf = io.BytesIO()  # exported in memory: nothing cached on disk that could go stale
+            export_onnx(self.model, buf)
             providers = [p for p in ("CUDAExecutionProvider", "CPUExecutionProvider") if p in ort.get_available_providers()]
-            self._ort = ort.InferenceSession(str(path), providers=providers)
+            self._ort = ort.InferenceSession(buf.getvalue(), providers=providers)
 
     def _heads(self, x: np.ndarray):
         if self._ort is not None:

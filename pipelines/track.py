@@ -1,0 +1,82 @@
+"""``python -m pipelines.track INPUT``: detect and track droplets in any frames file, image folder or video.
+
+    python -m pipelines.track runs/simple_channel/frames.h5 --out runs/my_tracks
+    python -m pipelines.track my_experiment.mp4 --out runs/experiment
+    python -m pipelines.track folder_of_pngs/ --out runs/experiment --no-video
+
+Writes detections.csv, tracks.txt (MOTChallenge), tracks.csv (trackpy-friendly)
+and video.mp4 into ``--out``. No ground truth needed; for scored runs on
+simulated channels use ``python -m pipelines.simple_channel`` / ``tapered_channel``.
+"""
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+import numpy as np
+
+from .detection_stage import detect_all, write_detections
+from .sources import open_source
+from .tracking_stage import rows_array, track_all
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m pipelines.track", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
+    p.add_argument("input", help="frames file (.h5), folder of images, or video file")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--backend", default="onnxruntime", choices=("onnxruntime", "torch"))
+    p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="torch device (default auto)")
+    p.add_argument("--weights", help="detector weights (.pt or Darknet .weights; default the shipped model)")
+    p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
+    p.add_argument("--conf", type=float, default=0.25, help="confidence threshold (default 0.25)")
+    p.add_argument("--no-embedder", action="store_true", help="motion-only tracking (no appearance features)")
+    p.add_argument("--fps", type=float, default=20, help="frame rate of video.mp4 (default 20)")
+    p.add_argument("--no-video", action="store_true", help="skip video.mp4")
+    p.add_argument("--no-progress", action="store_true")
+    args = p.parse_args(argv)
+    progress = not args.no_progress
+    out = pathlib.Path(args.out)
+    try:
+        import torch
+
+        from vision.detector import DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
+        from vision.embedder import Embedder
+        from vision.mot_io import write_tracks
+
+        source = open_source(args.input)
+        device = ("cuda" if torch.cuda.is_available() else "cpu") if args.device == "auto" else args.device
+        detector = Detector(args.cfg or DEFAULT_CFG, args.weights or DEFAULT_WEIGHTS, backend=args.backend,
+                            device=device, conf_threshold=args.conf)
+        embedder = None if args.no_embedder else Embedder(device=device)
+        out.mkdir(parents=True, exist_ok=True)
+        dets, t_det = detect_all(detector, source, progress)
+        n = len(dets)
+        if n == 0:
+            raise ValueError(f"{args.input}: no frames")
+        write_detections(out / "detections.csv", dets)
+        rows, t_emb, t_trk = track_all(source, dets, embedder, progress)
+        write_tracks(rows, out / "tracks.txt", out / "tracks.csv")
+        tr = rows_array(rows)
+        if not args.no_video:
+            from .video import write_video
+
+            tmp = out / "video.partial.mp4"
+            write_video(tmp, source, tr, fps=args.fps, progress=progress)
+            tmp.replace(out / "video.mp4")
+        source.close()
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; finished files in {out} are kept", file=sys.stderr)
+        return 130
+    print(f"{n} frames ({source.kind}, {source.shape[1]}x{source.shape[0]}): {sum(map(len, dets))} detections, "
+          f"{len(np.unique(tr[:, 1]))} tracks; detect {n / t_det:.1f} fps, track {n / (t_emb + t_trk):.1f} fps "
+          f"({args.backend}, {device}) -> {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

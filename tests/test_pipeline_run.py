@@ -1,0 +1,87 @@
+"""A miniature pipeline end to end (quick simple channel, 24 frames) and its bad-input paths."""
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from pipelines.run import main
+from vision.mot_io import read_mot
+
+QUICK = ["--quick", "--n-frames", "24", "--no-progress", "--arch", "cpu"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "simple"
+    assert main("simple_channel", [*QUICK, "--out", str(out)]) == 0
+    return out
+
+
+def test_run_folder_has_every_file(run_dir):
+    for name in ("frames.h5", "detections.csv", "tracks.txt", "gt.txt", "tracks.csv", "metrics.json",
+                 "report.html", "snapshot.png", "trajectories.png", "counts.png", "centroid_errors.png",
+                 "x_vs_time.png", "video.mp4"):
+        assert (run_dir / name).stat().st_size > 0, name
+    assert not (run_dir / "video.partial.mp4").exists()
+
+
+def test_metrics_are_in_range_and_the_report_embeds_its_figures(run_dir):
+    m = json.loads((run_dir / "metrics.json").read_text())
+    assert m["frames"] == 24
+    for key in ("MOTA", "IDF1", "HOTA", "DetA", "AssA"):
+        assert -1.0 <= m["tracking"][key] <= 1.0
+    assert 0.5 <= m["detection"]["ap50"] <= 1.0  # the quick channel's droplets are easy
+    assert m["physics"]["centroid_rmse_px"] < 5.0
+    assert m["speed"]["detect_track_fps"] > 0
+    assert set(m["pass"]) == set(m["targets"])
+    assert "DeepSORT without the embedder (motion only)" in m["ablations"]
+    page = (run_dir / "report.html").read_text()
+    assert page.count("data:image/png;base64,") >= 5 and "MOTA" in page
+
+
+def test_mot_files_parse_and_match_the_truth(run_dir):
+    gt, tracks = read_mot(run_dir / "gt.txt"), read_mot(run_dir / "tracks.txt")
+    with h5py.File(run_dir / "frames.h5") as h5:
+        truth = h5["truth"][()]
+    assert len(gt) == len(truth) and gt[:, 0].min() >= 1 and gt[:, 0].max() <= 24
+    assert len(tracks) and tracks[:, 0].min() >= 1 and np.all(tracks[:, 7:] == -1)
+    header = (run_dir / "tracks.csv").read_text().splitlines()[0]
+    assert header == "frame,track_id,x,y,w,h,cx,cy"
+
+
+def test_video_decodes(run_dir):
+    import cv2
+
+    cap = cv2.VideoCapture(str(run_dir / "video.mp4"))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    assert n == 24
+
+
+def test_other_parameters_or_scenario_refuse_and_keep_the_frames(run_dir, capsys):
+    before = (run_dir / "frames.h5").read_bytes()
+    assert main("simple_channel", ["--quick", "--n-frames", "30", "--no-progress", "--out", str(run_dir)]) == 2
+    assert main("tapered_channel", [*QUICK, "--out", str(run_dir)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "other parameters" in err[0] and "'simple'" in err[1]
+    assert (run_dir / "frames.h5").read_bytes() == before
+
+
+def test_bad_frames_file_and_bad_weights_give_one_line(tmp_path, run_dir, capsys):
+    junk = tmp_path / "junk.h5"
+    junk.write_text("not hdf5")
+    assert main("simple_channel", ["--frames", str(junk), "--out", str(tmp_path / "a"), "--no-progress"]) == 2
+    with h5py.File(tmp_path / "empty.h5", "w") as h5:
+        h5["other"] = np.zeros(3)
+    assert main("simple_channel", ["--frames", str(tmp_path / "empty.h5"), "--out", str(tmp_path / "b"),
+                                   "--no-progress"]) == 2
+    import torch
+
+    torch.save({"not.a.layer": torch.zeros(3)}, tmp_path / "bad.pt")
+    assert main("simple_channel", ["--frames", str(run_dir / "frames.h5"), "--weights", str(tmp_path / "bad.pt"),
+                                   "--out", str(tmp_path / "c"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3
+    assert "not an HDF5 file" in err[0] and "without /frames" in err[1] and "do not match" in err[2]

@@ -1,0 +1,48 @@
+"""python -m pipelines.track on a folder of images and on a video, and its bad-input errors."""
+import numpy as np
+from PIL import Image
+
+from pipelines.track import main
+from vision.mot_io import read_mot
+from vision.synthetic import Droplet, render
+
+
+def _frames(n=8):
+    """A droplet train moving 6 px per frame to the right."""
+    out = []
+    for k in range(n):
+        drops = [Droplet(40 + 6 * k + 70 * j, 64, 16, 15, 0.0, np.zeros(4), np.zeros(4)) for j in range(3)]
+        img, _ = render(drops, (128, 288), np.random.default_rng(k), noise=1.0)
+        out.append(img)
+    return out
+
+
+def test_folder_of_images_and_a_video(tmp_path, capsys):
+    import imageio_ffmpeg
+
+    folder = tmp_path / "images"
+    folder.mkdir()
+    video = imageio_ffmpeg.write_frames(str(tmp_path / "clip.mp4"), (288, 128), pix_fmt_in="gray",
+                                        codec="libx264", quality=9, macro_block_size=16)
+    video.send(None)
+    for k, img in enumerate(_frames()):
+        Image.fromarray(img).save(folder / f"frame{k:03d}.png")
+        video.send(np.ascontiguousarray(img))
+    video.close()
+    assert main([str(folder), "--out", str(tmp_path / "a"), "--no-progress"]) == 0
+    tracks = read_mot(tmp_path / "a" / "tracks.txt")
+    assert len(np.unique(tracks[:, 1])) == 3  # three droplets, three tracks
+    assert (tmp_path / "a" / "video.mp4").stat().st_size > 0
+    assert main([str(tmp_path / "clip.mp4"), "--out", str(tmp_path / "b"), "--no-progress", "--no-video"]) == 0
+    assert "8 frames (video, 288x128)" in capsys.readouterr().out
+    assert len(np.unique(read_mot(tmp_path / "b" / "tracks.txt")[:, 1])) == 3
+
+
+def test_undecodable_video_and_missing_input(tmp_path, capsys):
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(b"\x00" * 100)
+    assert main([str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert main([str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: {bad}: video cannot be decoded", f"error: {tmp_path / 'nothing'}: no such file or folder"]
+    assert not (tmp_path / "o").exists()
