@@ -1,4 +1,4 @@
-"""Detection-only frames per second at 850x250 and 950x500, batch 1 and 8, torch and onnxruntime.
+"""Detection-only frames per second at 850x250 and 950x500, batch 1 and 8, torch, onnxruntime and onnxruntime-int8.
 
     python -m benchmarks.detector [--frames 32] [--json]
 
@@ -26,7 +26,7 @@ def main(argv=None):
 
     rng = np.random.default_rng(0)
     results = []
-    for backend in ("torch", "onnxruntime"):
+    for backend in ("torch", "onnxruntime", "onnxruntime-int8"):
         for batch in (1, 8):
             det = Detector(backend=backend, batch=batch)
             for shape in ((250, 850), (500, 950)):

@@ -84,8 +84,8 @@ def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
     p.add_argument("--n-frames", type=int, help="frames to simulate (default: the scenario's)")
     p.add_argument("--arch", default="auto", choices=("auto", "cpu", "cuda", "vulkan", "metal"),
                    help="Taichi arch of the solver; auto = a GPU if Taichi finds one (default auto)")
-    p.add_argument("--backend", default="onnxruntime", choices=("onnxruntime", "torch"),
-                   help="detector backend (default onnxruntime, the faster on CPU)")
+    p.add_argument("--backend", default="onnxruntime-int8", choices=("onnxruntime-int8", "onnxruntime", "torch"),
+                   help="detector backend (default onnxruntime-int8, the fastest on CPU; see BENCHMARKS.md)")
     p.add_argument("--weights", help="detector weights (.pt or Darknet .weights; default the shipped model)")
     p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
     p.add_argument("--conf", type=float, default=0.25, help="detector confidence threshold (default 0.25)")

@@ -20,7 +20,7 @@ from .train import DEFAULT_CFG, heads_info, to_input
 from .yolo_model import DarknetModel
 
 DEFAULT_WEIGHTS = DEFAULT_CFG.with_name("yolov3-tiny-droplet.pt")
-BACKENDS = ("torch", "onnxruntime")
+BACKENDS = ("torch", "onnxruntime", "onnxruntime-int8")
 
 
 def load_model(cfg=DEFAULT_CFG, weights=DEFAULT_WEIGHTS) -> DarknetModel:
@@ -74,7 +74,8 @@ class Detector:
     ----------
     cfg, weights : paths
         Darknet cfg and weights (.pt state dict or Darknet .weights).
-    backend : {"torch", "onnxruntime"}
+    backend : {"torch", "onnxruntime", "onnxruntime-int8"}
+        onnxruntime-int8 runs the statically quantized network (vision.quantize).
     device : "cpu" or "cuda" (torch; onnxruntime uses CUDA if its CUDA provider is installed)
     conf_threshold, nms_threshold : float
     batch : int
@@ -90,15 +91,21 @@ class Detector:
         self.backend, self.device = backend, device
         self.conf, self.iou, self.batch = conf_threshold, nms_threshold, batch
         self._ort = None
-        if backend == "onnxruntime":
+        if backend.startswith("onnxruntime"):
             import onnxruntime as ort
 
             from .export import export_onnx
 
-            buf = io.BytesIO()  # exported in memory: nothing cached on disk that could go stale
-            export_onnx(self.model, buf)
+            if backend == "onnxruntime-int8":
+                from .quantize import quantized_onnx
+
+                onnx_bytes = quantized_onnx(self.model)
+            else:
+                buf = io.BytesIO()  # exported in memory: nothing cached on disk that could go stale
+                export_onnx(self.model, buf)
+                onnx_bytes = buf.getvalue()
             providers = [p for p in ("CUDAExecutionProvider", "CPUExecutionProvider") if p in ort.get_available_providers()]
-            self._ort = ort.InferenceSession(buf.getvalue(), providers=providers)
+            self._ort = ort.InferenceSession(onnx_bytes, providers=providers)
 
     def _heads(self, x: np.ndarray):
         if self._ort is not None:

@@ -58,7 +58,7 @@ def evaluate(detector, images, truths, progress=True) -> float:
 
 def main(argv=None):
     from .darknet_weights import WeightsError
-    from .detector import DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
+    from .detector import BACKENDS, DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
 
     ap = argparse.ArgumentParser(prog="python -m vision.evaluate", description=__doc__.split("\n\n")[0])
     src = ap.add_mutually_exclusive_group()
@@ -67,7 +67,7 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=200, help="synthetic images when neither --data nor --frames")
     ap.add_argument("--cfg", default=str(DEFAULT_CFG))
     ap.add_argument("--weights", default=str(DEFAULT_WEIGHTS))
-    ap.add_argument("--backend", default="torch", choices=("torch", "onnxruntime"))
+    ap.add_argument("--backend", default="torch", choices=BACKENDS)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     try:
@@ -82,7 +82,8 @@ def main(argv=None):
             for b, img in zip(norm, images):
                 h, w = img.shape
                 t = np.asarray(b).reshape(-1, 4) * [w, h, w, h]
-                truths.append(np.column_stack([t[:, 0] - t[:, 2] / 2, t[:, 1] - t[:, 3] / 2, t[:, 2:]]))
+                # normalised labels are in Darknet's convention (pixel k spans [k, k+1]): shift to pixel centres
+                truths.append(np.column_stack([t[:, 0] - t[:, 2] / 2 - 0.5, t[:, 1] - t[:, 3] / 2 - 0.5, t[:, 2:]]))
         else:
             images, truths = synthetic_set(a.n)
     except (ValueError, WeightsError, OSError) as exc:

@@ -159,7 +159,7 @@ def emulsion_image(rng, shape=(256, 256)):
                   noise=rng.uniform(0.5, 4))
 
 
-def foam_patches(rng, shape, pitch, squeeze, gap, width, corner=2.0, fill=1.05):
+def foam_patches(rng, shape, pitch, squeeze, gap, width, corner=2.0, fill=1.05, angle=0.0, shear=0.0, bend=0.0):
     """Droplets of a squeezed foam: phase-field patches (x0, y0, phi) of Voronoi cells.
 
     Seeds on a hexagonal lattice of spacing ``pitch`` (px) compressed by ``squeeze``
@@ -169,39 +169,65 @@ def foam_patches(rng, shape, pitch, squeeze, gap, width, corner=2.0, fill=1.05):
     perpendicular bisectors with its neighbours, less half the film
     ``gap``, capped by the squeezed circle of radius ``fill * pitch / 2`` (a
     loose packing gives round droplets, a tight one polygons); phi = tanh(d / width).
+
+    The lattice lives in material coordinates; the image sees it rotated by
+    ``angle`` (rad), sheared by ``shear`` and bent by a wave of amplitude
+    ``bend`` px across it: oblique, slanted and banana-shaped droplets, as in
+    a jammed emulsion flowing into a nozzle.
     """
     h, w = shape
+    yy, xx = np.mgrid[0:h, 0:w].astype(float)
+    c, sn = np.cos(angle), np.sin(angle)
+    xr, yr = (xx - w / 2) * c + (yy - h / 2) * sn, -(xx - w / 2) * sn + (yy - h / 2) * c
+    wave = 2 * np.pi / max(w, h) * rng.uniform(0.7, 1.5)
+    V = yr + bend * np.sin(wave * xr + rng.uniform(0, 2 * np.pi))
+    U = xr + shear * V
     sx, sy = pitch * squeeze, pitch * 0.866 / squeeze
-    seeds = np.array([(sx * (i + 0.5 * (j % 2)), sy * j)
-                      for j in np.arange(-1, h / sy + 2) for i in np.arange(-1, w / sx + 2)])
+    u0, v0 = U.min() - sx, V.min() - sy
+    seeds = np.array([(u0 + sx * (i + 0.5 * (j % 2)), v0 + sy * j)
+                      for j in np.arange(0, (V.max() - v0) / sy + 2) for i in np.arange(0, (U.max() - u0) / sx + 2)])
     seeds += rng.normal(0, 0.06 * min(sx, sy), seeds.shape)
     radius = fill * pitch / 2 * rng.uniform(0.95, 1.05, len(seeds))
     out = []
     for p, r in zip(seeds, radius):
         rx, ry = r * squeeze, r / squeeze  # the cap's semi-axes (px)
-        x0, y0 = int(np.floor(p[0] - rx - 3)), int(np.floor(p[1] - ry - 3))
-        if x0 > w or y0 > h or p[0] + rx + 3 < 0 or p[1] + ry + 3 < 0:
+        near = (np.abs(U - p[0]) < rx + 3) & (np.abs(V - p[1]) < ry + 3)
+        rows, cols = np.nonzero(near.any(1))[0], np.nonzero(near.any(0))[0]
+        if not len(rows):
             continue
-        yy, xx = np.mgrid[y0:int(p[1] + ry) + 5, x0:int(p[0] + rx) + 5].astype(float)
-        dx, dy = xx - p[0], yy - p[1]
+        win = np.s_[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+        du, dv = U[win] - p[0], V[win] - p[1]
         d2 = ((seeds - p) ** 2).sum(1)
-        dist = [(r - np.hypot(dx / rx, dy / ry) * r) * min(squeeze, 1 / squeeze) + gap / 2]
+        dist = [(r - np.hypot(du / rx, dv / ry) * r) * min(squeeze, 1 / squeeze) + gap / 2]
         for q in seeds[(d2 > 0) & (d2 < (1.3 * max(sx, sy)) ** 2)]:  # distance to the p|q bisector, + on p's side
             e = q - p
             le = np.hypot(*e)
-            dist.append(le / 2 - (dx * e[0] + dy * e[1]) / le)
+            dist.append(le / 2 - (du * e[0] + dv * e[1]) / le)
         smooth = -corner * np.log(np.exp(-np.stack(dist) / corner).sum(0))
-        out.append((x0, y0, np.tanh((smooth - gap / 2) / width)))
+        out.append((int(cols[0]), int(rows[0]), np.tanh((smooth - gap / 2) / width)))
     return out
 
 
 def foam_image(rng, shape=(256, 256)):
-    """A squeezed, jammed emulsion: polygonal and elongated droplets separated by thin films."""
+    """A squeezed, jammed emulsion: polygonal and elongated droplets separated by thin films, some debris."""
     pitch = rng.uniform(20, 50)
     squeeze = rng.choice([1.0, rng.uniform(0.35, 0.9), 1 / rng.uniform(0.5, 0.9)])
+    squeeze = float(np.clip(squeeze, 12 / pitch, 0.866 * pitch / 12))  # no cell thinner than 12 px
     width = rng.uniform(0.8, 2.0)
+    warped = rng.random() < 0.6
     patches = foam_patches(rng, shape, pitch, squeeze, rng.uniform(1.5, 4.5), width, rng.uniform(1.0, 3.0),
-                           fill=rng.uniform(0.9, 1.2))
+                           fill=rng.uniform(0.9, 1.2), angle=rng.uniform(0, np.pi) if warped else 0.0,
+                           shear=rng.uniform(-0.5, 0.5) if warped else 0.0,
+                           bend=rng.uniform(0, 0.3) * pitch if warped else 0.0)
+    drops = []
+    if rng.random() < 0.5:  # break-up debris: some cells replaced by a few small fragments
+        holes = rng.random(len(patches)) < rng.uniform(0.05, 0.2)
+        for x0, y0, phi in (q for q, hole in zip(patches, holes) if hole):
+            cy, cx = y0 + phi.shape[0] / 2, x0 + phi.shape[1] / 2
+            for _ in range(rng.integers(1, 4)):
+                drops.append(_random_droplet(rng, cx + rng.normal(0, pitch / 5), cy + rng.normal(0, pitch / 5),
+                                             rng.uniform(6, 16), 1.8))
+        patches = [q for q, hole in zip(patches, holes) if not hole]
     bg = rng.uniform(5, 45)
     levels = (bg, rng.uniform(170, 250), rng.uniform(80, 140))
     walls = None
@@ -210,7 +236,7 @@ def foam_image(rng, shape=(256, 256)):
         yy, xx = np.mgrid[0:h, 0:w]
         edge = rng.uniform(0.1, 0.4) * h + rng.uniform(-0.5, 0.5) * (xx - w / 2)
         walls = (yy < edge) if rng.random() < 0.5 else (yy > h - edge)
-    return render([], shape, rng, width=width, walls=walls, levels=levels, noise=rng.uniform(0.5, 4),
+    return render(drops, shape, rng, width=width, walls=walls, levels=levels, noise=rng.uniform(0.5, 4),
                   patches=patches)
 
 

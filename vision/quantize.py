@@ -1,0 +1,70 @@
+"""Int8 ONNX model of the detector (static quantization, QDQ), for CPUs with VNNI/AMX int8 units.
+
+Weights are quantized per output channel (int8), activations per tensor
+(uint8) with ranges calibrated on synthetic emulsion tiles (the training
+recipe, fixed seeds), so the result depends only on the float model. On the
+2-core development machine (Xeon with AVX512-VNNI and AMX) the network runs
+about 3x faster than the float ONNX model; ``BENCHMARKS.md`` has the
+measured speeds and the AP@0.5 it costs.
+
+The quantized model is cached under ``~/.cache/lbtrack`` keyed by a hash of
+the float model's ONNX bytes, so a change of weights or cfg never reuses a
+stale file; quantizing takes a few seconds.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import pathlib
+import tempfile
+
+import numpy as np
+
+CALIBRATION_TILES = 48
+CACHE = pathlib.Path.home() / ".cache" / "lbtrack"
+
+
+def _calibration_reader(n=CALIBRATION_TILES):
+    from onnxruntime.quantization import CalibrationDataReader
+
+    from .synthetic import make_image
+    from .train import to_input
+
+    class Tiles(CalibrationDataReader):
+        def __init__(self):
+            self.it = (to_input(make_image("emulsion", np.random.default_rng([7, k]))[0][None]).numpy()
+                       for k in range(n))
+
+        def get_next(self):
+            x = next(self.it, None)
+            return None if x is None else {"images": x}
+
+    return Tiles()
+
+
+def quantized_onnx(model) -> bytes:
+    """Bytes of the int8 QDQ ONNX model of ``model`` (a DarknetModel), from the cache when possible."""
+    from onnxruntime.quantization import QuantFormat, QuantType, quantize_static
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    from .export import export_onnx
+
+    buf = io.BytesIO()
+    export_onnx(model, buf)
+    key = hashlib.sha256(buf.getvalue()).hexdigest()[:16]
+    cached = CACHE / f"detector-int8-{key}.onnx"
+    if cached.exists():
+        return cached.read_bytes()
+    with tempfile.TemporaryDirectory() as tmp:
+        fp32, pre, out = (pathlib.Path(tmp) / n for n in ("fp32.onnx", "pre.onnx", "int8.onnx"))
+        fp32.write_bytes(buf.getvalue())
+        # symbolic shape inference cannot follow the dynamic input size; ONNX's own inference is enough
+        quant_pre_process(str(fp32), str(pre), skip_symbolic_shape=True)
+        quantize_static(str(pre), str(out), _calibration_reader(), quant_format=QuantFormat.QDQ,
+                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=True)
+        data = out.read_bytes()
+    CACHE.mkdir(parents=True, exist_ok=True)
+    tmp_path = cached.with_suffix(".partial")
+    tmp_path.write_bytes(data)
+    tmp_path.replace(cached)  # atomic: a parallel process never reads half a file
+    return data
