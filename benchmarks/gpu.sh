@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # GPU check for a lent device machine: installs from wheels, then runs the
-# LBM benchmark on CUDA and a GPU smoke test of the solver, in one go.
+# LBM benchmark on CUDA, a GPU smoke test of the solver and the detect+track
+# benchmark on CUDA, in one go. Not yet run on a GPU (no device lent so far).
 #   bash benchmarks/gpu.sh            (writes results to $OUT or ./gpu-results)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,3 +24,10 @@ s.set_state(-np.tanh((np.hypot(x - 64, y - 64) - 20) / 2))
 m0 = s.colour_masses(); s.step(2000); m1 = s.colour_masses()
 print("arch", s.arch, "mass drift", [(b - a) / a for a, b in zip(m0, m1)], "umax", s.check_stability())
 PY
+# detect+track on the GPU from the frames on disk (carry runs/*/frames.h5 to the device machine);
+# batched torch inference on CUDA, the embedder on CUDA too
+/tmp/gpuvenv/bin/pip install -q torch onnx onnxruntime trackeval imageio-ffmpeg opencv-python pillow
+if [ -f runs/simple_channel/frames.h5 ] && [ -f runs/tapered_channel/frames.h5 ]; then
+  timeout 240 /tmp/gpuvenv/bin/python -m benchmarks.pipeline --backend torch --device cuda --json \
+    | tee "$OUT/pipeline_cuda.txt"
+fi

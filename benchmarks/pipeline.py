@@ -1,0 +1,79 @@
+"""Detect+track frames per second of both channels, from frames on disk.
+
+    python -m benchmarks.pipeline [--backend onnxruntime-int8] [--device auto] [--json]
+
+Reads runs/simple_channel/frames.h5 and runs/tapered_channel/frames.h5 (made
+by the pipelines; other files with --simple / --tapered). Times, on the same
+frames: detection alone (YOLOv3-tiny, batched), tracking alone (embedder +
+DeepSORT) and the two together including reading the frames from HDF5.
+``--json`` prints one JSON object last:
+``{"results": [{"scenario", "device", "backend", "detect_fps", "track_fps", "detect_track_fps"}, ...]}``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+
+def measure(path, backend, device, repeats=2):
+    from pipelines.detection_stage import detect_all
+    from pipelines.sources import FramesFileSource
+    from pipelines.tracking_stage import track_all
+    from vision.detector import Detector
+    from vision.embedder import Embedder
+
+    detector = Detector(backend=backend, device=device)
+    embedder = Embedder(device=device)
+    source = FramesFileSource(path)
+    frames = list(source)
+    n = len(frames)
+    detector(frames[:detector.batch])  # warm-up
+    best = {"detect": 1e9, "track": 1e9, "both": 1e9}
+    for _ in range(repeats):
+        dets, t_det = detect_all(detector, frames, progress=False)
+        _, t_emb, t_trk = track_all(frames, dets, embedder, progress=False)
+        t0 = time.perf_counter()
+        d2, _ = detect_all(detector, source, progress=False)  # from disk, end to end
+        track_all(source, d2, embedder, progress=False)
+        both = time.perf_counter() - t0
+        best = {"detect": min(best["detect"], t_det), "track": min(best["track"], t_emb + t_trk),
+                "both": min(best["both"], both)}
+    source.close()
+    return n, {k: n / v for k, v in best.items()}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.pipeline", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--simple", default="runs/simple_channel/frames.h5")
+    ap.add_argument("--tapered", default="runs/tapered_channel/frames.h5")
+    ap.add_argument("--backend", default="onnxruntime-int8", choices=("onnxruntime-int8", "onnxruntime", "torch"))
+    ap.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    import torch
+
+    from pipelines.run import machine_name
+
+    device = ("cuda" if torch.cuda.is_available() else "cpu") if a.device == "auto" else a.device
+    results = []
+    for scenario, path in (("simple_channel", a.simple), ("tapered_channel", a.tapered)):
+        if not pathlib.Path(path).exists():
+            print(f"error: {path} not found: run python -m pipelines.{scenario} first, or pass --"
+                  f"{scenario.split('_')[0]} FILE", file=sys.stderr)
+            return 2
+        n, fps = measure(path, a.backend, device)
+        results.append({"scenario": scenario, "device": f"{device}: {machine_name()}", "backend": a.backend,
+                        "frames": n, "detect_fps": round(fps["detect"], 2), "track_fps": round(fps["track"], 2),
+                        "detect_track_fps": round(fps["both"], 2)})
+        print(f"{scenario}: detect {fps['detect']:.1f} fps, track {fps['track']:.1f} fps, detect+track "
+              f"{fps['both']:.1f} fps ({n} frames, {a.backend} on {device})")
+    if a.json:
+        print(json.dumps({"results": results}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
