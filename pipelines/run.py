@@ -183,12 +183,13 @@ def main(name: str, argv=None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         stage = "simulation"
         frames_path, sim = simulate_stage(spec, args, out)
-        print(f"[1/5] frames: {frames_path} ({'reused' if 'reused' in sim else 'simulated'}, "
-              f"arch {sim.get('arch', 'unknown')})")
         source = FramesFileSource(frames_path)
         n = len(source)
         truth, events = read_truth(source.h5)
         attrs = dict(source.h5.attrs)
+        sim.setdefault("arch", attrs.get("arch", "unknown"))
+        print(f"[1/5] frames: {frames_path} ({'reused' if 'reused' in sim else 'simulated'}, {n} frames, "
+              f"lbm arch {sim['arch']})")
 
         stage = "detection"
         detector = detector_for(args)
@@ -255,7 +256,7 @@ def main(name: str, argv=None) -> int:
             "scenario": spec.name, "created": datetime.datetime.now().isoformat(timespec="seconds"),
             "machine": machine_name(), "frames": n, "shape": list(source.shape),
             "frames_file": str(frames_path), "scenario_config": json.loads(attrs.get("scenario_config", "{}")),
-            "arch": {"lbm": sim.get("arch", attrs.get("arch")), "detector": f"{args.backend} on {detector.device}",
+            "arch": {"lbm": sim["arch"], "detector": f"{args.backend} on {detector.device}",
                      "tracker": f"numpy on CPU; embedder torch on {detector.device}"},
             "simulation": sim,
             "detection": {"ap50": main_v["ap50"], "boxes": int(sum(map(len, dets)))},

@@ -85,3 +85,20 @@ def test_bad_frames_file_and_bad_weights_give_one_line(tmp_path, run_dir, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3
     assert "not an HDF5 file" in err[0] and "without /frames" in err[1] and "do not match" in err[2]
+
+
+def test_ctrl_c_during_detection_keeps_the_frames(run_dir, tmp_path, monkeypatch, capsys):
+    import pipelines.run as run
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    out = tmp_path / "copy"
+    out.mkdir()
+    (out / "frames.h5").write_bytes((run_dir / "frames.h5").read_bytes())
+    (out / "simulation.json").write_bytes((run_dir / "simulation.json").read_bytes())
+    monkeypatch.setattr(run, "detect_all", interrupted)
+    assert run.main("simple_channel", [*QUICK, "--out", str(out)]) == 130
+    assert "interrupted during the detection" in capsys.readouterr().err
+    assert (out / "frames.h5").read_bytes() == (run_dir / "frames.h5").read_bytes()
+    assert not (out / "detections.csv").exists()
