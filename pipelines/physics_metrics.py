@@ -88,7 +88,8 @@ def breakup_outcomes(events: np.ndarray, matches: np.ndarray, tracks: np.ndarray
 
 
 def physics_metrics(truth, events, tracks, n_frames: int) -> dict:
-    """Centroid RMSE / max / median (px), velocity RMSE (px/frame) and break-up outcomes."""
+    """(metrics, per-match centroid errors in px): centroid RMSE / max / median (px), velocity RMSE
+    (px/frame) and break-up outcomes."""
     tracks = np.asarray(tracks, float).reshape(-1, 7)
     m = match_frames(truth, tracks, n_frames)
     e = centroid_errors(m)

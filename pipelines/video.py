@@ -28,7 +28,7 @@ def write_video(path, source, tracks, fps=20, trail=15, progress=True):
     by_frame = collections.defaultdict(list)
     for r in tracks:
         by_frame[int(r[0])].append(r)
-    history = collections.defaultdict(collections.deque)
+    history = collections.defaultdict(lambda: collections.deque(maxlen=trail))
     writer = imageio_ffmpeg.write_frames(str(path), (W, H), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
                                          macro_block_size=2, quality=7, output_params=["-movflags", "+faststart"])
     writer.send(None)
@@ -40,9 +40,7 @@ def write_video(path, source, tracks, fps=20, trail=15, progress=True):
                 tid, (x, y, bw, bh) = int(r[1]), r[2:6]
                 c = _bgr(tid)
                 trail_pts = history[tid]
-                trail_pts.append((int(round(x + bw / 2)), int(round(y + bh / 2))))
-                while len(trail_pts) > trail:
-                    trail_pts.popleft()
+                trail_pts.append((round(x + bw / 2), round(y + bh / 2)))
                 if len(trail_pts) > 1:
                     cv2.polylines(img, [np.array(trail_pts, np.int32)], False, c, 1, cv2.LINE_AA)
                 cv2.rectangle(img, (int(x), int(y)), (int(x + bw), int(y + bh)), c, 1)
