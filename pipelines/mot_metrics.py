@@ -11,18 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """IoU matrix between (N, 4) and (M, 4) boxes in (x, y, w, h)."""
-    a = np.asarray(a, float).reshape(-1, 4)
-    b = np.asarray(b, float).reshape(-1, 4)
-    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
-    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
-    x1 = np.minimum((a[:, 0] + a[:, 2])[:, None], (b[:, 0] + b[:, 2])[None])
-    y1 = np.minimum((a[:, 1] + a[:, 3])[:, None], (b[:, 1] + b[:, 3])[None])
-    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
-    union = (a[:, 2] * a[:, 3])[:, None] + (b[:, 2] * b[:, 3])[None] - inter
-    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+from vision.iou_matching import iou_matrix
 
 
 def sequence_data(gt: np.ndarray, tracks: np.ndarray, n_frames: int) -> dict:
@@ -38,7 +27,7 @@ def sequence_data(gt: np.ndarray, tracks: np.ndarray, n_frames: int) -> dict:
         g, t = gt[gt[:, 0] == f], tracks[tracks[:, 0] == f]
         data["gt_ids"].append(np.array([gt_map[i] for i in g[:, 1].tolist()], int))
         data["tracker_ids"].append(np.array([tr_map[i] for i in t[:, 1].tolist()], int))
-        data["similarity_scores"].append(box_iou(g[:, 2:6], t[:, 2:6]))
+        data["similarity_scores"].append(iou_matrix(g[:, 2:6], t[:, 2:6]))
     return data
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .mot_metrics import box_iou
+from vision.iou_matching import iou_matrix
 
 IOU_MATCH = 0.5
 
@@ -32,7 +32,7 @@ def match_frames(truth: np.ndarray, tracks: np.ndarray, n_frames: int) -> np.nda
         if not len(g) or not len(t):
             continue
         gb = np.stack([g["x"], g["y"], g["w"], g["h"]], 1).astype(float)
-        iou = box_iou(gb, t[:, 2:6])
+        iou = iou_matrix(gb, t[:, 2:6])
         r, c = linear_sum_assignment(-iou)
         ok = iou[r, c] >= IOU_MATCH
         r, c = r[ok], c[ok]

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 import torch
 
-from vision.detector import as_grey, load_model, pad32
 from vision.darknet_weights import WeightsError, save_darknet_weights
+from vision.detector import as_grey, load_model, pad32
 from vision.export import export_onnx
 from vision.train import DEFAULT_CFG
 from vision.yolo_model import DarknetModel
@@ -54,3 +54,47 @@ def test_frames_are_validated_and_padded():
     p = pad32(np.arange(2 * 250 * 850, dtype=np.uint8).reshape(2, 250, 850) % 200)
     assert p.shape == (2, 256, 864)
     assert np.all(p[:, 250:, :850] == p[:, 249:250, :850])
+
+
+@pytest.fixture(scope="module")
+def synthetic_frames():
+    from vision.synthetic import make_image
+
+    pairs = [make_image("emulsion", np.random.default_rng([11, k])) for k in range(6)]
+    return [p[0] for p in pairs], [p[1] for p in pairs]
+
+
+def _pairs(a, b):
+    """Best-IoU partner in b of every box of a (IoU per box of a)."""
+    from vision.iou_matching import iou_matrix
+
+    return iou_matrix(a[:, :4], b[:, :4]).max(1) if len(a) and len(b) else np.zeros(len(a))
+
+
+def test_backends_agree_with_the_shipped_weights(synthetic_frames):
+    from vision.detector import Detector
+
+    images, _ = synthetic_frames
+    ref = Detector(backend="torch")(images)
+    for k, got in enumerate(Detector(backend="onnxruntime")(images)):
+        assert len(got) == len(ref[k]) and np.allclose(got, ref[k], atol=1e-2)
+    for k, got in enumerate(Detector(backend="onnxruntime-int8")(images)):
+        confident = ref[k][ref[k][:, 4] > 0.5]
+        assert np.mean(_pairs(confident, got) >= 0.8) >= 0.95  # int8 finds the same droplets
+
+
+def test_boxes_are_centred_on_the_droplets(synthetic_frames):
+    """Frame pixel centres are integer coordinates: no half-pixel bias against the labels."""
+    from vision.detector import Detector
+    from vision.iou_matching import iou_matrix
+
+    images, truths = synthetic_frames
+    offsets = []
+    for det, truth in zip(Detector(backend="torch")(images), truths):
+        if len(det) and len(truth):
+            iou = iou_matrix(truth, det[:, :4])
+            k = iou.argmax(1)
+            ok = iou.max(1) > 0.7
+            offsets.append((det[k, :2] + det[k, 2:4] / 2 - truth[:, :2] - truth[:, 2:4] / 2)[ok])
+    mean = np.concatenate(offsets).mean(0)
+    assert np.all(np.abs(mean) < 0.25), mean

@@ -2,16 +2,11 @@
 import numpy as np
 import pytest
 
-from pipelines.mot_metrics import box_iou, tracking_metrics
+from pipelines.mot_metrics import tracking_metrics
 from pipelines.physics_metrics import physics_metrics
 
 TRUTH_DTYPE = [("frame", "i4"), ("droplet_id", "i4"), ("cx", "f4"), ("cy", "f4"), ("x", "f4"), ("y", "f4"),
                ("w", "f4"), ("h", "f4")]
-
-
-def test_box_iou_by_hand():
-    iou = box_iou([[0, 0, 10, 10]], [[5, 0, 10, 10], [20, 20, 5, 5], [0, 0, 10, 10]])
-    assert iou == pytest.approx(np.array([[50 / 150, 0.0, 1.0]]))
 
 
 def test_one_identity_switch_by_hand():
