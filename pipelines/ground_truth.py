@@ -12,7 +12,8 @@ import numpy as np
 def read_truth(h5) -> tuple[np.ndarray, np.ndarray]:
     """(truth table, events table) of an open frames file; empty tables if it has none."""
     if "truth" not in h5:
-        raise ValueError(f"{h5.filename}: no /truth table (a frames file without ground truth)")
+        raise ValueError(f"{h5.filename}: no /truth table, nothing to validate against "
+                         "(python -m pipelines.track detects and tracks frames without ground truth)")
     truth = h5["truth"][()]
     events = h5["events"][()] if "events" in h5 else np.zeros(0, [("frame", "i4"), ("kind", "S8"),
                                                                     ("droplet_id", "i4"), ("other_ids", "S64")])

@@ -234,8 +234,7 @@ def main(name: str, argv=None) -> int:
         stage = "report"
         n_tracked = np.bincount(tr[:, 0].astype(int), minlength=n) if len(tr) else np.zeros(n, int)
         frames_all = source.frames
-        snap_k = int(np.argmax(np.bincount(truth["frame"], minlength=n))) if len(truth) else n // 2
-        snap_k = min(max(snap_k, n // 2), n - 1) if spec.name == "simple_channel" else snap_k
+        snap_k = n // 2  # mid-run: the channel is full of droplets in both flows
         figs = {"snapshot": out / "snapshot.png", "trajectories": out / "trajectories.png",
                 "counts": out / "counts.png", "positions": out / "x_vs_time.png", "centroid_errors": out / "centroid_errors.png"}
         figures.snapshot(frames_all[snap_k], tr[tr[:, 0] == snap_k], figs["snapshot"],
