@@ -1,18 +1,22 @@
 """Synthetic training images of droplets, with YOLO labels, deterministic for a seed.
 
-Two named recipes:
+Three named recipes:
 
 * ``paper`` (Durve et al.): 1040 x 450 images, 7 droplets of varying aspect
   ratio placed at random on a uniformly dark background;
 * ``emulsion`` (default): what our solver frames contain: from a few
   droplets up to dense hexagonal packings whose neighbours are separated by
-  thin dark films, deformed outlines (ellipses with polar harmonics),
-  squeezed foams (Voronoi cells of a compressed lattice with rounded
-  corners: the polygonal, elongated droplets of a jammed emulsion pushed
-  through a nozzle), a smooth tanh interface, channel walls (straight or tapered) at a distinct
+  thin dark films, deformed outlines (ellipses with polar harmonics), a
+  smooth tanh interface, channel walls (straight or tapered) at a distinct
   grey level, mild noise and contrast changes. Droplet sizes match the
   frames' pixel scale (diameters 20-50 px; yolov3-tiny's finest grid has a 16 px stride,
-  so a dense packing of smaller droplets puts several in one cell).
+  so a dense packing of smaller droplets puts several in one cell);
+* ``foam``: squeezed foams (Voronoi cells of a compressed, rotated,
+  sheared and bent lattice with rounded corners: the polygonal, elongated
+  droplets of a jammed emulsion pushed through a nozzle) with break-up
+  debris. An experiment: mixed into ``emulsion`` (30 % of the tiles) and
+  trained for 2500 iterations it raised the tapered channel's AP@0.5 only
+  from 0.844 to 0.849 (BENCHMARKS.md), so the shipped model does not use it.
 
 Grey levels imitate the frames (continuous phase ~20, droplets ~230, walls
 ~110, see lbm.render) without importing lbm. Each droplet's label is the
@@ -25,7 +29,7 @@ import dataclasses
 
 import numpy as np
 
-RECIPES = ("emulsion", "paper")
+RECIPES = ("emulsion", "paper", "foam")
 
 
 @dataclasses.dataclass
@@ -120,9 +124,7 @@ def emulsion_image(rng, shape=(256, 256)):
     """Our default recipe (see the module docstring)."""
     h, w = shape
     size = rng.uniform(20, 50)  # the frames: ~30 px (tapered) to ~45 px (simple)
-    mode = rng.choice(["sparse", "dense", "train", "foam"], p=[0.25, 0.3, 0.15, 0.3])
-    if mode == "foam":
-        return foam_image(rng, shape)
+    mode = rng.choice(["sparse", "dense", "train"], p=[0.3, 0.5, 0.2])
     walls = None
     if rng.random() < 0.6:
         yy, xx = np.mgrid[0:h, 0:w]
@@ -245,6 +247,8 @@ def make_image(recipe: str, rng):
         return emulsion_image(rng)
     if recipe == "paper":
         return paper_image(rng)
+    if recipe == "foam":
+        return foam_image(rng)
     raise ValueError(f"unknown recipe {recipe!r}; choose one of {', '.join(RECIPES)}")
 
 
