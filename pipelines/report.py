@@ -12,6 +12,8 @@ PAPER_FPS = {"simple_channel": {"1x Intel i3-2328M": 1.61, "16x Intel Xeon Plati
              "tapered_channel": {"1x Intel i3-2328M": 0.69, "16x Intel Xeon Platinum 8176": 5.10,
                                  "NVIDIA RTX 2060 Super": 370.0}}
 
+LABELS = {"ap50": "detection AP@0.5", "centroid_rmse_px": "centroid RMSE (px)"}
+
 STYLE = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222;line-height:1.4}
 table{border-collapse:collapse;margin:0.6em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}
 th{background:#eee}td:first-child,th:first-child{text-align:left}.pass{color:#0a6b0a;font-weight:bold}
@@ -59,7 +61,7 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
          f"Machine: {html.escape(m['machine'])}. Generated {html.escape(m['created'])}.</p>"]
     missed = [k for k, v in m["pass"].items() if v is False]
     if missed:
-        s.append(f"<p class='note'>Targets missed: {', '.join(html.escape(k) for k in missed)}. "
+        s.append(f"<p class='note'>Targets missed: {', '.join(html.escape(LABELS.get(k, k)) for k in missed)}. "
                  "The figures below are what was measured.</p>")
     s.append("<h2>Scenario</h2>")
     s.append(_table(["parameter", "value"], [(html.escape(k), _fmt(v)) for k, v in m["scenario_config"].items()]))
@@ -75,7 +77,8 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
     rows = []
     for key, value, target, sense in m["target_table"]:
         ok = m["pass"].get(key)
-        rows.append((html.escape(key), _fmt(value), "" if target is None else f"{sense} {target:g}", _verdict(ok)))
+        bound = "" if target is None else f"{'&le;' if sense == '<=' else '&ge;'} {target:g}"
+        rows.append((html.escape(LABELS.get(key, key)), _fmt(value), bound, _verdict(ok)))
     s.append(_table(["metric", "measured", "target", ""], rows))
     s.append(_table(["more", "value"], [
         ("DetA / AssA / LocA", f"{_fmt(t['DetA'])} / {_fmt(t['AssA'])} / {_fmt(t['LocA'])}"),
@@ -93,9 +96,11 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
     s.append("<h3>Centroid error</h3>" + _img(figures["centroid_errors"]))
     if m.get("ablations"):
         s.append("<h2>Ablations (same frames)</h2>")
+        variants = {"this run: DeepSORT with the embedder, detector trained on our recipe":
+                    {**t, "ap50": det["ap50"], "centroid_rmse_px": ph["centroid_rmse_px"]}, **m["ablations"]}
         s.append(_table(["variant", "AP@0.5", "MOTA", "IDF1", "HOTA", "ID switches", "centroid RMSE (px)"],
                         [(html.escape(k), _fmt(a.get("ap50")), _fmt(a["MOTA"]), _fmt(a["IDF1"]), _fmt(a["HOTA"]),
-                          _fmt(a["IDSW"]), _fmt(a.get("centroid_rmse_px"))) for k, a in m["ablations"].items()]))
+                          _fmt(a["IDSW"]), _fmt(a.get("centroid_rmse_px"))) for k, a in variants.items()]))
     sp = m["speed"]
     s.append("<h2>Speed</h2><p>Detection and tracking measured on this run's frames read from disk "
              "(detector forward passes and post-processing; tracker including the embedder).</p>")
