@@ -7,6 +7,7 @@ print it.
 from __future__ import annotations
 
 import os
+import sys
 
 ARCHES = ("auto", "cpu", "cuda", "vulkan", "metal")
 _state: dict = {"arch": None, "precision": None}
@@ -34,19 +35,25 @@ def init(arch: str = "cpu", precision: str = "f32") -> str:
                 f"Taichi already runs with {_state['precision']}; one precision per process"
             )
         return _state["arch"]
-    requested = {"auto": ti.gpu, "cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "metal": ti.metal}[arch]
+    # "auto" tries the GPU backends one by one (each falls back to the CPU when absent);
+    # not ti.gpu, whose OpenGL probe crashes the process on headless machines without a driver
+    candidates = {"auto": [ti.cuda, ti.vulkan] + ([ti.metal] if sys.platform == "darwin" else []),
+                  "cpu": [ti.cpu], "cuda": [ti.cuda], "vulkan": [ti.vulkan], "metal": [ti.metal]}[arch]
     threads = os.environ.get("LBTRACK_CPU_THREADS")
     kwargs = {"cpu_max_num_threads": int(threads)} if threads else {}
     if os.environ.get("LBTRACK_PROFILE"):
         kwargs["kernel_profiler"] = True  # ti.profiler.print_kernel_profiler_info()
-    ti.init(
-        arch=requested,
-        default_fp=ti.f32 if precision == "f32" else ti.f64,
-        random_seed=0,
-        log_level=ti.WARN,
-        offline_cache=True,
-        **kwargs,
-    )
+    for requested in candidates:
+        ti.init(
+            arch=requested,
+            default_fp=ti.f32 if precision == "f32" else ti.f64,
+            random_seed=0,
+            log_level=ti.WARN,
+            offline_cache=True,
+            **kwargs,
+        )
+        if ti.lang.impl.current_cfg().arch not in (ti.x64, ti.arm64):
+            break
     used = ti.lang.impl.current_cfg().arch
     _state["arch"] = str(used).split(".")[-1].replace("x64", "cpu").replace("arm64", "cpu")
     _state["precision"] = precision

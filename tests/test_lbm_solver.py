@@ -86,3 +86,14 @@ def test_channel_with_inlet_outlet_and_walls_runs_stably():
     assert np.all(np.isfinite(ux))
     assert ux[~s.solid].mean() > 0.005  # the inlet drives a net flow to the right
     assert np.all(ux[s.solid] == 0)
+
+
+def test_arch_auto_falls_back_to_the_cpu_without_crashing():
+    """--arch auto on a machine without a GPU: no crash (Taichi's own ti.gpu probe segfaults here)."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", "from lbm.backend import init; print('ARCH', init('auto'))"],
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert out.returncode == 0, out.stderr[-500:]
+    assert out.stdout.split("ARCH")[-1].strip() in ("cpu", "cuda", "vulkan", "metal")
