@@ -13,6 +13,12 @@ def id_colour(track_id: int):
     return plt.get_cmap("tab20")(int(track_id) * 7 % 20)[:3]
 
 
+def _save(fig, path, dpi):
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+
+
 def _frame_axes(ax, frame):
     ax.imshow(frame, cmap="gray", vmin=0, vmax=255, interpolation="nearest")
     ax.set_xlim(-0.5, frame.shape[1] - 0.5)
@@ -31,9 +37,7 @@ def snapshot(frame, rows, path, title=""):
         ax.add_patch(plt.Rectangle((r[2], r[3]), r[4], r[5], fill=False, ec=c, lw=1.2))
         ax.text(r[2], r[3] - 1, str(int(r[1])), color=c, fontsize=6, va="bottom")
     ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path, 120)
 
 
 def trajectories(background, tracks, truth_rows, path):
@@ -56,9 +60,7 @@ def trajectories(background, tracks, truth_rows, path):
             o = np.argsort(fr[sel])
             ax.plot(x[sel][o], y[sel][o], "-", lw=0.9, color=id_colour(i))
         ax.set_title(f"{title}: {len(np.unique(ids))} ids", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path, 120)
 
 
 def counts(n_truth, n_detected, n_tracked, path):
@@ -70,9 +72,7 @@ def counts(n_truth, n_detected, n_tracked, path):
     ax.set_xlabel("frame")
     ax.set_ylabel("droplets")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, 110)
 
 
 def centroid_histogram(errors, target, path):
@@ -83,9 +83,7 @@ def centroid_histogram(errors, target, path):
     ax.set_xlabel("|track box centre - exact centroid| (px)")
     ax.set_ylabel("matches")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, 110)
 
 
 def positions_in_time(tracks, truth_rows, path):
@@ -102,6 +100,4 @@ def positions_in_time(tracks, truth_rows, path):
     ax.set_xlabel("frame")
     ax.set_ylabel("x (px)")
     ax.set_title("x against time: tracks (coloured by id) over the exact centroids (grey)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, 110)

@@ -62,24 +62,15 @@ def render(droplets, shape, rng, width=1.5, walls=None, levels=(20, 230, 110), n
     bg, fg, wall = levels
     img = np.full(shape, float(bg))
     boxes = []
-    for d in droplets:
+    drawn = []
+    for d in droplets:  # each droplet as a phase-field patch over its window, clipped to the image
         r = max(d.a, d.b) * 1.4 + 4
         x0, x1 = int(max(0, d.cx - r)), int(min(w, d.cx + r + 1))
         y0, y1 = int(max(0, d.cy - r)), int(min(h, d.cy + r + 1))
-        if x0 >= x1 or y0 >= y1:
-            continue
-        yy, xx = np.mgrid[y0:y1, x0:x1].astype(float)
-        phi = _droplet_phi(d, xx, yy, width)
-        if walls is not None:
-            phi = np.where(walls[y0:y1, x0:x1], -1.0, phi)
-        inside = phi > 0
-        if inside.sum() < 12:
-            continue
-        patch = img[y0:y1, x0:x1]
-        np.maximum(patch, bg + (fg - bg) * (phi + 1) / 2, out=patch)
-        ys, xs = np.nonzero(inside)
-        boxes.append((x0 + xs.min() - 0.5, y0 + ys.min() - 0.5, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1))
-    for x0, y0, phi in patches:
+        if x0 < x1 and y0 < y1:
+            yy, xx = np.mgrid[y0:y1, x0:x1].astype(float)
+            drawn.append((x0, y0, _droplet_phi(d, xx, yy, width)))
+    for x0, y0, phi in drawn + list(patches):
         ph, pw = phi.shape
         x1, y1 = min(w, x0 + pw), min(h, y0 + ph)
         xa, ya = max(0, x0), max(0, y0)
