@@ -83,8 +83,8 @@ class Tracker:
         matches, unmatched_tracks, unmatched_dets = self._match(z, boxes, features)
         self.det = np.full(len(self.ids), -1)
         if len(matches):
-            self.det[matches[:, 0]] = matches[:, 1]
             t, d = matches[:, 0], matches[:, 1]
+            self.det[t] = d
             self.mean[t], self.cov[t] = self.kf.update(self.mean[t], self.cov[t], z[d])
             self.hits[t] += 1
             self.tsu[t] = 0
