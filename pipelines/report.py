@@ -61,8 +61,15 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
          f"Machine: {html.escape(m['machine'])}. Generated {html.escape(m['created'])}.</p>"]
     missed = [k for k, v in m["pass"].items() if v is False]
     if missed:
+        oracle = next((a for k, a in m.get("ablations", {}).items() if "ground-truth boxes" in k), None)
+        why = ""
+        if oracle is not None:
+            why = (f" Fed the ground-truth boxes instead of the detections, the same tracker scores MOTA "
+                   f"{oracle['MOTA']:.3f}, IDF1 {oracle['IDF1']:.3f}, HOTA {oracle['HOTA']:.3f}: "
+                   + ("the detector is what limits this run (see the recall by droplet shape)."
+                      if oracle["MOTA"] - t["MOTA"] > 0.05 else "the tracker is what limits this run."))
         s.append(f"<p class='note'>Targets missed: {', '.join(html.escape(LABELS.get(k, k)) for k in missed)}. "
-                 "The figures below are what was measured.</p>")
+                 f"The figures below are what was measured.{why}</p>")
     s.append("<h2>Scenario</h2>")
     s.append(_table(["parameter", "value"], [(html.escape(k), _fmt(v)) for k, v in m["scenario_config"].items()]))
     s.append("<h2>Snapshot</h2>" + _img(figures["snapshot"]))
@@ -94,6 +101,14 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
          f"{ph['breakup']['new_track']} / {ph['breakup']['parent_track']} / {ph['breakup']['unmatched']} "
          f"of {ph['breakup']['children']} ({ph['breakup']['breakups']} break-ups)")]))
     s.append("<h3>Centroid error</h3>" + _img(figures["centroid_errors"]))
+    rec = det.get("recall_by_shape")
+    if rec:
+        s.append("<h3>Detection recall by droplet shape</h3><p>Share of ground-truth droplet-frames found by a "
+                 "detection at IoU &ge; 0.5, by aspect ratio and by area.</p>")
+        s.append(_table(["aspect ratio", "droplet-frames", "recall"],
+                        [(html.escape(b["bin"]), b["droplets"], _fmt(b["recall"])) for b in rec["aspect"]]))
+        s.append(_table(["area", "droplet-frames", "recall"],
+                        [(html.escape(b["bin"]), b["droplets"], _fmt(b["recall"])) for b in rec["area"]]))
     if m.get("ablations"):
         s.append("<h2>Ablations (same frames)</h2>")
         variants = {"this run: DeepSORT with the embedder, detector trained on our recipe":

@@ -20,6 +20,7 @@ import sys
 import numpy as np
 
 from . import figures
+from .detection_recall import recall_by_shape
 from .detection_stage import detect_all, write_detections
 from .ground_truth import gt_rows, per_frame_boxes, read_truth, write_gt
 from .mot_metrics import tracking_metrics
@@ -30,6 +31,7 @@ from .tracking_stage import rows_array, track_all
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 PAPER_WEIGHTS = REPO / "data" / "models" / "yolov3-tiny-paper.pt"
+ORACLE = "DeepSORT (motion only) on the ground-truth boxes: the tracker's ceiling"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -218,6 +220,9 @@ def main(name: str, argv=None) -> int:
             m_rows, _, _ = track_all(source, dets, None, progress, desc="track (no embedder)")
             v = validate(truth, events, None, m_rows, n)
             ablations["DeepSORT without the embedder (motion only)"] = v
+            oracle = [np.column_stack([b, np.ones(len(b))]) for b in per_frame_boxes(truth, n)]
+            o_rows, _, _ = track_all(source, oracle, None, progress, desc="track (ground-truth boxes)")
+            ablations[ORACLE] = validate(truth, events, None, o_rows, n)
             if PAPER_WEIGHTS.exists() and not args.weights:
                 p_dets, _ = detect_all(detector_for(args, PAPER_WEIGHTS), source, progress,
                                        desc="detect (paper recipe)")
@@ -258,7 +263,8 @@ def main(name: str, argv=None) -> int:
             "arch": {"lbm": sim["arch"], "detector": f"{args.backend} on {detector.device}",
                      "tracker": f"numpy on CPU; embedder torch on {detector.device}"},
             "simulation": sim,
-            "detection": {"ap50": main_v["ap50"], "boxes": int(sum(map(len, dets)))},
+            "detection": {"ap50": main_v["ap50"], "boxes": int(sum(map(len, dets))),
+                          "recall_by_shape": recall_by_shape(truth, dets)},
             "tracking": {k: v for k, v in main_v.items() if k != "ap50"},
             "physics": phys,
             "ablations": ablations,

@@ -63,3 +63,16 @@ def test_breakup_children_with_new_tracks_are_counted():
                       [("frame", "i4"), ("kind", "S8"), ("droplet_id", "i4"), ("other_ids", "S64")])
     phys, _ = physics_metrics(truth, events, tracks, 4)
     assert phys["breakup"] == {"breakups": 1, "children": 2, "new_track": 1, "parent_track": 1, "unmatched": 0}
+
+
+def test_recall_by_shape_counts_the_missed_elongated_droplet():
+    from pipelines.detection_recall import recall_by_shape
+
+    dtype = TRUTH_DTYPE + [("area", "f4"), ("aspect", "f4")]
+    truth = np.array([(0, 1, 15, 15, 10, 10, 10, 10, 80, 1.0), (0, 2, 60, 15, 40, 13, 40, 4, 120, 8.0),
+                      (1, 1, 17, 15, 12, 10, 10, 10, 80, 1.0)], dtype)
+    dets = [np.array([[10.0, 10, 10, 10, 0.9], [50, 10, 12, 12, 0.8]]), np.array([[12.0, 10, 10, 10, 0.9]])]
+    r = recall_by_shape(truth, dets)
+    assert r["aspect"][0] == {"bin": "1-1.3", "droplets": 2, "recall": 1.0}
+    assert r["aspect"][3] == {"bin": ">= 3", "droplets": 1, "recall": 0.0}
+    assert r["area"][0]["droplets"] == 3 and r["area"][0]["recall"] == 2 / 3

@@ -36,6 +36,9 @@ def test_metrics_are_in_range_and_the_report_embeds_its_figures(run_dir):
     assert m["speed"]["detect_track_fps"] > 0
     assert set(m["pass"]) == set(m["targets"])
     assert "DeepSORT without the embedder (motion only)" in m["ablations"]
+    oracle = next(a for k, a in m["ablations"].items() if "ground-truth boxes" in k)
+    assert oracle["MOTA"] >= 0.5  # the tracker on exact boxes
+    assert sum(b["droplets"] for b in m["detection"]["recall_by_shape"]["aspect"]) == m["tracking"]["gt_dets"]
     page = (run_dir / "report.html").read_text()
     assert page.count("data:image/png;base64,") >= 5 and "MOTA" in page
 
