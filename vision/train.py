@@ -168,13 +168,19 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--init", help="start from these weights (.pt or Darknet .weights) instead of random: fine-tuning")
     args = ap.parse_args(argv)
     if args.input % 32:
         ap.error("--input must be a multiple of 32")
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(args.seed)
-    model = DarknetModel(args.cfg).to(args.device)
+    if args.init:
+        from .detector import load_model
+
+        model = load_model(args.cfg, args.init).to(args.device)
+    else:
+        model = DarknetModel(args.cfg).to(args.device)
     anchors, masks, anchors_per_head = heads_info(model)
     decay, no_decay = [], []
     for m in model.modules():
