@@ -14,9 +14,13 @@ Three named recipes:
 * ``foam``: squeezed foams (Voronoi cells of a compressed, rotated,
   sheared and bent lattice with rounded corners: the polygonal, elongated
   droplets of a jammed emulsion pushed through a nozzle) with break-up
-  debris. An experiment: mixed into ``emulsion`` (30 % of the tiles) and
-  trained for 2500 iterations it raised the tapered channel's AP@0.5 only
-  from 0.844 to 0.849 (BENCHMARKS.md), so the shipped model does not use it.
+  debris;
+* ``emulsion+foam``: the emulsion recipe with 30 % foam tiles. Trained
+  from scratch on it (2500 iterations) the detector gained little on the
+  tapered channel (AP@0.5 0.844 -> 0.849); fine-tuning the emulsion-trained
+  detector on it (1500 iterations) gave 0.870 and kept 0.988 on emulsion
+  images, but tracked worse (more false positives; BENCHMARKS.md), so the
+  shipped model is the emulsion-only one.
 
 Grey levels imitate the frames (continuous phase ~20, droplets ~230, walls
 ~110, see lbm.render) without importing lbm. Each droplet's label is the
@@ -29,7 +33,7 @@ import dataclasses
 
 import numpy as np
 
-RECIPES = ("emulsion", "paper", "foam")
+RECIPES = ("emulsion", "paper", "foam", "emulsion+foam")
 
 
 @dataclasses.dataclass
@@ -111,11 +115,16 @@ def paper_image(rng, shape=(450, 1040)):
     return render(drops, shape, rng, width=rng.uniform(0.8, 2.0), levels=levels, noise=rng.uniform(0, 3))
 
 
-def emulsion_image(rng, shape=(256, 256)):
-    """Our default recipe (see the module docstring)."""
+def emulsion_image(rng, shape=(256, 256), with_foam=False):
+    """Our default recipe (see the module docstring); ``with_foam``: 30 % of the tiles are foam tiles."""
     h, w = shape
     size = rng.uniform(20, 50)  # the frames: ~30 px (tapered) to ~45 px (simple)
-    mode = rng.choice(["sparse", "dense", "train"], p=[0.3, 0.5, 0.2])
+    if with_foam:
+        mode = rng.choice(["sparse", "dense", "train", "foam"], p=[0.25, 0.3, 0.15, 0.3])
+        if mode == "foam":
+            return foam_image(rng, shape)
+    else:
+        mode = rng.choice(["sparse", "dense", "train"], p=[0.3, 0.5, 0.2])
     walls = None
     if rng.random() < 0.6:
         yy, xx = np.mgrid[0:h, 0:w]
@@ -240,6 +249,8 @@ def make_image(recipe: str, rng):
         return paper_image(rng)
     if recipe == "foam":
         return foam_image(rng)
+    if recipe == "emulsion+foam":
+        return emulsion_image(rng, with_foam=True)
     raise ValueError(f"unknown recipe {recipe!r}; choose one of {', '.join(RECIPES)}")
 
 
