@@ -35,13 +35,3 @@ def write_detections(path, detections) -> None:
         for k, d in enumerate(detections):
             for x, y, bw, bh, s in d:
                 w.writerow([k, f"{x:.2f}", f"{y:.2f}", f"{bw:.2f}", f"{bh:.2f}", f"{s:.4f}"])
-
-
-def read_detections(path, n_frames: int) -> list[np.ndarray]:
-    """detections.csv -> per-frame (N, 5) arrays."""
-    try:
-        rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError:
-        raise ValueError(f"{path}: not a detections.csv (frame,x,y,w,h,confidence)") from None
-    rows = rows.reshape(-1, 6)
-    return [rows[rows[:, 0] == k, 1:6] for k in range(n_frames)]

@@ -9,24 +9,10 @@ import pathlib
 
 import numpy as np
 
+from vision.detector import as_grey
+
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v")
-
-
-def to_grey(image: np.ndarray) -> np.ndarray:
-    """(H, W), (H, W, 3) or (H, W, 4) image of any integer or float dtype -> uint8 grey (H, W)."""
-    a = np.asarray(image)
-    if a.ndim == 3 and a.shape[2] in (3, 4):
-        a = a[..., :3].astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)
-    elif a.ndim != 2:
-        raise ValueError(f"frame of shape {a.shape}: expected a grey or RGB image")
-    if a.dtype == np.uint8:
-        return a
-    if np.issubdtype(a.dtype, np.floating) and a.max(initial=0) <= 1.0:
-        a = a * 255.0
-    elif a.dtype == np.uint16:
-        a = a / 257.0
-    return np.clip(np.round(a), 0, 255).astype(np.uint8)
 
 
 class FramesFileSource:
@@ -53,7 +39,7 @@ class FramesFileSource:
 
     def __iter__(self):
         for k in range(0, len(self), 32):  # read in slabs: one HDF5 call per 32 frames
-            yield from (to_grey(f) for f in self.frames[k:k + 32])
+            yield from (as_grey(f) for f in self.frames[k:k + 32])
 
     def close(self):
         self.h5.close()
@@ -75,9 +61,11 @@ class ImageFolderSource:
         from PIL import Image, UnidentifiedImageError
 
         try:
-            return to_grey(np.asarray(Image.open(p)))
+            return as_grey(np.asarray(Image.open(p)))
         except (UnidentifiedImageError, OSError):
             raise ValueError(f"{p}: not a readable image") from None
+        except ValueError as exc:
+            raise ValueError(f"{p}: {exc}") from None
 
     def __len__(self):
         return len(self.files)
@@ -121,7 +109,7 @@ class VideoSource:
             ok, frame = self.cap.read()
             if not ok:
                 return
-            yield to_grey(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+            yield as_grey(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
 
     def close(self):
         self.cap.release()

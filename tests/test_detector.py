@@ -47,6 +47,7 @@ def test_frames_are_validated_and_padded():
     assert as_grey(np.zeros((5, 7), np.uint8)).shape == (5, 7)
     assert as_grey(np.zeros((5, 7, 3), np.uint8)).shape == (5, 7)
     assert as_grey(np.full((2, 2), 0.5)).tolist() == [[128, 128], [128, 128]]
+    assert as_grey(np.array([[0, 65535]], np.uint16)).tolist() == [[0, 255]]
     with pytest.raises(ValueError, match="dtype"):
         as_grey(np.zeros((5, 7), np.int64))
     with pytest.raises(ValueError, match="shape"):

@@ -45,7 +45,7 @@ def load_model(cfg=DEFAULT_CFG, weights=DEFAULT_WEIGHTS) -> DarknetModel:
 
 
 def as_grey(image) -> np.ndarray:
-    """Validate one frame: (H, W) or (H, W, 3) uint8, or float in [0, 1] -> uint8 (H, W)."""
+    """Validate one frame: (H, W) or (H, W, 3) uint8 or uint16, or float in [0, 1] -> uint8 (H, W)."""
     a = np.asarray(image)
     if a.ndim == 3 and a.shape[2] in (3, 4):
         a = a[..., :3].mean(axis=2).astype(a.dtype) if a.dtype == np.uint8 else a[..., :3].mean(axis=2)
@@ -53,11 +53,13 @@ def as_grey(image) -> np.ndarray:
         raise ValueError(f"frame of shape {a.shape}: expected (H, W) grey or (H, W, 3) colour")
     if a.dtype == np.uint8:
         return a
+    if a.dtype == np.uint16:  # 16-bit camera images
+        return np.round(a / 257.0).astype(np.uint8)
     if np.issubdtype(a.dtype, np.floating):
         if a.size and (a.min() < 0 or a.max() > 1):
             raise ValueError("float frames must lie in [0, 1]")
         return np.round(a * 255).astype(np.uint8)
-    raise ValueError(f"frame dtype {a.dtype} not supported (uint8, or float in [0, 1])")
+    raise ValueError(f"frame dtype {a.dtype} not supported (uint8, uint16, or float in [0, 1])")
 
 
 def pad32(images: np.ndarray) -> np.ndarray:
