@@ -13,6 +13,8 @@ import time
 
 import numpy as np
 
+from vision.options import BACKENDS
+
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m benchmarks.detector", description=__doc__.split("\n\n")[0])
@@ -22,11 +24,11 @@ def main(argv=None):
     import torch
 
     torch.set_num_threads(2)
-    from vision.detector import Detector
+    from vision.detect.detector import Detector
 
     rng = np.random.default_rng(0)
     results = []
-    for backend in ("torch", "onnxruntime", "onnxruntime-int8"):
+    for backend in BACKENDS:
         for batch in (1, 8):
             det = Detector(backend=backend, batch=batch)
             for shape in ((250, 850), (500, 950)):

@@ -1,6 +1,6 @@
 """Detect+track frames per second of both channels, from frames on disk.
 
-    python -m benchmarks.pipeline [--backend onnxruntime-int8] [--device auto] [--json]
+    python -m benchmarks.pipeline [--backend onnxruntime-int8] [--arch auto] [--json]
 
 Reads runs/simple_channel/frames.h5 and runs/tapered_channel/frames.h5 (made
 by the pipelines; other files with --simple / --tapered). Times, on the same
@@ -19,13 +19,15 @@ import pathlib
 import sys
 import time
 
+from vision.options import add_arch_option, add_backend_option, torch_device
+
 
 def measure(path, backend, device, repeats=2):
     from pipelines.detection_stage import detect_all
     from pipelines.sources import FramesFileSource
     from pipelines.tracking_stage import track_all
-    from vision.detector import Detector
-    from vision.embedder import Embedder
+    from vision.detect.detector import Detector
+    from vision.embed.embedder import Embedder
 
     detector = Detector(backend=backend, device=device)
     embedder = Embedder(device=device)
@@ -51,15 +53,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m benchmarks.pipeline", description=__doc__.split("\n\n")[0])
     ap.add_argument("--simple", default="runs/simple_channel/frames.h5")
     ap.add_argument("--tapered", default="runs/tapered_channel/frames.h5")
-    ap.add_argument("--backend", default="onnxruntime-int8", choices=("onnxruntime-int8", "onnxruntime", "torch"))
-    ap.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
+    add_backend_option(ap)
+    add_arch_option(ap)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    import torch
-
     from pipelines.run import machine_name
 
-    device = ("cuda" if torch.cuda.is_available() else "cpu") if a.device == "auto" else a.device
+    device = torch_device(a.arch)
     results = []
     for scenario, path in (("simple_channel", a.simple), ("tapered_channel", a.tapered)):
         if not pathlib.Path(path).exists():

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from vision.tracker import Tracker
+from vision.track.tracker import Tracker
 
 
 def scene(n, frames, seed=0):
@@ -67,7 +67,7 @@ def main(argv=None):
     import torch
 
     torch.set_num_threads(2)
-    from vision.embedder import Embedder
+    from vision.embed.embedder import Embedder
 
     emb = Embedder()
     emb(np.zeros((64, 64), np.uint8), np.array([[10, 10, 20, 20]]))  # warm-up

@@ -25,7 +25,7 @@ fluid node pulls from it, the value that bounces back: f_j(s) = f*_opp(j)(s + c_
 """
 import taichi as ti
 
-from .lattice import B, CX, CY, INV_NORM, Q, W
+from .lattice import CX, CY, INV_NORM, B, Q, W
 
 FLUID, SOLID, INLET, OUTLET = 0, 1, 2, 3
 # direction pairs (i, opposite(i)) with c_opp = -c_i

@@ -10,7 +10,6 @@ import dataclasses
 import json
 import math
 
-
 from .errors import ParameterError  # noqa: F401  (re-exported)
 
 

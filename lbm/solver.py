@@ -10,9 +10,9 @@ import numpy as np
 import taichi as ti
 
 from . import backend, kernels
+from .errors import InstabilityError, ParameterError
 from .kernels import INLET, OUTLET, SOLID
 from .lattice import CX, CY, OPPOSITE, Q
-from .errors import InstabilityError, ParameterError
 from .parameters import FluidParameters, validate_inlet_velocity
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from vision.iou_matching import iou_matrix
+from vision.conventions import iou_matrix
 
 ASPECT_BINS = (1.0, 1.3, 1.8, 3.0, np.inf)
 AREA_BINS = (0.0, 150.0, 400.0, 800.0, np.inf)  # px

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vision.iou_matching import iou_matrix
+from vision.conventions import iou_matrix
 
 
 def sequence_data(gt: np.ndarray, tracks: np.ndarray, n_frames: int) -> dict:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from vision.iou_matching import iou_matrix
+from vision.conventions import iou_matrix
 
 IOU_MATCH = 0.5
 

@@ -22,9 +22,8 @@ th{background:#eee}td:first-child,th:first-child{text-align:left}.pass{color:#0a
 
 
 def _tracker_words(m) -> str:
-    """How this run's tracker ran, from metrics.json's arch entry."""
-    return "motion only, no appearance embedder" if "motion only" in m["arch"]["tracker"] \
-        else "with the droplet appearance embedder"
+    """How this run's tracker ran."""
+    return "with the droplet appearance embedder" if m["embedder"] else "motion only, no appearance embedder"
 
 
 def _img(path) -> str:
@@ -67,7 +66,7 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
          f"Machine: {html.escape(m['machine'])}. Generated {html.escape(m['created'])}.</p>"]
     missed = [k for k, v in m["pass"].items() if v is False]
     if missed:
-        oracle = next((a for k, a in m.get("ablations", {}).items() if "ground-truth boxes" in k), None)
+        oracle = m.get("ablations", {}).get("ground_truth_boxes")
         why = ""
         if oracle is not None:
             why = (f" Fed the ground-truth boxes instead of the detections, the same tracker scores MOTA "
@@ -118,11 +117,12 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
                         [(html.escape(b["bin"]), b["droplets"], _fmt(b["recall"])) for b in rec["area"]]))
     if m.get("ablations"):
         s.append("<h2>Ablations (same frames)</h2>")
-        variants = {f"this run: DeepSORT {_tracker_words(m)}, detector trained on our recipe":
-                    {**t, "ap50": det["ap50"], "centroid_rmse_px": ph["centroid_rmse_px"]}, **m["ablations"]}
+        this = {"label": f"this run: DeepSORT {_tracker_words(m)}, detector trained on our recipe",
+                **t, "ap50": det["ap50"], "centroid_rmse_px": ph["centroid_rmse_px"]}
         s.append(_table(["variant", "AP@0.5", "MOTA", "IDF1", "HOTA", "ID switches", "centroid RMSE (px)"],
-                        [(html.escape(k), _fmt(a.get("ap50")), _fmt(a["MOTA"]), _fmt(a["IDF1"]), _fmt(a["HOTA"]),
-                          _fmt(a["IDSW"]), _fmt(a.get("centroid_rmse_px"))) for k, a in variants.items()]))
+                        [(html.escape(a["label"]), _fmt(a.get("ap50")), _fmt(a["MOTA"]), _fmt(a["IDF1"]),
+                          _fmt(a["HOTA"]), _fmt(a["IDSW"]), _fmt(a.get("centroid_rmse_px")))
+                         for a in (this, *m["ablations"].values())]))
     sp = m["speed"]
     s.append("<h2>Speed</h2><p>Detection and tracking measured on this run's frames read from disk "
              "(detector forward passes and post-processing; tracker including the embedder when it "

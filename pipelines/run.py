@@ -19,6 +19,9 @@ import sys
 
 import numpy as np
 
+from lbm.backend import ARCHES
+from vision.options import add_arch_option, add_backend_option, torch_device
+
 from . import figures
 from .detection_recall import recall_by_shape
 from .detection_stage import detect_all, write_detections
@@ -29,9 +32,14 @@ from .report import write_metrics, write_report
 from .sources import FramesFileSource
 from .tracking_stage import rows_array, track_all
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
-PAPER_WEIGHTS = REPO / "data" / "models" / "yolov3-tiny-paper.pt"
-ORACLE = "DeepSORT (motion only) on the ground-truth boxes: the tracker's ceiling"
+# The ablations of a report: stable ids (metrics.json keys), with the label the report shows.
+ABLATIONS = {
+    "motion_only": "DeepSORT without the embedder (motion only)",
+    "with_embedder": "DeepSORT with the embedder",
+    "ground_truth_boxes": "DeepSORT (motion only) on the ground-truth boxes: the tracker's ceiling",
+    "paper_detector": "detector trained on the paper's recipe",
+}
+STAGES = ("simulation", "detection", "tracking", "validation", "report")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,10 +98,8 @@ def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
     p.add_argument("--resimulate", action="store_true", help="simulate again even if the run folder has frames")
     p.add_argument("--quick", action="store_true", help="small domain, few frames (about a minute)")
     p.add_argument("--n-frames", type=int, help="frames to simulate (default: the scenario's)")
-    p.add_argument("--arch", default="auto", choices=("auto", "cpu", "cuda", "vulkan", "metal"),
-                   help="Taichi arch of the solver; auto = a GPU if Taichi finds one (default auto)")
-    p.add_argument("--backend", default="onnxruntime-int8", choices=("onnxruntime-int8", "onnxruntime", "torch"),
-                   help="detector backend (default onnxruntime-int8, the fastest on CPU; see BENCHMARKS.md)")
+    add_arch_option(p, choices=ARCHES, what="the solver (Taichi) and the networks (torch: cuda or the CPU)")
+    add_backend_option(p)
     p.add_argument("--weights", help="detector weights (.pt or Darknet .weights; default the shipped model)")
     p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
     p.add_argument("--conf", type=float, default=0.25, help="detector confidence threshold (default 0.25)")
@@ -153,18 +159,15 @@ def simulate_stage(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
 
 
 def detector_for(args, weights=None):
-    import torch
+    from vision.detect.detector import DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
 
-    from vision.detector import DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
-
-    device = "cuda" if args.arch in ("auto", "cuda") and torch.cuda.is_available() else "cpu"
     return Detector(args.cfg or DEFAULT_CFG, weights or args.weights or DEFAULT_WEIGHTS, backend=args.backend,
-                    device=device, conf_threshold=args.conf)
+                    device=torch_device(args.arch), conf_threshold=args.conf)
 
 
 def validate(truth, events, dets, track_rows, n_frames) -> dict:
     """AP@0.5 of the detections, tracking metrics and physics checks of one detections+tracks pair."""
-    from vision.average_precision import average_precision
+    from vision.detect.average_precision import average_precision
 
     tr = rows_array(track_rows)
     out = {"ap50": average_precision(dets, per_frame_boxes(truth, n_frames)) if dets is not None else None}
@@ -184,115 +187,181 @@ def _target_table(spec, flat: dict):
     return rows, verdict
 
 
+@dataclasses.dataclass
+class Run:
+    """What the stages of one run hand each other; each stage fills in its own fields."""
+
+    spec: PipelineSpec
+    args: argparse.Namespace
+    out: pathlib.Path
+    progress: bool
+    # simulation
+    frames_path: pathlib.Path | None = None
+    sim: dict = dataclasses.field(default_factory=dict)
+    source: FramesFileSource | None = None
+    truth: np.ndarray | None = None
+    events: np.ndarray | None = None
+    n: int = 0
+    # detection
+    detector: object = None
+    dets: list = dataclasses.field(default_factory=list)
+    t_det: float = 0.0
+    # tracking
+    use_embedder: bool = False
+    embedder: object = None
+    rows: list = dataclasses.field(default_factory=list)
+    t_emb: float = 0.0
+    t_trk: float = 0.0
+    # validation
+    scores: dict = dataclasses.field(default_factory=dict)
+    physics: dict = dataclasses.field(default_factory=dict)
+    centroid_errors: np.ndarray | None = None
+    ablations: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def tracks(self) -> np.ndarray:
+        return rows_array(self.rows)
+
+
+def frames_stage(run: Run) -> None:
+    """Simulate (or reuse) the frames and read their ground truth."""
+    run.frames_path, run.sim = simulate_stage(run.spec, run.args, run.out)
+    run.source = FramesFileSource(run.frames_path)
+    run.n = len(run.source)
+    run.truth, run.events = read_truth(run.source.h5)
+    run.sim.setdefault("arch", run.source.h5.attrs.get("arch", "unknown"))
+    print(f"[1/5] frames: {run.frames_path} ({'reused' if 'reused' in run.sim else 'simulated'}, {run.n} frames, "
+          f"lbm arch {run.sim['arch']})")
+
+
+def detection_stage(run: Run) -> None:
+    run.detector = detector_for(run.args)
+    run.dets, run.t_det = detect_all(run.detector, run.source, run.progress)
+    write_detections(run.out / "detections.csv", run.dets)
+    print(f"[2/5] detections.csv: {sum(map(len, run.dets))} boxes, {run.n / run.t_det:.1f} fps "
+          f"({run.args.backend}, {run.detector.device})")
+
+
+def tracking_stage(run: Run) -> None:
+    from vision.embed.embedder import Embedder
+    from vision.track.mot_io import write_tracks
+
+    run.use_embedder = run.args.embedder == "on"
+    # the embedder also serves the ablation that runs the other way
+    if run.use_embedder or not run.args.no_ablations:
+        run.embedder = Embedder(device=run.detector.device)
+    run.rows, run.t_emb, run.t_trk = track_all(run.source, run.dets, run.embedder if run.use_embedder else None,
+                                               run.progress)
+    write_tracks(run.rows, run.out / "tracks.txt", run.out / "tracks.csv")
+    write_gt(run.out / "gt.txt", run.truth)
+    print(f"[3/5] tracks.txt, tracks.csv: {len(np.unique(run.tracks[:, 1]))} tracks, "
+          f"{run.n / (run.t_emb + run.t_trk):.1f} fps; gt.txt")
+
+
+def _ablations(run: Run) -> dict:
+    """The same frames through other trackers and detectors, keyed by ``ABLATIONS`` ids."""
+    out = {}
+    other = "motion_only" if run.use_embedder else "with_embedder"
+    rows, _, _ = track_all(run.source, run.dets, None if run.use_embedder else run.embedder, run.progress,
+                           desc="track (no embedder)" if run.use_embedder else "track (embedder)")
+    out[other] = validate(run.truth, run.events, None, rows, run.n)
+    oracle = [np.column_stack([b, np.ones(len(b))]) for b in per_frame_boxes(run.truth, run.n)]
+    rows, _, _ = track_all(run.source, oracle, None, run.progress, desc="track (ground-truth boxes)")
+    out["ground_truth_boxes"] = validate(run.truth, run.events, None, rows, run.n)
+    from vision.detect.detector import PAPER_WEIGHTS
+
+    if PAPER_WEIGHTS.exists() and not run.args.weights:
+        dets, _ = detect_all(detector_for(run.args, PAPER_WEIGHTS), run.source, run.progress,
+                             desc="detect (paper recipe)")
+        rows, _, _ = track_all(run.source, dets, run.embedder if run.use_embedder else None, run.progress,
+                               desc="track (paper recipe)")
+        out["paper_detector"] = validate(run.truth, run.events, dets, rows, run.n)
+    return {key: {"label": ABLATIONS[key], **{k: v for k, v in a.items() if k not in ("physics", "_errors")},
+                  "centroid_rmse_px": a["physics"]["centroid_rmse_px"]} for key, a in out.items()}
+
+
+def validation_stage(run: Run) -> None:
+    scores = validate(run.truth, run.events, run.dets, run.rows, run.n)
+    run.centroid_errors = scores.pop("_errors")
+    run.physics = scores.pop("physics")
+    run.scores = scores
+    if not run.args.no_ablations:
+        run.ablations = _ablations(run)
+    table, verdict = _target_table(run.spec, {**run.scores, **run.physics})
+    print("[4/5] " + ", ".join(f"{k} {v:.3f}{'' if verdict[k] else ' (target missed)'}"
+                               for k, v, _, _ in table if v is not None))
+
+
+def _figures(run: Run) -> dict:
+    out, tr, truth, n = run.out, run.tracks, run.truth, run.n
+    figs = {"snapshot": out / "snapshot.png", "trajectories": out / "trajectories.png",
+            "counts": out / "counts.png", "positions": out / "x_vs_time.png",
+            "centroid_errors": out / "centroid_errors.png"}
+    frames = run.source.frames
+    snap_k = n // 2  # mid-run: the channel is full of droplets in both flows
+    figures.snapshot(frames[snap_k], tr[tr[:, 0] == snap_k], figs["snapshot"],
+                     f"frame {snap_k}: tracked droplets with their ids")
+    centroids = np.stack([truth["frame"], truth["droplet_id"], truth["cx"], truth["cy"]], 1).astype(float)
+    figures.trajectories(frames[0], tr, centroids, figs["trajectories"])
+    figures.positions_in_time(tr, centroids, figs["positions"])
+    n_tracked = np.bincount(tr[:, 0].astype(int), minlength=n) if len(tr) else np.zeros(n, int)
+    figures.counts(np.bincount(truth["frame"], minlength=n), [len(d) for d in run.dets], n_tracked, figs["counts"])
+    figures.centroid_histogram(run.centroid_errors, run.spec.targets["centroid_rmse_px"], figs["centroid_errors"])
+    return figs
+
+
+def _metrics(run: Run) -> dict:
+    attrs = run.source.h5.attrs
+    device = run.detector.device
+    t_all = run.t_det + run.t_emb + run.t_trk
+    table, verdict = _target_table(run.spec, {**run.scores, **run.physics})
+    return {
+        "scenario": run.spec.name, "created": datetime.datetime.now().isoformat(timespec="seconds"),
+        "machine": machine_name(), "frames": run.n, "shape": list(run.source.shape),
+        "frames_file": str(run.frames_path), "scenario_config": json.loads(attrs.get("scenario_config", "{}")),
+        "embedder": run.use_embedder,
+        "arch": {"lbm": run.sim["arch"], "detector": f"{run.args.backend} on {device}",
+                 "tracker": f"numpy on CPU; embedder torch on {device}" if run.use_embedder
+                 else "numpy on CPU; motion only (no embedder)"},
+        "simulation": run.sim,
+        "detection": {"ap50": run.scores["ap50"], "boxes": int(sum(map(len, run.dets))),
+                      "recall_by_shape": recall_by_shape(run.truth, run.dets)},
+        "tracking": {k: v for k, v in run.scores.items() if k != "ap50"},
+        "physics": run.physics,
+        "ablations": run.ablations,
+        "speed": {"detect_fps": run.n / run.t_det, "track_fps": run.n / (run.t_emb + run.t_trk),
+                  "embed_s": run.t_emb, "tracker_s": run.t_trk, "detect_s": run.t_det,
+                  "detect_track_fps": run.n / t_all, "lbm_mlups": run.sim.get("mlups")},
+        "targets": run.spec.targets, "target_table": table, "pass": verdict,
+    }
+
+
+def report_stage(run: Run) -> None:
+    figs = _figures(run)
+    if not run.args.no_video:
+        from .video import write_video
+
+        tmp = run.out / "video.partial.mp4"
+        write_video(tmp, run.source, run.tracks, progress=run.progress)
+        tmp.replace(run.out / "video.mp4")
+    metrics = _metrics(run)
+    write_metrics(run.out / "metrics.json", metrics)
+    write_report(run.out / "report.html", metrics, figs)
+    print(f"[5/5] {run.out / 'report.html'}, metrics.json{', video.mp4' if not run.args.no_video else ''}")
+
+
 def main(name: str, argv=None) -> int:
+    """Run the pipeline ``name`` (a ``SPECS`` key) with command-line arguments ``argv``; the exit code."""
     spec = SPECS[name]
     args = parser(spec).parse_args(argv)
     out = pathlib.Path(args.out or f"runs/{spec.name}{'_quick' if args.quick else ''}")
-    progress = not args.no_progress
+    run = Run(spec, args, out, progress=not args.no_progress)
     stage = "set-up"
     try:
         out.mkdir(parents=True, exist_ok=True)
-        stage = "simulation"
-        frames_path, sim = simulate_stage(spec, args, out)
-        source = FramesFileSource(frames_path)
-        n = len(source)
-        truth, events = read_truth(source.h5)
-        attrs = dict(source.h5.attrs)
-        sim.setdefault("arch", attrs.get("arch", "unknown"))
-        print(f"[1/5] frames: {frames_path} ({'reused' if 'reused' in sim else 'simulated'}, {n} frames, "
-              f"lbm arch {sim['arch']})")
-
-        stage = "detection"
-        detector = detector_for(args)
-        dets, t_det = detect_all(detector, source, progress)
-        write_detections(out / "detections.csv", dets)
-        print(f"[2/5] detections.csv: {sum(map(len, dets))} boxes, {n / t_det:.1f} fps "
-              f"({args.backend}, {detector.device})")
-
-        stage = "tracking"
-        from vision.embedder import Embedder
-        from vision.mot_io import write_tracks
-
-        use_embedder = args.embedder == "on"
-        # the embedder also serves the ablation that runs the other way
-        embedder = Embedder(device=detector.device) if use_embedder or not args.no_ablations else None
-        rows, t_emb, t_trk = track_all(source, dets, embedder if use_embedder else None, progress)
-        write_tracks(rows, out / "tracks.txt", out / "tracks.csv")
-        write_gt(out / "gt.txt", truth)
-        tr = rows_array(rows)
-        print(f"[3/5] tracks.txt, tracks.csv: {len(np.unique(tr[:, 1]))} tracks, {n / (t_emb + t_trk):.1f} fps; "
-              "gt.txt")
-
-        stage = "validation"
-        main_v = validate(truth, events, dets, rows, n)
-        errors = main_v.pop("_errors")
-        ablations = {}
-        if not args.no_ablations:
-            other = None if use_embedder else embedder
-            m_rows, _, _ = track_all(source, dets, other, progress,
-                                     desc="track (no embedder)" if use_embedder else "track (embedder)")
-            v = validate(truth, events, None, m_rows, n)
-            ablations["DeepSORT without the embedder (motion only)" if use_embedder
-                      else "DeepSORT with the embedder"] = v
-            oracle = [np.column_stack([b, np.ones(len(b))]) for b in per_frame_boxes(truth, n)]
-            o_rows, _, _ = track_all(source, oracle, None, progress, desc="track (ground-truth boxes)")
-            ablations[ORACLE] = validate(truth, events, None, o_rows, n)
-            if PAPER_WEIGHTS.exists() and not args.weights:
-                p_dets, _ = detect_all(detector_for(args, PAPER_WEIGHTS), source, progress,
-                                       desc="detect (paper recipe)")
-                p_rows, _, _ = track_all(source, p_dets, embedder if use_embedder else None, progress,
-                                         desc="track (paper recipe)")
-                ablations["detector trained on the paper's recipe"] = validate(truth, events, p_dets, p_rows, n)
-            ablations = {k: {**{kk: vv for kk, vv in a.items() if kk not in ("physics", "_errors")},
-                             "centroid_rmse_px": a["physics"]["centroid_rmse_px"]} for k, a in ablations.items()}
-        phys = main_v.pop("physics")
-        flat = {**main_v, **phys}
-        table, verdict = _target_table(spec, flat)
-        print("[4/5] " + ", ".join(f"{k} {v:.3f}{'' if verdict[k] else ' (target missed)'}"
-                                   for k, v, _, _ in table if v is not None))
-
-        stage = "report"
-        n_tracked = np.bincount(tr[:, 0].astype(int), minlength=n) if len(tr) else np.zeros(n, int)
-        frames_all = source.frames
-        snap_k = n // 2  # mid-run: the channel is full of droplets in both flows
-        figs = {"snapshot": out / "snapshot.png", "trajectories": out / "trajectories.png",
-                "counts": out / "counts.png", "positions": out / "x_vs_time.png", "centroid_errors": out / "centroid_errors.png"}
-        figures.snapshot(frames_all[snap_k], tr[tr[:, 0] == snap_k], figs["snapshot"],
-                         f"frame {snap_k}: tracked droplets with their ids")
-        centroids = np.stack([truth["frame"], truth["droplet_id"], truth["cx"], truth["cy"]], 1).astype(float)
-        figures.trajectories(frames_all[0], tr, centroids, figs["trajectories"])
-        figures.positions_in_time(tr, centroids, figs["positions"])
-        figures.counts(np.bincount(truth["frame"], minlength=n), [len(d) for d in dets], n_tracked, figs["counts"])
-        figures.centroid_histogram(errors, spec.targets["centroid_rmse_px"], figs["centroid_errors"])
-        if not args.no_video:
-            from .video import write_video
-
-            tmp = out / "video.partial.mp4"
-            write_video(tmp, source, tr, progress=progress)
-            tmp.replace(out / "video.mp4")
-        t_all = t_det + t_emb + t_trk
-        metrics = {
-            "scenario": spec.name, "created": datetime.datetime.now().isoformat(timespec="seconds"),
-            "machine": machine_name(), "frames": n, "shape": list(source.shape),
-            "frames_file": str(frames_path), "scenario_config": json.loads(attrs.get("scenario_config", "{}")),
-            "arch": {"lbm": sim["arch"], "detector": f"{args.backend} on {detector.device}",
-                     "tracker": f"numpy on CPU; embedder torch on {detector.device}" if use_embedder
-                     else "numpy on CPU; motion only (no embedder)"},
-            "simulation": sim,
-            "detection": {"ap50": main_v["ap50"], "boxes": int(sum(map(len, dets))),
-                          "recall_by_shape": recall_by_shape(truth, dets)},
-            "tracking": {k: v for k, v in main_v.items() if k != "ap50"},
-            "physics": phys,
-            "ablations": ablations,
-            "speed": {"detect_fps": n / t_det, "track_fps": n / (t_emb + t_trk), "embed_s": t_emb,
-                      "tracker_s": t_trk, "detect_s": t_det, "detect_track_fps": n / t_all,
-                      "lbm_mlups": sim.get("mlups")},
-            "targets": spec.targets, "target_table": table, "pass": verdict,
-        }
-        write_metrics(out / "metrics.json", metrics)
-        write_report(out / "report.html", metrics, figs)
-        source.close()
-        print(f"[5/5] {out / 'report.html'}, metrics.json{', video.mp4' if not args.no_video else ''}")
+        for stage, work in zip(STAGES, (frames_stage, detection_stage, tracking_stage, validation_stage,
+                                        report_stage)):
+            work(run)
         return 0
     except KeyboardInterrupt:
         _cleanup_partial(out)
@@ -302,6 +371,9 @@ def main(name: str, argv=None) -> int:
     except ValueError as exc:  # bad input: one clear line
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        if run.source is not None:
+            run.source.close()
 
 
 def _cleanup_partial(out: pathlib.Path) -> None:

@@ -9,7 +9,7 @@ import pathlib
 
 import numpy as np
 
-from vision.detector import as_grey
+from vision.conventions import as_grey
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v")

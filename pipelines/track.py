@@ -16,6 +16,8 @@ import sys
 
 import numpy as np
 
+from vision.options import add_arch_option, add_backend_option, torch_device
+
 from .detection_stage import detect_all, write_detections
 from .sources import open_source
 from .tracking_stage import rows_array, track_all
@@ -26,9 +28,8 @@ def main(argv=None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
     p.add_argument("input", help="frames file (.h5), folder of images, or video file")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--backend", default="onnxruntime-int8", choices=("onnxruntime-int8", "onnxruntime", "torch"),
-                   help="detector backend (default onnxruntime-int8, the fastest on CPU)")
-    p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="torch device (default auto)")
+    add_backend_option(p)
+    add_arch_option(p, what="the detector and the embedder (torch)")
     p.add_argument("--weights", help="detector weights (.pt or Darknet .weights; default the shipped model)")
     p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
     p.add_argument("--conf", type=float, default=0.25, help="confidence threshold (default 0.25)")
@@ -40,14 +41,12 @@ def main(argv=None) -> int:
     progress = not args.no_progress
     out = pathlib.Path(args.out)
     try:
-        import torch
-
-        from vision.detector import DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
-        from vision.embedder import Embedder
-        from vision.mot_io import write_tracks
+        from vision.detect.detector import DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
+        from vision.embed.embedder import Embedder
+        from vision.track.mot_io import write_tracks
 
         source = open_source(args.input)
-        device = ("cuda" if torch.cuda.is_available() else "cpu") if args.device == "auto" else args.device
+        device = torch_device(args.arch)
         detector = Detector(args.cfg or DEFAULT_CFG, args.weights or DEFAULT_WEIGHTS, backend=args.backend,
                             device=device, conf_threshold=args.conf)
         embedder = None if args.no_embedder else Embedder(device=device)

@@ -1,7 +1,7 @@
 """Tracking stage: DeepSORT over per-frame detections, with or without the appearance embedder, timed.
 
 Each track row also carries the droplet's centroid measured in the image
-inside its box (vision.centroid), the position the trajectories and the
+inside its box (vision.track.centroid), the position the trajectories and the
 physics checks use: a box centre is off a crescent's or a bent droplet's
 centre of mass by pixels.
 """
@@ -12,8 +12,8 @@ import time
 import numpy as np
 from tqdm import tqdm
 
-from vision.centroid import droplet_centroids
-from vision.tracker import Tracker
+from vision.track.centroid import droplet_centroids
+from vision.track.tracker import Tracker
 
 COLUMNS = ("frame", "track_id", "x", "y", "w", "h", "confidence", "cx", "cy")
 

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from vision.average_precision import average_precision
-from vision.boxes import nms
+from vision.conventions import nms
+from vision.detect.average_precision import average_precision
 
 T = [np.array([[0, 0, 10, 10], [20, 0, 10, 10]], float)]
 

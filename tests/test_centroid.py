@@ -1,7 +1,7 @@
-"""Droplet centroids measured in the image inside detection boxes (vision.centroid)."""
+"""Droplet centroids measured in the image inside detection boxes (vision.track.centroid)."""
 import numpy as np
 
-from vision.centroid import droplet_centroids, phase_levels
+from vision.track.centroid import droplet_centroids, phase_levels
 
 
 def _frame(conc):

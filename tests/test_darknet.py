@@ -1,14 +1,18 @@
 """Darknet compatibility: the cfg builder, parameter count, .weights round trip and layout."""
-import pathlib
 
 import numpy as np
 import pytest
 import torch
 
-from vision.darknet_weights import WeightsError, load_darknet_weights, save_darknet_weights
-from vision.yolo_model import DarknetModel, count_parameters
+from vision.detect.darknet_weights import (
+    WeightsError,
+    load_darknet_weights,
+    save_darknet_weights,
+)
+from vision.detect.detector import DEFAULT_CFG
+from vision.detect.yolo_model import DarknetModel, count_parameters
 
-CFG = pathlib.Path(__file__).resolve().parents[1] / "data" / "models" / "yolov3-tiny-droplet.cfg"
+CFG = DEFAULT_CFG
 
 TINY = """
 [net]

@@ -3,11 +3,11 @@ import numpy as np
 import pytest
 import torch
 
-from vision.darknet_weights import WeightsError, save_darknet_weights
-from vision.detector import as_grey, load_model, pad32
-from vision.export import export_onnx
-from vision.train import DEFAULT_CFG
-from vision.yolo_model import DarknetModel
+from vision.conventions import as_grey, pad_to_multiple
+from vision.detect.darknet_weights import WeightsError, save_darknet_weights
+from vision.detect.detector import DEFAULT_CFG, load_model
+from vision.detect.onnx_export import export_onnx
+from vision.detect.yolo_model import DarknetModel
 
 
 def test_onnx_export_matches_pytorch_within_1e4(tmp_path):
@@ -52,14 +52,14 @@ def test_frames_are_validated_and_padded():
         as_grey(np.zeros((5, 7), np.int64))
     with pytest.raises(ValueError, match="shape"):
         as_grey(np.zeros((5, 7, 2), np.uint8))
-    p = pad32(np.arange(2 * 250 * 850, dtype=np.uint8).reshape(2, 250, 850) % 200)
+    p = pad_to_multiple(np.arange(2 * 250 * 850, dtype=np.uint8).reshape(2, 250, 850) % 200)
     assert p.shape == (2, 256, 864)
     assert np.all(p[:, 250:, :850] == p[:, 249:250, :850])
 
 
 @pytest.fixture(scope="module")
 def synthetic_frames():
-    from vision.synthetic import make_image
+    from vision.detect.synthetic import make_image
 
     pairs = [make_image("emulsion", np.random.default_rng([11, k])) for k in range(6)]
     return [p[0] for p in pairs], [p[1] for p in pairs]
@@ -67,13 +67,13 @@ def synthetic_frames():
 
 def _pairs(a, b):
     """Best-IoU partner in b of every box of a (IoU per box of a)."""
-    from vision.iou_matching import iou_matrix
+    from vision.conventions import iou_matrix
 
     return iou_matrix(a[:, :4], b[:, :4]).max(1) if len(a) and len(b) else np.zeros(len(a))
 
 
 def test_backends_agree_with_the_shipped_weights(synthetic_frames):
-    from vision.detector import Detector
+    from vision.detect.detector import Detector
 
     images, _ = synthetic_frames
     ref = Detector(backend="torch")(images)
@@ -86,8 +86,8 @@ def test_backends_agree_with_the_shipped_weights(synthetic_frames):
 
 def test_boxes_are_centred_on_the_droplets(synthetic_frames):
     """Frame pixel centres are integer coordinates: no half-pixel bias against the labels."""
-    from vision.detector import Detector
-    from vision.iou_matching import iou_matrix
+    from vision.conventions import iou_matrix
+    from vision.detect.detector import Detector
 
     images, truths = synthetic_frames
     offsets = []

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from vision.embedder import DEFAULT_WEIGHTS, Embedder, extract_crops
-from vision.train_embedder import triplet_accuracy
+from vision.embed.embedder import DEFAULT_WEIGHTS, Embedder, extract_crops
+from vision.embed.train import triplet_accuracy
 
 
 def test_crops_are_centred_resampled_boxes():

@@ -4,7 +4,7 @@ import pytest
 
 from lbm.droplets import label_droplets
 from lbm.identity import IdentityTracker
-from lbm.render import render_frame, CONTINUOUS_LEVEL, DISPERSED_LEVEL, WALL_LEVEL
+from lbm.render import CONTINUOUS_LEVEL, DISPERSED_LEVEL, WALL_LEVEL, render_frame
 
 
 def tanh_ellipse(shape, cx, cy, a, b, angle=0.0, width=1.5):

@@ -1,8 +1,8 @@
 """Physics of the colour-gradient solver against analytic results (CPU, small domains)."""
 import numpy as np
 import pytest
-
 from conftest import disk_phi
+
 from lbm.parameters import FluidParameters
 from lbm.solver import ColorGradientSolver
 

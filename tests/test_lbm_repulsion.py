@@ -1,8 +1,8 @@
 """Near-contact repulsion: two droplets pressed together coalesce without it and stay apart with it."""
 import numpy as np
+from conftest import disk_phi
 from scipy import ndimage
 
-from conftest import disk_phi
 from lbm.parameters import FluidParameters
 from lbm.solver import ColorGradientSolver
 

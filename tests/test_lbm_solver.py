@@ -1,8 +1,8 @@
 """Solver API: parameter validation, instability detection, checkpoints, image-order read-out."""
 import numpy as np
 import pytest
-
 from conftest import disk_phi
+
 from lbm.checkpoint import load_checkpoint, save_checkpoint
 from lbm.parameters import FluidParameters, ParameterError
 from lbm.solver import ColorGradientSolver, InstabilityError

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pipelines.run import main
-from vision.mot_io import read_mot
+from vision.track.mot_io import read_mot
 
 QUICK = ["--quick", "--n-frames", "24", "--no-progress", "--arch", "cpu"]
 
@@ -35,8 +35,8 @@ def test_metrics_are_in_range_and_the_report_embeds_its_figures(run_dir):
     assert m["physics"]["centroid_rmse_px"] < 5.0
     assert m["speed"]["detect_track_fps"] > 0
     assert set(m["pass"]) == set(m["targets"])
-    assert "DeepSORT without the embedder (motion only)" in m["ablations"]
-    oracle = next(a for k, a in m["ablations"].items() if "ground-truth boxes" in k)
+    assert set(m["ablations"]) == {"motion_only", "ground_truth_boxes", "paper_detector"}
+    oracle = m["ablations"]["ground_truth_boxes"]
     assert oracle["MOTA"] >= 0.5  # the tracker on exact boxes
     assert sum(b["droplets"] for b in m["detection"]["recall_by_shape"]["aspect"]) == m["tracking"]["gt_dets"]
     page = (run_dir / "report.html").read_text()

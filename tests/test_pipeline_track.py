@@ -3,8 +3,8 @@ import numpy as np
 from PIL import Image
 
 from pipelines.track import main
-from vision.mot_io import read_mot
-from vision.synthetic import Droplet, render
+from vision.detect.synthetic import Droplet, render
+from vision.track.mot_io import read_mot
 
 
 def _frames(n=8):

@@ -1,8 +1,9 @@
 """Synthetic training images: deterministic, labels on the droplets, Darknet layout."""
 import numpy as np
 
-from vision.dataset import read_split, write_dataset
-from vision.synthetic import make_image, paper_image, yolo_labels
+from vision.conventions import yolo_labels
+from vision.detect.dataset import read_split, write_dataset
+from vision.detect.synthetic import make_image, paper_image
 
 
 def test_same_seed_same_image():
@@ -47,7 +48,7 @@ def test_darknet_layout_round_trip(tmp_path):
 def test_foam_cells_are_separate_droplets_with_one_box_each():
     from scipy import ndimage
 
-    from vision.synthetic import foam_patches, render
+    from vision.detect.synthetic import foam_patches, render
 
     for k, squeeze in enumerate((1.0, 0.4, 2.0, 0.7)):
         rng = np.random.default_rng([1, k])
@@ -66,7 +67,7 @@ def test_foam_cells_are_separate_droplets_with_one_box_each():
 
 
 def test_random_crop_clips_boxes_and_keeps_whole_ones():
-    from vision.train import random_crop
+    from vision.detect.training.train import random_crop
 
     img = np.zeros((450, 1040), np.uint8)
     # a 40x20 box centred at (520, 225), normalised cxcywh
@@ -93,7 +94,7 @@ def _pressed_pair(gap, radius=15.0, width=1.5, shape=(48, 96)):
 
 def test_synthetic_labels_follow_the_solvers_ground_truth_rule():
     from lbm.droplets import label_droplets
-    from vision.synthetic import droplet_boxes
+    from vision.detect.synthetic import droplet_boxes
 
     rng = np.random.default_rng(4)
     for gap in (1.0, 1.5, 4.0):
@@ -109,7 +110,7 @@ def test_synthetic_labels_follow_the_solvers_ground_truth_rule():
 
 
 def test_pressed_droplets_share_a_film_thinner_than_the_interface():
-    from vision.synthetic import Droplet, render
+    from vision.detect.synthetic import Droplet, render
 
     def pair(gap):
         drops = [Droplet(48 + s * (15 + gap / 2), 24, 15, 15, 0.0, np.zeros(4), np.zeros(4)) for s in (-1, 1)]
@@ -123,7 +124,7 @@ def test_pressed_droplets_share_a_film_thinner_than_the_interface():
 
 
 def test_satellites_sit_in_the_gaps_and_small_ones_are_not_droplets():
-    from vision.synthetic import satellites
+    from vision.detect.synthetic import satellites
 
     conc = np.zeros((64, 64))
     conc[:, :20] = 1.0  # a large droplet on the left
@@ -133,7 +134,7 @@ def test_satellites_sit_in_the_gaps_and_small_ones_are_not_droplets():
     for x0, y0, phi in patches:
         _, xs = np.nonzero(phi > 0)
         assert xs.min() + x0 >= 20  # clear of the large droplet
-    from vision.synthetic import _disk_phi, droplet_boxes
+    from vision.detect.synthetic import _disk_phi, droplet_boxes
 
     for r, n in ((1.5, 0), (4.0, 1)):  # a core of < 20 nodes is debris, as in the solver
         x0, y0, phi = _disk_phi(16.0, 16.0, r, (32, 32), 1.0)

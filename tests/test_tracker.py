@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from vision.iou_matching import iou_matrix
-from vision.kalman_filter import CHI2INV95, KalmanFilter
-from vision.linear_assignment import matching_cascade
-from vision.mot_io import read_mot, write_tracks
-from vision.tracker import Tracker
+from vision.conventions import iou_matrix
+from vision.track.kalman_filter import CHI2INV95, KalmanFilter
+from vision.track.linear_assignment import matching_cascade
+from vision.track.mot_io import read_mot, write_tracks
+from vision.track.tracker import Tracker
 
 
 def test_kalman_predict_and_update_match_hand_computation():

@@ -3,7 +3,7 @@
 Crops are cut from the frame around each box (enlarged by CONTEXT, so the
 neighbours that frame a droplet in a dense emulsion are part of its
 appearance) and resampled bilinearly to CROP x CROP in numpy, all boxes at
-once. The network (3 strided convs + batch norm + ReLU, global average pool,
+once. The network (4 strided convs + batch norm + ReLU, global average pool,
 linear, L2 normalisation) costs ~0.7 MMAC per crop.
 """
 from __future__ import annotations
@@ -14,10 +14,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from .embedder_data import CONTEXT, CROP
+from ..models import model_file
+from .crops import CONTEXT, CROP
 
 FEATURE_DIM = 128
-DEFAULT_WEIGHTS = pathlib.Path(__file__).resolve().parents[1] / "data" / "models" / "droplet_embedder.pt"
+DEFAULT_WEIGHTS = model_file("droplet_embedder.pt")
 
 
 class EmbedderNet(nn.Module):

@@ -31,8 +31,8 @@ CACHE = pathlib.Path.home() / ".cache" / "lbtrack"
 def _calibration_reader(n=CALIBRATION_TILES):
     from onnxruntime.quantization import CalibrationDataReader
 
+    from .decode import to_input
     from .synthetic import make_image
-    from .train import to_input
 
     class Tiles(CalibrationDataReader):
         def __init__(self):
@@ -66,7 +66,7 @@ def quantized_onnx(model) -> bytes:
     from onnxruntime.quantization import QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
-    from .export import export_onnx
+    from .onnx_export import export_onnx
 
     buf = io.BytesIO()
     export_onnx(model, buf)

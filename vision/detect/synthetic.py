@@ -16,7 +16,7 @@ Four named recipes:
   droplets of a jammed emulsion pushed through a nozzle) with break-up
   debris;
 * ``emulsion+foam``: the emulsion recipe with 30 % foam tiles: the shipped
-  detector's fine-tuning set (see data/models/yolov3-tiny-droplet.json).
+  detector's fine-tuning set (see vision/models/yolov3-tiny-droplet.json).
 
 Every recipe composes its droplets as one phase field, as the solver has
 one: the dispersed-phase fractions (1 + phi)/2 of the droplets add up, so
@@ -338,15 +338,3 @@ def make_image(recipe: str, rng):
     if recipe == "emulsion+foam":
         return emulsion_image(rng, with_foam=True)
     raise ValueError(f"unknown recipe {recipe!r}; choose one of {', '.join(RECIPES)}")
-
-
-def yolo_labels(boxes, shape) -> np.ndarray:
-    """(x, y, w, h) px boxes -> YOLO rows (class, cx, cy, w, h) normalised, clipped to the image."""
-    h, w = shape
-    b = np.asarray(boxes, float).reshape(-1, 4)
-    x0, y0 = np.clip(b[:, 0], -0.5, w - 0.5), np.clip(b[:, 1], -0.5, h - 0.5)
-    x1, y1 = np.clip(b[:, 0] + b[:, 2], -0.5, w - 0.5), np.clip(b[:, 1] + b[:, 3], -0.5, h - 0.5)
-    keep = (x1 - x0 > 2) & (y1 - y0 > 2)
-    cx, cy = (x0 + x1) / 2 + 0.5, (y0 + y1) / 2 + 0.5
-    out = np.stack([np.zeros(keep.sum()), cx[keep] / w, cy[keep] / h, (x1 - x0)[keep] / w, (y1 - y0)[keep] / h], 1)
-    return out

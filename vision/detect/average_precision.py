@@ -11,14 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def _iou(box, boxes):
-    x1 = np.maximum(box[0], boxes[:, 0])
-    y1 = np.maximum(box[1], boxes[:, 1])
-    x2 = np.minimum(box[0] + box[2], boxes[:, 0] + boxes[:, 2])
-    y2 = np.minimum(box[1] + box[3], boxes[:, 1] + boxes[:, 3])
-    inter = np.clip(x2 - x1, 0, None) * np.clip(y2 - y1, 0, None)
-    return inter / (box[2] * box[3] + boxes[:, 2] * boxes[:, 3] - inter + 1e-12)
+from ..conventions import iou_matrix
 
 
 def average_precision(detections, truths, iou_threshold=0.5) -> float:
@@ -34,7 +27,7 @@ def average_precision(detections, truths, iou_threshold=0.5) -> float:
         t = np.asarray(truths[k]).reshape(-1, 4)
         if len(t) == 0:
             continue
-        ious = _iou(box, t)
+        ious = iou_matrix(box, t)[0]
         j = int(np.argmax(ious))
         if ious[j] >= iou_threshold and not taken[k][j]:
             taken[k][j] = True

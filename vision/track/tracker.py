@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .detection import xyah_to_xywh, xywh_to_xyah
+from ..conventions import xyah_to_xywh, xywh_to_xyah
 from .iou_matching import iou_cost
 from .kalman_filter import CHI2INV95, KalmanFilter
 from .linear_assignment import gate_cost_matrix, matching_cascade, min_cost_matching
 from .nn_matching import NearestNeighborDistanceMetric
-from .track import Track, TrackState
+from .track_state import Track, TrackState
 
 
 class Tracker:

@@ -1,8 +1,21 @@
-"""Decode YOLO head outputs to boxes, and non-maximum suppression (numpy)."""
+"""Between frames and the network: frames -> input tensor, raw YOLO heads -> boxes.
+
+Boxes leave :func:`decode` in Darknet's convention (pixel k spans [k, k + 1])
+on the network input; the detector shifts them to ours
+(``vision.conventions.DARKNET_SHIFT``).
+"""
 from __future__ import annotations
 
 import numpy as np
 import torch
+
+from ..conventions import nms
+
+
+def to_input(images: np.ndarray) -> torch.Tensor:
+    """uint8 (B, H, W) -> float (B, 3, H, W) in [0, 1], grey replicated on three channels."""
+    x = torch.from_numpy(np.ascontiguousarray(images)).float().div_(255.0)
+    return x[:, None].expand(-1, 3, -1, -1).contiguous()
 
 
 def decode(heads, anchors_per_head, net_wh):
@@ -28,32 +41,6 @@ def decode(heads, anchors_per_head, net_wh):
     return list(per_image)
 
 
-def nms(dets: np.ndarray, iou_threshold: float = 0.45) -> np.ndarray:
-    """Greedy NMS on (N, 5) x, y, w, h, score; returns the kept rows, best first."""
-    if len(dets) == 0:
-        return dets.reshape(0, 5)
-    order = np.argsort(-dets[:, 4])
-    d = dets[order]
-    x1, y1 = d[:, 0], d[:, 1]
-    x2, y2 = x1 + d[:, 2], y1 + d[:, 3]
-    area = d[:, 2] * d[:, 3]
-    keep = []
-    alive = np.ones(len(d), bool)
-    for i in range(len(d)):
-        if not alive[i]:
-            continue
-        keep.append(i)
-        rest = np.flatnonzero(alive[i + 1:]) + i + 1
-        if len(rest) == 0:
-            break
-        iw = np.clip(np.minimum(x2[i], x2[rest]) - np.maximum(x1[i], x1[rest]), 0, None)
-        ih = np.clip(np.minimum(y2[i], y2[rest]) - np.maximum(y1[i], y1[rest]), 0, None)
-        inter = iw * ih
-        iou = inter / (area[i] + area[rest] - inter + 1e-12)
-        alive[rest[iou > iou_threshold]] = False
-    return d[keep]
-
-
 def postprocess(heads, anchors_per_head, net_wh, conf_threshold=0.25, iou_threshold=0.45):
-    """Decoded, thresholded, NMS-ed detections per image: list of (N, 5) arrays."""
+    """Decoded, thresholded, NMS-ed detections per image (Darknet convention): list of (N, 5) arrays."""
     return [nms(d[d[:, 4] >= conf_threshold], iou_threshold) for d in decode(heads, anchors_per_head, net_wh)]

@@ -28,11 +28,25 @@ class _MaxPoolDarknet(nn.Module):
 
 
 class YoloHead(nn.Module):
-    """Marks a [yolo] output; holds its anchors (px at the network input size) and classes."""
+    """Marks a [yolo] output and holds what decoding and the loss need from its cfg section.
 
-    def __init__(self, anchors, classes):
+    Attributes
+    ----------
+    all_anchors : list of (w, h)
+        Every anchor of the cfg (px at the network input size): the loss picks
+        each truth's best anchor among all of them.
+    mask : list of int
+        Indices into ``all_anchors`` of this head's anchors.
+    anchors : list of (w, h)
+        This head's anchors, ``[all_anchors[k] for k in mask]``.
+    classes : int
+    """
+
+    def __init__(self, all_anchors, mask, classes):
         super().__init__()
-        self.anchors = anchors
+        self.all_anchors = all_anchors
+        self.mask = mask
+        self.anchors = [all_anchors[k] for k in mask]
         self.classes = classes
 
     def forward(self, x):
@@ -91,8 +105,10 @@ class DarknetModel(nn.Module):
             elif kind == "yolo":
                 anchors = get_ints(s, "anchors")
                 mask = get_ints(s, "mask")
-                pairs = [(anchors[2 * k], anchors[2 * k + 1]) for k in mask]
-                layer = YoloHead(pairs, get_int(s, "classes"))
+                pairs = [(anchors[2 * k], anchors[2 * k + 1]) for k in range(len(anchors) // 2)]
+                if any(k < 0 or k >= len(pairs) for k in mask):
+                    raise CfgError(f"layer {i}: [yolo] mask {mask} names anchors that the cfg does not list")
+                layer = YoloHead(pairs, mask, get_int(s, "classes"))
                 if c != len(mask) * (5 + layer.classes):
                     raise CfgError(f"layer {i}: [yolo] needs filters = {len(mask)}*(5+classes) before it")
             else:
@@ -112,6 +128,11 @@ class DarknetModel(nn.Module):
                 heads.append(x)
             outputs.append(x)
         return heads
+
+    @property
+    def yolo_heads(self) -> list[YoloHead]:
+        """The [yolo] heads in output order."""
+        return [layer for layer in self.layers if isinstance(layer, YoloHead)]
 
     def conv_layers(self):
         """(conv, batchnorm or None) of every [convolutional], in cfg order (the .weights order)."""

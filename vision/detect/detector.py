@@ -3,8 +3,8 @@
 Frames are padded (right and bottom, edge pixels repeated, no rescaling: the
 network was trained at the frames' pixel scale) to a multiple of 32, run
 through the network in batches, decoded, thresholded and NMS-ed; boxes come
-back in frame pixels as (x, y, w, h, score), top-left corner at pixel
-edges (a box around columns i..j has x = i - 0.5, w = j - i + 1).
+back in frame pixels as (x, y, w, h, score) in ``vision.conventions``' box
+convention (a box around columns i..j has x = i - 0.5, w = j - i + 1).
 """
 from __future__ import annotations
 
@@ -14,13 +14,17 @@ import pathlib
 import numpy as np
 import torch
 
-from .boxes import nms
+from ..conventions import DARKNET_SHIFT, as_grey, nms, pad_to_multiple
+from ..models import model_file
+from ..options import BACKENDS
 from .darknet_weights import WeightsError, load_darknet_weights
-from .train import DEFAULT_CFG, heads_info, to_input
+from .decode import decode, to_input
 from .yolo_model import DarknetModel
 
-DEFAULT_WEIGHTS = DEFAULT_CFG.with_name("yolov3-tiny-droplet.pt")
-BACKENDS = ("torch", "onnxruntime", "onnxruntime-int8")
+DEFAULT_CFG = model_file("yolov3-tiny-droplet.cfg")
+DEFAULT_WEIGHTS = model_file("yolov3-tiny-droplet.pt")
+#: the detector trained on the paper's recipe, for the pipelines' ablation
+PAPER_WEIGHTS = model_file("yolov3-tiny-paper.pt")
 
 
 def load_model(cfg=DEFAULT_CFG, weights=DEFAULT_WEIGHTS) -> DarknetModel:
@@ -44,31 +48,6 @@ def load_model(cfg=DEFAULT_CFG, weights=DEFAULT_WEIGHTS) -> DarknetModel:
     return model.eval()
 
 
-def as_grey(image) -> np.ndarray:
-    """Validate one frame: (H, W) or (H, W, 3) uint8 or uint16, or float in [0, 1] -> uint8 (H, W)."""
-    a = np.asarray(image)
-    if a.ndim == 3 and a.shape[2] in (3, 4):
-        a = a[..., :3].mean(axis=2).astype(a.dtype) if a.dtype == np.uint8 else a[..., :3].mean(axis=2)
-    if a.ndim != 2:
-        raise ValueError(f"frame of shape {a.shape}: expected (H, W) grey or (H, W, 3) colour")
-    if a.dtype == np.uint8:
-        return a
-    if a.dtype == np.uint16:  # 16-bit camera images
-        return np.round(a / 257.0).astype(np.uint8)
-    if np.issubdtype(a.dtype, np.floating):
-        if a.size and (a.min() < 0 or a.max() > 1):
-            raise ValueError("float frames must lie in [0, 1]")
-        return np.round(a * 255).astype(np.uint8)
-    raise ValueError(f"frame dtype {a.dtype} not supported (uint8, uint16, or float in [0, 1])")
-
-
-def pad32(images: np.ndarray) -> np.ndarray:
-    """Pad (B, H, W) right/bottom to multiples of 32 by repeating edge pixels."""
-    _, h, w = images.shape
-    H, W = -(-h // 32) * 32, -(-w // 32) * 32
-    return np.pad(images, ((0, 0), (0, H - h), (0, W - w)), mode="edge")
-
-
 class Detector:
     """``Detector()(frames)`` -> list of (N, 5) arrays (x, y, w, h, score) in frame pixels.
 
@@ -77,7 +56,7 @@ class Detector:
     cfg, weights : paths
         Darknet cfg and weights (.pt state dict or Darknet .weights).
     backend : {"torch", "onnxruntime", "onnxruntime-int8"}
-        onnxruntime-int8 runs the statically quantized network (vision.quantize).
+        onnxruntime-int8 runs the statically quantized network (vision.detect.quantize).
     device : "cpu" or "cuda" (torch; onnxruntime uses CUDA if its CUDA provider is installed)
     conf_threshold, nms_threshold : float
     batch : int
@@ -89,14 +68,14 @@ class Detector:
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
         self.model = load_model(cfg, weights).to(device)
-        _, _, self.anchors = heads_info(self.model)
+        self.anchors = [head.anchors for head in self.model.yolo_heads]
         self.backend, self.device = backend, device
         self.conf, self.iou, self.batch = conf_threshold, nms_threshold, batch
         self._ort = None
         if backend.startswith("onnxruntime"):
             import onnxruntime as ort
 
-            from .export import export_onnx
+            from .onnx_export import export_onnx
 
             if backend == "onnxruntime-int8":
                 from .quantize import quantized_onnx
@@ -123,16 +102,12 @@ class Detector:
         if len({g.shape for g in grey}) > 1:
             raise ValueError("all frames of one call must have the same size")
         results = []
-        from .boxes import decode
-
         for k in range(0, len(grey), self.batch):
-            chunk = pad32(np.stack(grey[k:k + self.batch]))
+            chunk = pad_to_multiple(np.stack(grey[k:k + self.batch]))
             x = to_input(chunk).numpy()
             h, w = chunk.shape[1:]
             for d in decode(self._heads(x), self.anchors, (w, h)):
                 d = d[d[:, 4] >= self.conf]
-                # the network works in Darknet's convention (pixel k spans [k, k+1]); frames have
-                # pixel centres at integer coordinates (see vision.synthetic.yolo_labels)
-                d[:, :2] -= 0.5
+                d[:, :2] -= DARKNET_SHIFT  # the network's boxes are in Darknet's pixel convention
                 results.append(nms(d, self.iou))
         return results[0:1] if single else results

@@ -7,7 +7,7 @@ of an identity perturbs it the way consecutive frames do: a shift of about a
 pixel, a few per cent of deformation, contrast and noise. Views of the same
 identity are positives, of different identities negatives. Crops are
 ``CROP`` x ``CROP`` floats in [0, 1], the droplet's box (enlarged by
-CONTEXT) filling the crop, like :func:`vision.embedder.extract_crops` makes
+CONTEXT) filling the crop, like :func:`vision.embed.embedder.extract_crops` makes
 them. Levels imitate the solver's frames (dark continuous phase, bright
 droplets, ``lbm.render``'s mapping), without importing it.
 """

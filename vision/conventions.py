@@ -1,0 +1,135 @@
+"""The conventions every part of ``vision`` shares: frames, boxes, IoU, NMS (numpy only).
+
+Frames
+    2-D uint8 arrays (H, W) in image order (row = y, origin top-left);
+    :func:`as_grey` turns what cameras and files give (colour, 16-bit,
+    float in [0, 1]) into that, and :func:`pad_to_multiple` pads to the
+    network's stride (right and bottom, edge pixels repeated, never
+    rescaled).
+
+Boxes
+    ``(x, y, w, h)`` in pixels: top-left corner and size, with *pixel
+    centres at integer coordinates*, so a box around columns i..j has
+    x = i - 0.5 and w = j - i + 1 (the solver's ground truth, the
+    detector's output and the tracker all use it). Two other forms exist,
+    each converted here only:
+
+    * YOLO label rows ``(class, cx, cy, w, h)`` normalised by the image
+      size, in Darknet's convention where pixel k spans [k, k + 1]:
+      :func:`yolo_labels` and :func:`from_yolo_labels`; the network's raw
+      boxes are in that convention too (:data:`DARKNET_SHIFT`);
+    * the Kalman filter's ``(cx, cy, w/h, h)``: :func:`xywh_to_xyah` and
+      :func:`xyah_to_xywh`.
+
+Importing this module imports neither torch nor OpenCV.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+#: Darknet's pixel k spans [k, k + 1]; ours is centred on k. Subtract from Darknet x, y.
+DARKNET_SHIFT = 0.5
+#: The network's total stride: input sides must be multiples of it.
+STRIDE = 32
+
+
+# --------------------------------------------------------------------------------------------- frames
+def as_grey(image) -> np.ndarray:
+    """Validate one frame: (H, W) or (H, W, 3|4) uint8 or uint16, or float in [0, 1] -> uint8 (H, W)."""
+    a = np.asarray(image)
+    if a.ndim == 3 and a.shape[2] in (3, 4):
+        a = a[..., :3].mean(axis=2).astype(a.dtype) if a.dtype == np.uint8 else a[..., :3].mean(axis=2)
+    if a.ndim != 2:
+        raise ValueError(f"frame of shape {a.shape}: expected (H, W) grey or (H, W, 3) colour")
+    if a.dtype == np.uint8:
+        return a
+    if a.dtype == np.uint16:  # 16-bit camera images
+        return np.round(a / 257.0).astype(np.uint8)
+    if np.issubdtype(a.dtype, np.floating):
+        if a.size and (a.min() < 0 or a.max() > 1):
+            raise ValueError("float frames must lie in [0, 1]")
+        return np.round(a * 255).astype(np.uint8)
+    raise ValueError(f"frame dtype {a.dtype} not supported (uint8, uint16, or float in [0, 1])")
+
+
+def padded_size(n: int, multiple: int = STRIDE) -> int:
+    """The smallest multiple of ``multiple`` that is >= n."""
+    return -(-n // multiple) * multiple
+
+
+def pad_to_multiple(images: np.ndarray, multiple: int = STRIDE) -> np.ndarray:
+    """Pad (..., H, W) right/bottom to multiples of ``multiple`` by repeating edge pixels.
+
+    Boxes keep their pixel positions: padding only adds rows and columns
+    after the last ones.
+    """
+    h, w = images.shape[-2:]
+    pad = [(0, 0)] * (images.ndim - 2) + [(0, padded_size(h, multiple) - h), (0, padded_size(w, multiple) - w)]
+    return np.pad(images, pad, mode="edge")
+
+
+# ---------------------------------------------------------------------------------------------- boxes
+def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU (len(a), len(b)) of two sets of (x, y, w, h) boxes; 0 where both are empty."""
+    a = np.asarray(a, float).reshape(-1, 4)
+    b = np.asarray(b, float).reshape(-1, 4)
+    ax2, ay2 = a[:, 0] + a[:, 2], a[:, 1] + a[:, 3]
+    bx2, by2 = b[:, 0] + b[:, 2], b[:, 1] + b[:, 3]
+    iw = np.clip(np.minimum(ax2[:, None], bx2[None]) - np.maximum(a[:, None, 0], b[None, :, 0]), 0, None)
+    ih = np.clip(np.minimum(ay2[:, None], by2[None]) - np.maximum(a[:, None, 1], b[None, :, 1]), 0, None)
+    inter = iw * ih
+    union = (a[:, 2] * a[:, 3])[:, None] + (b[:, 2] * b[:, 3])[None] - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
+def nms(dets: np.ndarray, iou_threshold: float = 0.45) -> np.ndarray:
+    """Greedy non-maximum suppression of (N, 5) x, y, w, h, score rows; the kept rows, best first."""
+    if len(dets) == 0:
+        return dets.reshape(0, 5)
+    d = dets[np.argsort(-dets[:, 4])]
+    alive = np.ones(len(d), bool)
+    keep = []
+    for i in range(len(d)):
+        if not alive[i]:
+            continue
+        keep.append(i)
+        rest = np.flatnonzero(alive[i + 1:]) + i + 1
+        if len(rest) == 0:
+            break
+        alive[rest[iou_matrix(d[i, :4], d[rest, :4])[0] > iou_threshold]] = False
+    return d[keep]
+
+
+def yolo_labels(boxes, shape) -> np.ndarray:
+    """(x, y, w, h) px boxes -> YOLO rows (class 0, cx, cy, w, h) normalised, clipped to the image.
+
+    Boxes clipped to 2 px or less in either direction are dropped.
+    """
+    h, w = shape
+    b = np.asarray(boxes, float).reshape(-1, 4)
+    x0, y0 = np.clip(b[:, 0], -0.5, w - 0.5), np.clip(b[:, 1], -0.5, h - 0.5)
+    x1, y1 = np.clip(b[:, 0] + b[:, 2], -0.5, w - 0.5), np.clip(b[:, 1] + b[:, 3], -0.5, h - 0.5)
+    keep = (x1 - x0 > 2) & (y1 - y0 > 2)
+    cx, cy = (x0 + x1) / 2 + DARKNET_SHIFT, (y0 + y1) / 2 + DARKNET_SHIFT
+    return np.stack([np.zeros(keep.sum()), cx[keep] / w, cy[keep] / h, (x1 - x0)[keep] / w, (y1 - y0)[keep] / h], 1)
+
+
+def from_yolo_labels(cxcywh, shape) -> np.ndarray:
+    """Normalised (cx, cy, w, h) in Darknet's convention -> (x, y, w, h) px boxes: the inverse of yolo_labels."""
+    h, w = shape
+    t = np.asarray(cxcywh, float).reshape(-1, 4) * [w, h, w, h]
+    return np.column_stack([t[:, 0] - t[:, 2] / 2 - DARKNET_SHIFT, t[:, 1] - t[:, 3] / 2 - DARKNET_SHIFT, t[:, 2:]])
+
+
+def xywh_to_xyah(boxes: np.ndarray) -> np.ndarray:
+    """(x, y, w, h) top-left boxes -> the Kalman filter's (cx, cy, w/h, h)."""
+    b = np.asarray(boxes, float).reshape(-1, 4)
+    return np.stack([b[:, 0] + b[:, 2] / 2, b[:, 1] + b[:, 3] / 2, b[:, 2] / np.maximum(b[:, 3], 1e-9), b[:, 3]],
+                    axis=1)
+
+
+def xyah_to_xywh(states: np.ndarray) -> np.ndarray:
+    """(cx, cy, w/h, h, ...) -> (x, y, w, h) top-left boxes."""
+    s = np.asarray(states, float)
+    w = s[:, 2] * s[:, 3]
+    return np.stack([s[:, 0] - w / 2, s[:, 1] - s[:, 3] / 2, w, s[:, 3]], axis=1)
