@@ -8,14 +8,21 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 # The CPU build of torch; override (make test TORCH=torch==2.14.1) on a GPU box.
 TORCH  ?= torch==2.13.0
+# TrackEval's metric classes; its metadata asks for opencv-python (libGL), which they never use
+TRACKEVAL ?= trackeval==1.3.0
 
-.PHONY: run test bench venv clean
+.PHONY: run test lint format bench venv clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -c "import torch" 2>/dev/null || $(PY) -m pip install --quiet "$(TORCH)"
 	$(PY) -m pip install --quiet -e ".[dev]"
+	$(PY) -m pip install --quiet --no-deps "$(TRACKEVAL)"
+	@# a venv made before the switch to the headless OpenCV: both builds share the cv2 folder
+	@if $(PY) -m pip show --quiet opencv-python >/dev/null 2>&1; then \
+		$(PY) -m pip uninstall --quiet -y opencv-python && \
+		$(PY) -m pip install --quiet --force-reinstall --no-deps opencv-python-headless; fi
 	touch $@
 
 venv: $(VENV)/.installed
@@ -25,6 +32,14 @@ run: venv
 
 test: venv
 	$(PY) -m pytest -q
+
+lint: venv
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+format: venv
+	$(PY) -m ruff check --fix .
+	$(PY) -m ruff format .
 
 bench: venv
 	$(PY) -m benchmarks.lbm

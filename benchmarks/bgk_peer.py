@@ -1,9 +1,9 @@
 """A same-run peer for the solver's speed: a single-phase D2Q9 BGK step in Taichi.
 
 Shared machines drift by 2-3x between hours, so an absolute MLUPS figure
-says as much about the neighbours as about the code. This is the kernel the
-solver issue compares against ("a well-laid-out single-phase Taichi D2Q9 BGK
-kernel, about 44 MLUPS on a machine like ours"): one population set, float32
+says as much about the neighbours as about the code. This is a
+well-laid-out single-phase Taichi D2Q9 BGK kernel (44 MLUPS on the 2-core
+development machine when first measured): one population set, float32
 structure-of-arrays (9, ny, nx), pull streaming fused with the collision,
 periodic in both directions with the interior loop free of wrapping, two
 buffers. ``benchmarks.lbm`` times it beside each workload, repeat by repeat,
@@ -14,7 +14,7 @@ import time
 
 import taichi as ti
 
-from lbm.kernels import _border_node, _nb
+from lbm.kernels import border_node, neighbour
 from lbm.lattice import CX, CY, Q, W
 
 
@@ -22,7 +22,7 @@ from lbm.lattice import CX, CY, Q, W
 def _bgk_node(f: ti.template(), g: ti.template(), omega: float, y, x, ny, nx, periodic: ti.template()):
     v = ti.Vector([0.0] * Q)
     for i in ti.static(range(Q)):
-        v[i] = f[i, _nb(y - CY[i], ny, periodic), _nb(x - CX[i], nx, periodic)]
+        v[i] = f[i, neighbour(y - CY[i], ny, periodic), neighbour(x - CX[i], nx, periodic)]
     r = 0.0
     jx = 0.0
     jy = 0.0
@@ -44,7 +44,7 @@ def _bgk_step(f: ti.template(), g: ti.template(), omega: float):
     for y, x in ti.ndrange((1, ny - 1), (1, nx - 1)):
         _bgk_node(f, g, omega, y, x, ny, nx, False)
     for k in range(2 * nx + 2 * (ny - 2)):
-        y, x = _border_node(k, ny, nx)
+        y, x = border_node(k, ny, nx)
         _bgk_node(f, g, omega, y, x, ny, nx, True)
 
 

@@ -21,10 +21,11 @@ collision pass), so 1.0 is out of reach by design.
 
 Because shared machines drift 2-3x from hour to hour, each repeat is
 followed by the same number of steps of a single-phase D2Q9 BGK Taichi
-kernel on the same shape (benchmarks.bgk_peer, the peer the solver issue
-names: ~44 MLUPS "on a machine like ours"); ``ratio_to_peer`` is the median
-of the back-to-back ratios. The 30 MLUPS target against that 44 MLUPS peer
-is a ratio of 0.68.
+kernel on the same shape (benchmarks.bgk_peer: a well-laid-out
+single-phase kernel, 44 MLUPS on the 2-core development machine when it
+was first measured); ``ratio_to_peer`` is the median of the back-to-back
+ratios. The solver's 30 MLUPS target against that 44 MLUPS peer is a
+ratio of 0.68.
 """
 from __future__ import annotations
 
@@ -42,14 +43,13 @@ WORKLOADS = ("simple", "tapered", "dense")
 
 def emulsion(shape, radius=12.0, gap=3.0):
     """Hexagonal packing of tanh droplets (phase field in [-1, 1])."""
+    from lbm.phase_field import tanh_disks
+
     ny, nx = shape
-    y, x = np.mgrid[0:ny, 0:nx].astype(float)
-    phi = -np.ones(shape)
     pitch = 2 * radius + gap
-    for j, cy in enumerate(np.arange(radius + 4, ny - radius - 3, pitch * 0.866)):
-        for cx in np.arange(radius + 2 + (pitch / 2) * (j % 2), nx - radius, pitch):
-            phi = np.maximum(phi, -np.tanh((np.hypot(x - cx, y - cy) - radius) / 2))
-    return phi
+    centres = [(cx, cy) for j, cy in enumerate(np.arange(radius + 4, ny - radius - 3, pitch * 0.866))
+               for cx in np.arange(radius + 2 + (pitch / 2) * (j % 2), nx - radius, pitch)]
+    return tanh_disks(shape, centres, np.full(len(centres), radius), width=2.0)
 
 
 def memory_bandwidth_gbs(arch_real, n=1 << 26, repeats=7) -> float:
@@ -86,7 +86,8 @@ def build(workload, arch):
     import dataclasses
 
     from lbm.parameters import FluidParameters
-    from lbm.scenarios import SimpleChannel, TaperedChannel, tanh_disks
+    from lbm.phase_field import tanh_disks
+    from lbm.scenarios import SimpleChannel, TaperedChannel
     from lbm.solver import ColorGradientSolver
 
     if workload == "dense":

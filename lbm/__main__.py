@@ -1,4 +1,4 @@
-"""Command line of the solver: ``python -m lbm demo --out DIR``."""
+"""Command line of the solver: ``python -m lbm simulate|inspect|demo`` (``--help`` on each)."""
 from __future__ import annotations
 
 import argparse

@@ -26,7 +26,7 @@ def save_checkpoint(solver: ColorGradientSolver, target, group: str = "checkpoin
             del h5[group]
         g = h5.create_group(group)
         fR, fB = solver.populations()
-        ux, uy = solver._ux.to_numpy(), solver._uy.to_numpy()
+        ux, uy = solver._lat.ux.to_numpy(), solver._lat.uy.to_numpy()
         in_ux, in_uy, in_phi = solver._inlet_arrays()
         for name, arr in (("fR", fR), ("fB", fB), ("ux", ux), ("uy", uy), ("flags", solver.flags),
                           ("inlet_ux", in_ux), ("inlet_uy", in_uy), ("inlet_phi", in_phi)):

@@ -1,6 +1,6 @@
 """Two droplets pressed together, with and without near-contact repulsion.
 
-The solver demo of ``make run`` until the channel pipelines exist: each
+The near-contact repulsion at a glance (``python -m lbm demo``): each
 droplet's dispersed phase is pushed toward the other by a body force; without
 repulsion the film drains and they coalesce, with it they stay two droplets
 separated by a thin film. Writes ``two_droplets.png`` (phase field
@@ -16,6 +16,7 @@ from scipy import ndimage
 from tqdm import tqdm
 
 from .parameters import FluidParameters
+from .phase_field import interface_phi
 from .solver import ColorGradientSolver
 
 SHAPE = (80, 160)  # ny, nx (lu)
@@ -29,7 +30,7 @@ def initial_phase(shape=SHAPE, radius=RADIUS, gap=8.0, width=2.0):
     y, x = np.mgrid[0:ny, 0:nx].astype(float)
     phi = -np.ones(shape)
     for cx in (nx / 2 - radius - gap / 2, nx / 2 + radius + gap / 2):
-        phi = np.maximum(phi, -np.tanh((np.hypot(x - cx, y - ny / 2) - radius) / width))
+        phi = np.maximum(phi, interface_phi(np.hypot(x - cx, y - ny / 2) - radius, width))
     return phi
 
 

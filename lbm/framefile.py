@@ -23,10 +23,10 @@ import subprocess
 import h5py
 import numpy as np
 
+from lbtrack import __version__
+
 from .droplets import TRUTH_DTYPE
 from .identity import EVENT_DTYPE
-
-VERSION = "0.1.0"
 
 
 def git_revision() -> str:
@@ -57,7 +57,7 @@ class FramesWriter:
             h.create_dataset("truth", (0,), TRUTH_DTYPE, maxshape=(None,), chunks=(4096,), compression="gzip")
             h.create_dataset("events", (0,), EVENT_DTYPE, maxshape=(None,), chunks=(1024,), compression="gzip")
             attrs = dict(attrs or {})
-            attrs.setdefault("version", VERSION)
+            attrs.setdefault("version", __version__)
             attrs.setdefault("git_revision", git_revision())
             for k, v in attrs.items():
                 h.attrs[k] = v if isinstance(v, (str, int, float, np.integer, np.floating)) else json.dumps(v)

@@ -14,19 +14,7 @@ import math
 import numpy as np
 
 from .parameters import FluidParameters
-
-
-def tanh_disks(shape, centres, radii, width=1.5):
-    """Phase field of tanh disks: +1 inside, -1 outside (lu)."""
-    ny, nx = shape
-    phi = -np.ones(shape)
-    for (cx, cy), r in zip(centres, radii):
-        x0, x1 = int(max(0, cx - r - 8)), int(min(nx, cx + r + 9))
-        y0, y1 = int(max(0, cy - r - 8)), int(min(ny, cy + r + 9))
-        yy, xx = np.mgrid[y0:y1, x0:x1].astype(float)
-        disk = -np.tanh((np.hypot(xx - cx, yy - cy) - r) / width)
-        phi[y0:y1, x0:x1] = np.maximum(phi[y0:y1, x0:x1], disk)
-    return phi
+from .phase_field import tanh_disks
 
 
 @dataclasses.dataclass

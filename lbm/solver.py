@@ -7,11 +7,10 @@ numpy arrays in image order (rows = y, columns = x, lattice units).
 from __future__ import annotations
 
 import numpy as np
-import taichi as ti
 
-from . import backend, kernels
+from . import backend
 from .errors import InstabilityError, ParameterError
-from .kernels import INLET, OUTLET, SOLID
+from .kernels import INLET, OUTLET, SOLID, Lattice
 from .lattice import CX, CY, OPPOSITE, Q
 from .parameters import FluidParameters, validate_inlet_velocity
 
@@ -103,22 +102,18 @@ class ColorGradientSolver:
             flags[m & ~self.solid & (flags != INLET)] = OUTLET
         self.flags = flags
 
-        self._fR = [ti.field(real, shape=(Q, ny, nx)) for _ in range(2)]
-        self._fB = [ti.field(real, shape=(Q, ny, nx)) for _ in range(2)]
+        self._lat = Lattice((ny, nx), real, flags, wall_links(self.solid), repulsion=params.A_h > 0.0)
+        self._lat.set_parameters(
+            omega0=1.0 / params.tau_continuous,
+            a_nu=0.5 * (1.0 / params.nu_dispersed + 1.0 / params.nu_continuous),
+            b_nu=0.5 * (1.0 / params.nu_dispersed - 1.0 / params.nu_continuous),
+            A=params.A, beta=params.beta, bfx=params.body_force[0], bfy=params.body_force[1],
+            wall_phi=params.wall_phi, outlet_rho=params.outlet_rho, A_h=params.A_h, h_min=int(np.floor(params.h_min)))
         self._cur = 0
-        self._flag = ti.field(ti.i8, shape=(ny, nx))
-        self._flag.from_numpy(flags)
-        (self._phi, self._rho, self._ux, self._uy, self._ext_fx, self._ext_fy,
-         self._in_ux, self._in_uy, self._in_phi) = (ti.field(real, shape=(ny, nx)) for _ in range(9))
         self._has_force_field = False
-        self._in_ux.from_numpy(in_ux.astype(self._np_real))
-        self._in_uy.from_numpy(in_uy.astype(self._np_real))
-        self._in_phi.from_numpy(in_phi.astype(self._np_real))
-        links = wall_links(self.solid)
-        self._n_links = len(links)
-        self._links = ti.field(ti.i32, shape=(max(1, len(links)), 6))  # n_links = 0: loop skipped
-        if len(links):
-            self._links.from_numpy(links)
+        self._lat.inlet_ux.from_numpy(in_ux.astype(self._np_real))
+        self._lat.inlet_uy.from_numpy(in_uy.astype(self._np_real))
+        self._lat.inlet_phi.from_numpy(in_phi.astype(self._np_real))
         self.set_state(np.full((ny, nx), -1.0))
 
     def _mask(self, m, name):
@@ -140,12 +135,12 @@ class ColorGradientSolver:
         if np.any(np.abs(arrays[0]) > 1):
             raise ParameterError("phi must lie in [-1, 1]")
         validate_inlet_velocity(arrays[1], arrays[2])
-        kernels.initialise(self._fR[0], self._fB[0], *arrays)
+        self._lat.initialise(*arrays)
         self._cur = 0
-        if self._n_links:
-            kernels.apply_bounce_back(self._fR[0], self._fB[0], self._links, self._n_links)
-        self._ux.from_numpy(arrays[1])
-        self._uy.from_numpy(arrays[2])
+        if self._lat.n_links:
+            self._lat.apply_bounce_back(0)
+        self._lat.ux.from_numpy(arrays[1])
+        self._lat.uy.from_numpy(arrays[2])
         self.step_count = 0
         self._moments()
 
@@ -162,8 +157,8 @@ class ColorGradientSolver:
                   for v in (fx, fy)]
         if not all(np.all(np.isfinite(a)) for a in arrays):
             raise ParameterError("force field contains NaN or inf")
-        self._ext_fx.from_numpy(arrays[0])
-        self._ext_fy.from_numpy(arrays[1])
+        self._lat.force_x.from_numpy(arrays[0])
+        self._lat.force_y.from_numpy(arrays[1])
         self._has_force_field = True
 
     def update_inlet(self, phi=None, ux=None, uy=None) -> None:
@@ -172,7 +167,8 @@ class ColorGradientSolver:
         Used for time-dependent inlets such as a pulsed dispersed-phase supply.
         """
         inlet = self.flags == INLET
-        for value, field, name in ((phi, self._in_phi, "phi"), (ux, self._in_ux, "ux"), (uy, self._in_uy, "uy")):
+        lat = self._lat
+        for value, field, name in ((phi, lat.inlet_phi, "phi"), (ux, lat.inlet_ux, "ux"), (uy, lat.inlet_uy, "uy")):
             if value is None:
                 continue
             arr = field.to_numpy()
@@ -185,26 +181,16 @@ class ColorGradientSolver:
         validate_inlet_velocity(a[inlet], b[inlet])
 
     def _moments(self):
-        kernels.update_moments(self._fR[self._cur], self._fB[self._cur], self._flag, self._phi,
-                               self._rho, self.params.wall_phi)
+        self._lat.update_moments(self._cur)
 
     def step(self, n: int = 1) -> None:
         """Advance n time steps. Raises InstabilityError on NaN or |u| too large."""
-        p = self.params
-        a_nu = 0.5 * (1.0 / p.nu_dispersed + 1.0 / p.nu_continuous)
-        b_nu = 0.5 * (1.0 / p.nu_dispersed - 1.0 / p.nu_continuous)
-        use_rep = p.A_h > 0.0
-        h_min = int(np.floor(p.h_min))
-        args = (self._flag, self._phi, self._rho, self._ux, self._uy, self._ext_fx,
-                self._ext_fy, self._in_ux, self._in_uy, self._in_phi, self._links, self._n_links,
-                use_rep, self._has_force_field, 1.0 / p.tau_continuous, a_nu, b_nu, p.A, p.beta,
-                p.body_force[0], p.body_force[1], p.wall_phi, p.outlet_rho, p.A_h, h_min)
+        check_every = self.params.check_every
         for _ in range(int(n)):
-            src, dst = self._cur, 1 - self._cur
-            kernels.step(self._fR[src], self._fB[src], self._fR[dst], self._fB[dst], *args)
-            self._cur = dst
+            self._lat.step(self._cur, self._has_force_field)
+            self._cur = 1 - self._cur
             self.step_count += 1
-            if self.step_count % p.check_every == 0:
+            if self.step_count % check_every == 0:
                 self.check_stability()
         self._moments()
 
@@ -226,42 +212,44 @@ class ColorGradientSolver:
     @property
     def phi(self) -> np.ndarray:
         """Phase field (ny, nx), +1 dispersed, -1 continuous; walls read wall_phi."""
-        return self._phi.to_numpy()
+        return self._lat.phi.to_numpy()
 
     @property
     def rho(self) -> np.ndarray:
         """Total density (ny, nx), mass per node."""
-        return self._rho.to_numpy()
+        return self._lat.rho.to_numpy()
 
     @property
     def velocity(self) -> tuple[np.ndarray, np.ndarray]:
         """(ux, uy), each (ny, nx), lu/ts; y points down the rows. Zero in walls."""
-        ux, uy = self._ux.to_numpy(), self._uy.to_numpy()
+        ux, uy = self._lat.ux.to_numpy(), self._lat.uy.to_numpy()
         ux[self.solid] = 0.0
         uy[self.solid] = 0.0
         return ux, uy
 
     def colour_masses(self) -> tuple[float, float]:
         """Total mass of the dispersed (R) and continuous (B) fluid, summed in float64."""
-        fR = self._fR[self._cur].to_numpy().astype(np.float64)
-        fB = self._fB[self._cur].to_numpy().astype(np.float64)
+        fR = self._lat.fR[self._cur].to_numpy().astype(np.float64)
+        fB = self._lat.fB[self._cur].to_numpy().astype(np.float64)
         fluid = ~self.solid
         return float(fR[:, fluid].sum()), float(fB[:, fluid].sum())
 
     def populations(self) -> tuple[np.ndarray, np.ndarray]:
         """Copies of the stored (post-collision) populations f^R, f^B, shape (9, ny, nx)."""
-        return self._fR[self._cur].to_numpy(), self._fB[self._cur].to_numpy()
+        return self._lat.fR[self._cur].to_numpy(), self._lat.fB[self._cur].to_numpy()
 
     def _load_populations(self, fR, fB, ux, uy, step):
         self._cur = 0
-        self._fR[0].from_numpy(np.ascontiguousarray(fR, dtype=self._np_real))
-        self._fB[0].from_numpy(np.ascontiguousarray(fB, dtype=self._np_real))
-        if self._n_links:
-            kernels.apply_bounce_back(self._fR[0], self._fB[0], self._links, self._n_links)
-        self._ux.from_numpy(np.ascontiguousarray(ux, dtype=self._np_real))
-        self._uy.from_numpy(np.ascontiguousarray(uy, dtype=self._np_real))
+        lat = self._lat
+        lat.fR[0].from_numpy(np.ascontiguousarray(fR, dtype=self._np_real))
+        lat.fB[0].from_numpy(np.ascontiguousarray(fB, dtype=self._np_real))
+        if lat.n_links:
+            lat.apply_bounce_back(0)
+        lat.ux.from_numpy(np.ascontiguousarray(ux, dtype=self._np_real))
+        lat.uy.from_numpy(np.ascontiguousarray(uy, dtype=self._np_real))
         self.step_count = int(step)
         self._moments()
 
     def _inlet_arrays(self):
-        return self._in_ux.to_numpy(), self._in_uy.to_numpy(), self._in_phi.to_numpy()
+        lat = self._lat
+        return lat.inlet_ux.to_numpy(), lat.inlet_uy.to_numpy(), lat.inlet_phi.to_numpy()

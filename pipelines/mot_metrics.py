@@ -6,8 +6,16 @@ input: per frame the ground-truth and tracker ids (relabelled 0..n-1) and
 their box IoU matrix. HOTA is averaged over IoU thresholds 0.05..0.95 as
 TrackEval does; CLEAR (MOTA, MOTP, ID switches, fragmentations, MT/PT/ML)
 and IDF1 use IoU >= 0.5.
+
+TrackEval is installed without its dependencies (``pip install --no-deps
+trackeval==1.3.0``, as the Makefile does): its metadata asks for
+opencv-python, which needs libGL, and the metric classes use only numpy
+and scipy.
 """
 from __future__ import annotations
+
+import contextlib
+import io
 
 import numpy as np
 
@@ -31,13 +39,23 @@ def sequence_data(gt: np.ndarray, tracks: np.ndarray, n_frames: int) -> dict:
     return data
 
 
+def metric_classes():
+    """TrackEval's (CLEAR, HOTA, Identity); ValueError with the install line when it is missing."""
+    try:
+        # its import prints a note for each optional dataset whose dependency is absent
+        with contextlib.redirect_stdout(io.StringIO()):
+            from trackeval.metrics import CLEAR, HOTA, Identity
+    except ImportError:
+        raise ValueError("the tracking metrics need TrackEval: pip install --no-deps trackeval==1.3.0") from None
+    return CLEAR, HOTA, Identity
+
+
 def tracking_metrics(gt, tracks, n_frames: int) -> dict:
     """HOTA, DetA, AssA, LocA, MOTA, MOTP, IDF1, IDSW, Frag, MT, PT, ML and counts, as plain floats/ints.
 
     gt, tracks: rows (frame, id, x, y, w, h) with 0-based frames; boxes in px.
     """
-    from trackeval.metrics import CLEAR, HOTA, Identity
-
+    CLEAR, HOTA, Identity = metric_classes()
     data = sequence_data(gt, tracks, n_frames)
     hota = HOTA().eval_sequence(data)
     clear = CLEAR({"THRESHOLD": 0.5, "PRINT_CONFIG": False}).eval_sequence(data)

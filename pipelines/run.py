@@ -26,7 +26,7 @@ from . import figures
 from .detection_recall import recall_by_shape
 from .detection_stage import detect_all, write_detections
 from .ground_truth import gt_rows, per_frame_boxes, read_truth, write_gt
-from .mot_metrics import tracking_metrics
+from .mot_metrics import metric_classes, tracking_metrics
 from .physics_metrics import physics_metrics
 from .report import write_metrics, write_report
 from .sources import FramesFileSource
@@ -358,6 +358,7 @@ def main(name: str, argv=None) -> int:
     run = Run(spec, args, out, progress=not args.no_progress)
     stage = "set-up"
     try:
+        metric_classes()  # before hours of simulation, not after
         out.mkdir(parents=True, exist_ok=True)
         for stage, work in zip(STAGES, (frames_stage, detection_stage, tracking_stage, validation_stage,
                                         report_stage)):

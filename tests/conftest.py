@@ -1,12 +1,24 @@
-"""Shared fixtures: small analytic phase fields."""
+"""What the test suites share: analytic phase fields built on the solver's tanh profile.
+
+Every shape is ``lbm.phase_field``'s: phi = -tanh(d / width) at signed
+distance d from the interface, +1 inside a droplet, -1 outside.
+"""
 import numpy as np
+
+from lbm.phase_field import interface_phi, tanh_ellipse  # noqa: F401  (shared with the test modules)
 
 
 def disk_phi(shape, centres, radius, width=2.0):
-    """tanh droplets: phi = +1 inside the disks, -1 outside, interface width ``width`` lu."""
+    """Disks of one radius (lu) over the whole domain (no window), interface width ``width`` lu."""
     ny, nx = shape
     y, x = np.mgrid[0:ny, 0:nx].astype(float)
     phi = -np.ones(shape)
     for cx, cy in centres:
-        phi = np.maximum(phi, -np.tanh((np.hypot(x - cx, y - cy) - radius) / width))
+        phi = np.maximum(phi, interface_phi(np.hypot(x - cx, y - cy) - radius, width))
     return phi
+
+
+def disk_fraction(shape, cx, cy, radius, width=1.5):
+    """Dispersed-phase fraction c = (1 + phi)/2 of one disk: what the frames' grey levels are linear in."""
+    yy, xx = np.indices(shape, float)
+    return (1 + interface_phi(np.hypot(xx - cx, yy - cy) - radius, width)) / 2

@@ -1,5 +1,6 @@
 """Droplet centroids measured in the image inside detection boxes (vision.track.centroid)."""
 import numpy as np
+from conftest import disk_fraction
 
 from vision.track.centroid import droplet_centroids, phase_levels
 
@@ -9,11 +10,6 @@ def _frame(conc):
     return np.round(20 + 210 * conc).astype(np.uint8)
 
 
-def _disk(shape, cx, cy, r, width=1.5):
-    yy, xx = np.indices(shape, float)
-    return (1 - np.tanh((np.hypot(xx - cx, yy - cy) - r) / width)) / 2
-
-
 def _box(conc):
     ys, xs = np.nonzero(conc > 0.5)
     return np.array([[xs.min() - 0.5, ys.min() - 0.5, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1]])
@@ -21,7 +17,7 @@ def _box(conc):
 
 def test_a_crescent_gets_its_centre_of_mass_not_its_box_centre():
     shape = (80, 120)
-    crescent = np.clip(_disk(shape, 50, 40, 20) - _disk(shape, 62, 40, 17), 0, 1)
+    crescent = np.clip(disk_fraction(shape, 50, 40, 20) - disk_fraction(shape, 62, 40, 17), 0, 1)
     box = _box(crescent)
     yy, xx = np.indices(shape)
     exact = np.array([(crescent * xx).sum(), (crescent * yy).sum()]) / crescent.sum()
@@ -33,7 +29,7 @@ def test_a_crescent_gets_its_centre_of_mass_not_its_box_centre():
 
 def test_a_neighbours_corner_inside_the_box_is_ignored():
     shape = (80, 120)
-    a, b = _disk(shape, 40, 40, 15), _disk(shape, 75, 58, 15)
+    a, b = disk_fraction(shape, 40, 40, 15), disk_fraction(shape, 75, 58, 15)
     box = _box(a)
     box[0, 2:] += 12  # a sloppy box that takes in a corner of the neighbour
     got = droplet_centroids(_frame(np.clip(a + b, 0, 1)), box)[0]
@@ -41,7 +37,7 @@ def test_a_neighbours_corner_inside_the_box_is_ignored():
 
 
 def test_no_droplet_in_the_box_keeps_the_box_centre_and_levels_come_from_the_histogram():
-    img = _frame(_disk((64, 64), 20, 20, 8))
+    img = _frame(disk_fraction((64, 64), 20, 20, 8))
     got = droplet_centroids(img, np.array([[40.0, 40.0, 10.0, 10.0]]))
     assert got.tolist() == [[45.0, 45.0]]
     lo, hi = phase_levels(img)

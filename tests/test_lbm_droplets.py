@@ -1,22 +1,11 @@
 """Ground truth from the phase field: centroids, shapes, identities, lineage."""
 import numpy as np
 import pytest
+from conftest import tanh_ellipse
 
 from lbm.droplets import label_droplets
 from lbm.identity import IdentityTracker
 from lbm.render import CONTINUOUS_LEVEL, DISPERSED_LEVEL, WALL_LEVEL, render_frame
-
-
-def tanh_ellipse(shape, cx, cy, a, b, angle=0.0, width=1.5):
-    """phi of an ellipse (semi-axes a, b lu, rotated by angle rad) with a tanh interface."""
-    ny, nx = shape
-    y, x = np.mgrid[0:ny, 0:nx].astype(float)
-    c, s = np.cos(angle), np.sin(angle)
-    u = (x - cx) * c + (y - cy) * s
-    v = -(x - cx) * s + (y - cy) * c
-    # signed distance approximated by the radial scaling of the ellipse equation
-    r = np.sqrt((u / a) ** 2 + (v / b) ** 2)
-    return -np.tanh((r - 1) * np.sqrt(a * b) / width)
 
 
 @pytest.mark.parametrize("cx, cy, a, b, angle", [

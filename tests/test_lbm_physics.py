@@ -1,7 +1,7 @@
 """Physics of the colour-gradient solver against analytic results (CPU, small domains)."""
 import numpy as np
 import pytest
-from conftest import disk_phi
+from conftest import disk_phi, interface_phi
 
 from lbm.parameters import FluidParameters
 from lbm.solver import ColorGradientSolver
@@ -77,7 +77,7 @@ def test_layered_two_phase_poiseuille_matches_analytic_profile(tau_inner, tau_ou
     params = FluidParameters(tau_dispersed=tau_inner, tau_continuous=tau_outer, A=0.005, beta=0.7,
                              body_force=(F, 0.0))
     s = ColorGradientSolver(solid.shape, params, solid=solid)
-    s.set_state(np.tanh((a - np.abs(y - yc)) / 1.5)[:, None] * np.ones(solid.shape))
+    s.set_state(interface_phi(np.abs(y - yc) - a, 1.5)[:, None] * np.ones(solid.shape))
     s.step(10000)
     ux, _ = s.velocity
     u = ux[1:-1, 2]

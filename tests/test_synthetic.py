@@ -1,5 +1,6 @@
 """Synthetic training images: deterministic, labels on the droplets, Darknet layout."""
 import numpy as np
+from conftest import disk_fraction
 
 from vision.conventions import yolo_labels
 from vision.detect.dataset import read_split, write_dataset
@@ -85,10 +86,9 @@ def test_random_crop_clips_boxes_and_keeps_whole_ones():
 
 def _pressed_pair(gap, radius=15.0, width=1.5, shape=(48, 96)):
     """Phase field of two disks whose interfaces are gap px apart, composed as one field."""
-    yy, xx = np.mgrid[0:shape[0], 0:shape[1]].astype(float)
     conc = np.zeros(shape)
     for cx in (48 - radius - gap / 2, 48 + radius + gap / 2):
-        conc += (1 - np.tanh((np.hypot(xx - cx, yy - 24) - radius) / width)) / 2
+        conc += disk_fraction(shape, cx, 24, radius, width)
     return 2 * np.clip(conc, 0, 1) - 1
 
 

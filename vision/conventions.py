@@ -21,6 +21,12 @@ Boxes
     * the Kalman filter's ``(cx, cy, w/h, h)``: :func:`xywh_to_xyah` and
       :func:`xyah_to_xywh`.
 
+Droplets
+    A droplet's phase field phi (+1 inside, -1 outside) crosses its
+    interface as -tanh(d / width), d the signed distance from the interface
+    (px, positive outside), as the solver's does: :func:`interface_phi`,
+    which the synthetic images and crops draw with.
+
 Importing this module imports neither torch nor OpenCV.
 """
 from __future__ import annotations
@@ -66,6 +72,11 @@ def pad_to_multiple(images: np.ndarray, multiple: int = STRIDE) -> np.ndarray:
     h, w = images.shape[-2:]
     pad = [(0, 0)] * (images.ndim - 2) + [(0, padded_size(h, multiple) - h), (0, padded_size(w, multiple) - w)]
     return np.pad(images, pad, mode="edge")
+
+
+def interface_phi(distance, width: float) -> np.ndarray:
+    """phi = -tanh(d / width) at signed distance d from a droplet's interface (px, > 0 outside)."""
+    return -np.tanh(distance / width)
 
 
 # ---------------------------------------------------------------------------------------------- boxes

@@ -41,6 +41,8 @@ import dataclasses
 import numpy as np
 from scipy import ndimage
 
+from ..conventions import interface_phi
+
 RECIPES = ("emulsion", "paper", "foam", "emulsion+foam")
 
 
@@ -62,7 +64,7 @@ def _droplet_phi(d: Droplet, xx, yy, width):
     theta = np.arctan2(v, u)
     outline = 1 + sum(h * np.cos((k + 2) * theta + p) for k, (h, p) in enumerate(zip(d.harm, d.phase)))
     rho = np.sqrt((u / d.a) ** 2 + (v / d.b) ** 2) / outline
-    return -np.tanh((rho - 1) * np.sqrt(d.a * d.b) / width)
+    return interface_phi((rho - 1) * np.sqrt(d.a * d.b), width)
 
 
 # The solver's ground-truth rule (lbm.droplets), restated here because vision
@@ -106,7 +108,7 @@ def _disk_phi(cx, cy, r, shape, width):
     x0, x1 = int(max(0, cx - r - 4)), int(min(w, cx + r + 5))
     y0, y1 = int(max(0, cy - r - 4)), int(min(h, cy + r + 5))
     yy, xx = np.mgrid[y0:y1, x0:x1].astype(float)
-    return x0, y0, -np.tanh((np.hypot(xx - cx, yy - cy) - r) / width)
+    return x0, y0, interface_phi(np.hypot(xx - cx, yy - cy) - r, width)
 
 
 def satellites(conc, fluid, rng, n, width, radius=(3.0, 6.0)):
@@ -291,7 +293,7 @@ def foam_patches(rng, shape, pitch, squeeze, gap, width, corner=2.0, fill=1.05, 
             le = np.hypot(*e)
             dist.append(le / 2 - (du * e[0] + dv * e[1]) / le)
         smooth = -corner * np.log(np.exp(-np.stack(dist) / corner).sum(0))
-        out.append((int(cols[0]), int(rows[0]), np.tanh((smooth - gap / 2) / width)))
+        out.append((int(cols[0]), int(rows[0]), interface_phi(gap / 2 - smooth, width)))
     return out
 
 

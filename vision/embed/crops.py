@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..conventions import interface_phi
+
 CROP = 32
 CONTEXT = 1.3  # crop side = CONTEXT x box side
 
@@ -46,13 +48,13 @@ def _render(idn, rng, jitter: float):
     outline = 1 + sum(h * np.cos((k + 2) * theta + p) for k, (h, p) in enumerate(zip(harm, idn["phase"])))
     rho = np.sqrt((u / a) ** 2 + (v / b) ** 2) / outline
     width = idn["width"] * (1 + 0.1 * jitter * rng.normal())
-    phi = -np.tanh((rho - 1) / width)
+    phi = interface_phi(rho - 1, width)
     for ang, dist, size in idn["nb"]:
         ang = ang + rng.normal(0, 0.05 * jitter)
         cx = c[0] + np.cos(ang) * (a + size * half) * dist
         cy = c[1] + np.sin(ang) * (b + size * half) * dist
         r = np.hypot(xx - cx, yy - cy) / (size * half)
-        phi = np.maximum(phi, -np.tanh((r - 1) / width))
+        phi = np.maximum(phi, interface_phi(r - 1, width))
     fg = idn["fg"] * (1 + rng.normal(0, 0.05 * jitter))
     bg = idn["bg"] * (1 + rng.normal(0, 0.1 * jitter))
     img = bg + (fg - bg) * (phi + 1) / 2
