@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lbm.identity import EVENT_DTYPE
+
 
 def read_truth(h5) -> tuple[np.ndarray, np.ndarray]:
     """(truth table, events table) of an open frames file; empty tables if it has none."""
@@ -15,8 +17,7 @@ def read_truth(h5) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"{h5.filename}: no /truth table, nothing to validate against "
                          "(python -m pipelines.track detects and tracks frames without ground truth)")
     truth = h5["truth"][()]
-    events = h5["events"][()] if "events" in h5 else np.zeros(0, [("frame", "i4"), ("kind", "S8"),
-                                                                    ("droplet_id", "i4"), ("other_ids", "S64")])
+    events = h5["events"][()] if "events" in h5 else np.zeros(0, EVENT_DTYPE)
     return truth, events
 
 

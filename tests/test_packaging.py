@@ -6,10 +6,10 @@ The non-editable install into a fresh venv, run from another folder, is
 import importlib.metadata
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
 
 import pytest
+import tomllib
 
 from lbtrack import __version__
 from lbtrack.cli import COMMANDS, main

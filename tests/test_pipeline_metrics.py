@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from lbm.identity import EVENT_DTYPE
 from pipelines.mot_metrics import tracking_metrics
 from pipelines.physics_metrics import physics_metrics
 
@@ -42,7 +43,7 @@ def test_centroid_and_velocity_errors_by_hand():
     truth = _truth([(f, 5, 20.3 + 2 * f, 20.0, 10 + 2 * f, 15, 20, 10) for f in range(4)])
     # the track box is 0.4 px below the truth box in every frame
     tracks = np.array([(f, 1, 10 + 2 * f, 15.4, 20, 10, 0.9) for f in range(4)])
-    events = np.zeros(0, [("frame", "i4"), ("kind", "S8"), ("droplet_id", "i4"), ("other_ids", "S64")])
+    events = np.zeros(0, EVENT_DTYPE)
     phys, errors = physics_metrics(truth, events, tracks, 4)
     assert phys["matched"] == 4
     assert errors == pytest.approx(np.full(4, np.hypot(0.3, 0.4)))
@@ -60,7 +61,7 @@ def test_breakup_children_with_new_tracks_are_counted():
     tracks = np.array([(0, 1, 10, 10, 40, 20, 1), (1, 1, 12, 10, 40, 20, 1), (2, 1, 34, 15, 20, 10, 1),
                        (3, 1, 36, 15, 20, 10, 1), (2, 6, 4, 15, 20, 10, 1), (3, 6, 4, 15, 20, 10, 1)], float)
     events = np.array([(2, b"breakup", 1, b"2,3")],
-                      [("frame", "i4"), ("kind", "S8"), ("droplet_id", "i4"), ("other_ids", "S64")])
+                      EVENT_DTYPE)
     phys, _ = physics_metrics(truth, events, tracks, 4)
     assert phys["breakup"] == {"breakups": 1, "children": 2, "new_track": 1, "parent_track": 1, "unmatched": 0}
 
@@ -80,7 +81,7 @@ def test_recall_by_shape_counts_the_missed_elongated_droplet():
 
 def test_measured_centroids_replace_box_centres_when_the_rows_have_them():
     truth = _truth([(f, 5, 20.3 + 2 * f, 20.0, 10 + 2 * f, 15, 20, 10) for f in range(4)])
-    events = np.zeros(0, [("frame", "i4"), ("kind", "S8"), ("droplet_id", "i4"), ("other_ids", "S64")])
+    events = np.zeros(0, EVENT_DTYPE)
     # same boxes as above, but each row carries a measured centroid 0.1 px left of the truth
     tracks = np.array([(f, 1, 10 + 2 * f, 15.4, 20, 10, 0.9, 20.2 + 2 * f, 20.0) for f in range(4)])
     phys, errors = physics_metrics(truth, events, tracks, 4)
