@@ -5,6 +5,7 @@
 Synthetic emulsion frames at the two sizes; the timing covers padding,
 the network, decoding, thresholding and NMS (2 CPU threads).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,7 +38,9 @@ def main(argv=None):
                 t = time.perf_counter()
                 det(frames)
                 fps = a.frames / (time.perf_counter() - t)
-                results.append({"backend": backend, "shape": [shape[1], shape[0]], "batch": batch, "fps": round(fps, 2)})
+                results.append(
+                    {"backend": backend, "shape": [shape[1], shape[0]], "batch": batch, "fps": round(fps, 2)}
+                )
                 print(f"{backend:12s} {shape[1]}x{shape[0]} batch {batch}: {fps:.1f} fps")
     if a.json:
         print(json.dumps({"results": results}))

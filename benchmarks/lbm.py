@@ -27,6 +27,7 @@ was first measured); ``ratio_to_peer`` is the median of the back-to-back
 ratios. The solver's 30 MLUPS target against that 44 MLUPS peer is a
 ratio of 0.68.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -47,8 +48,11 @@ def emulsion(shape, radius=12.0, gap=3.0):
 
     ny, nx = shape
     pitch = 2 * radius + gap
-    centres = [(cx, cy) for j, cy in enumerate(np.arange(radius + 4, ny - radius - 3, pitch * 0.866))
-               for cx in np.arange(radius + 2 + (pitch / 2) * (j % 2), nx - radius, pitch)]
+    centres = [
+        (cx, cy)
+        for j, cy in enumerate(np.arange(radius + 4, ny - radius - 3, pitch * 0.866))
+        for cx in np.arange(radius + 2 + (pitch / 2) * (j % 2), nx - radius, pitch)
+    ]
     return tanh_disks(shape, centres, np.full(len(centres), radius), width=2.0)
 
 
@@ -101,8 +105,14 @@ def build(workload, arch):
     inlet, outlet = sc.boundaries()
     ux, uy = sc.inlet_velocity()
     params = dataclasses.replace(sc.params(), check_every=10**9)
-    s = ColorGradientSolver(sc.shape, params, solid=sc.solid(), outlet=outlet, arch=arch,
-                            inlet={"mask": inlet, "ux": ux, "uy": uy, "phi": sc.inlet_phi(0)})
+    s = ColorGradientSolver(
+        sc.shape,
+        params,
+        solid=sc.solid(),
+        outlet=outlet,
+        arch=arch,
+        inlet={"mask": inlet, "ux": ux, "uy": uy, "phi": sc.inlet_phi(0)},
+    )
     if workload == "simple":
         xs = np.arange(60, sc.nx - 30, 90.0)
         phi = tanh_disks(sc.shape, [(x, sc.ny / 2) for x in xs], np.full(len(xs), 22.0))
@@ -152,20 +162,28 @@ def main(argv=None):
         arch, shape = s.arch, s.shape
         med = statistics.median(rates)
         fluid = float((~s.solid).mean())
-        r = {"workload": workload, "arch": arch, "shape": [shape[1], shape[0]], "mlups": round(med, 2),
-             "mlups_best": round(max(rates), 2), "mflups": round(med * fluid, 2),
-             "bytes_per_update": BYTES_PER_UPDATE,
-             "bandwidth_gbs": round(bandwidth, 2),
-             "roofline_fraction": round(med * 1e6 * BYTES_PER_UPDATE / (bandwidth * 1e9), 3),
-             "peer_bgk_mlups": round(statistics.median(peer_rates), 2),
-             # median over repeats of (two-phase / peer), each pair timed back to back
-             "ratio_to_peer": round(statistics.median(r / q for r, q in zip(rates, peer_rates)), 3),
-             "machine": f"{platform.processor() or platform.machine()}"}
+        r = {
+            "workload": workload,
+            "arch": arch,
+            "shape": [shape[1], shape[0]],
+            "mlups": round(med, 2),
+            "mlups_best": round(max(rates), 2),
+            "mflups": round(med * fluid, 2),
+            "bytes_per_update": BYTES_PER_UPDATE,
+            "bandwidth_gbs": round(bandwidth, 2),
+            "roofline_fraction": round(med * 1e6 * BYTES_PER_UPDATE / (bandwidth * 1e9), 3),
+            "peer_bgk_mlups": round(statistics.median(peer_rates), 2),
+            # median over repeats of (two-phase / peer), each pair timed back to back
+            "ratio_to_peer": round(statistics.median(r / q for r, q in zip(rates, peer_rates)), 3),
+            "machine": f"{platform.processor() or platform.machine()}",
+        }
         results.append(r)
-        print(f"{workload:8s} {arch} {shape[1]}x{shape[0]}: {med:.1f} MLUPS median ({max(rates):.1f} best, "
-              f"{med * fluid:.1f} MFLUPS), "
-              f"bandwidth {bandwidth:.1f} GB/s, roofline fraction {r['roofline_fraction']:.2f}; "
-              f"single-phase BGK peer {r['peer_bgk_mlups']:.1f} MLUPS, ratio {r['ratio_to_peer']:.2f}")
+        print(
+            f"{workload:8s} {arch} {shape[1]}x{shape[0]}: {med:.1f} MLUPS median ({max(rates):.1f} best, "
+            f"{med * fluid:.1f} MFLUPS), "
+            f"bandwidth {bandwidth:.1f} GB/s, roofline fraction {r['roofline_fraction']:.2f}; "
+            f"single-phase BGK peer {r['peer_bgk_mlups']:.1f} MLUPS, ratio {r['ratio_to_peer']:.2f}"
+        )
     if args.json:
         print(json.dumps({"results": results}))
 

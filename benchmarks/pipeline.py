@@ -11,6 +11,7 @@ tapered pipeline's default is motion only, which is faster).
 ``--json`` prints one JSON object last:
 ``{"results": [{"scenario", "device", "backend", "detect_fps", "track_fps", "detect_track_fps"}, ...]}``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,7 +35,7 @@ def measure(path, backend, device, repeats=2):
     source = FramesFileSource(path)
     frames = list(source)
     n = len(frames)
-    detector(frames[:detector.batch])  # warm-up
+    detector(frames[: detector.batch])  # warm-up
     best = {"detect": 1e9, "track": 1e9, "both": 1e9}
     for _ in range(repeats):
         dets, t_det = detect_all(detector, frames, progress=False)
@@ -43,8 +44,11 @@ def measure(path, backend, device, repeats=2):
         d2, _ = detect_all(detector, source, progress=False)  # from disk, end to end
         track_all(source, d2, embedder, progress=False)
         both = time.perf_counter() - t0
-        best = {"detect": min(best["detect"], t_det), "track": min(best["track"], t_emb + t_trk),
-                "both": min(best["both"], both)}
+        best = {
+            "detect": min(best["detect"], t_det),
+            "track": min(best["track"], t_emb + t_trk),
+            "both": min(best["both"], both),
+        }
     source.close()
     return n, {k: n / v for k, v in best.items()}
 
@@ -63,15 +67,29 @@ def main(argv=None):
     results = []
     for scenario, path in (("simple_channel", a.simple), ("tapered_channel", a.tapered)):
         if not pathlib.Path(path).exists():
-            print(f"error: {path} not found: run python -m pipelines.{scenario} first, or pass --"
-                  f"{scenario.split('_')[0]} FILE", file=sys.stderr)
+            print(
+                f"error: {path} not found: run python -m pipelines.{scenario} first, or pass --"
+                f"{scenario.split('_')[0]} FILE",
+                file=sys.stderr,
+            )
             return 2
         n, fps = measure(path, a.backend, device)
-        results.append({"scenario": scenario, "device": f"{device}: {machine_name()}", "backend": a.backend,
-                        "frames": n, "embedder": "on", "detect_fps": round(fps["detect"], 2), "track_fps": round(fps["track"], 2),
-                        "detect_track_fps": round(fps["both"], 2)})
-        print(f"{scenario}: detect {fps['detect']:.1f} fps, track {fps['track']:.1f} fps, detect+track "
-              f"{fps['both']:.1f} fps ({n} frames, {a.backend} on {device})")
+        results.append(
+            {
+                "scenario": scenario,
+                "device": f"{device}: {machine_name()}",
+                "backend": a.backend,
+                "frames": n,
+                "embedder": "on",
+                "detect_fps": round(fps["detect"], 2),
+                "track_fps": round(fps["track"], 2),
+                "detect_track_fps": round(fps["both"], 2),
+            }
+        )
+        print(
+            f"{scenario}: detect {fps['detect']:.1f} fps, track {fps['track']:.1f} fps, detect+track "
+            f"{fps['both']:.1f} fps ({n} frames, {a.backend} on {device})"
+        )
     if a.json:
         print(json.dumps({"results": results}))
     return 0

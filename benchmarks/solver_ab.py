@@ -9,6 +9,7 @@ threads, so the machine's drift cancels out of the back-to-back ratios.
 After the runs the two population sets are compared: a restructuring that
 keeps every float operation gives ``identical: true``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -83,15 +84,22 @@ def main(argv=None) -> int:
                 rates[name].append(updates / (time.perf_counter() - t) / 1e6)
             ratios.append(rates["this"][-1] / rates["other"][-1])
         identical = all(np.array_equal(a, b) for a, b in zip(this.populations(), other.populations()))
-        row = {"workload": workload, "shape": [this.shape[1], this.shape[0]],
-               "this_mlups": round(statistics.median(rates["this"]), 2),
-               "other_mlups": round(statistics.median(rates["other"]), 2),
-               "ratio": round(statistics.median(ratios), 3), "ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
-               "steps": this.step_count, "identical": identical}
+        row = {
+            "workload": workload,
+            "shape": [this.shape[1], this.shape[0]],
+            "this_mlups": round(statistics.median(rates["this"]), 2),
+            "other_mlups": round(statistics.median(rates["other"]), 2),
+            "ratio": round(statistics.median(ratios), 3),
+            "ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
+            "steps": this.step_count,
+            "identical": identical,
+        }
         results.append(row)
-        print(f"{workload:8s} this {row['this_mlups']:.1f} MLUPS, other {row['other_mlups']:.1f} MLUPS, "
-              f"this/other {row['ratio']:.3f} ({row['ratio_range'][0]:.2f}-{row['ratio_range'][1]:.2f}); "
-              f"populations after {row['steps']} steps {'identical' if identical else 'DIFFER'}")
+        print(
+            f"{workload:8s} this {row['this_mlups']:.1f} MLUPS, other {row['other_mlups']:.1f} MLUPS, "
+            f"this/other {row['ratio']:.3f} ({row['ratio_range'][0]:.2f}-{row['ratio_range'][1]:.2f}); "
+            f"populations after {row['steps']} steps {'identical' if identical else 'DIFFER'}"
+        )
     if args.json:
         print(json.dumps({"results": results}))
     return 0

@@ -8,6 +8,7 @@ embedder. ``tracker_ms_per_frame`` is predict + update (association included,
 features given when the embedder is on); ``embedder_ms_per_frame`` is crop
 extraction + the CNN for all boxes of a frame.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,7 +31,7 @@ def scene(n, frames, seed=0):
 
 
 def render(centres, shape=(500, 950), size=24):
-    yy, xx = np.mgrid[0:shape[0], 0:shape[1]]
+    yy, xx = np.mgrid[0 : shape[0], 0 : shape[1]]
     img = np.full(shape, 20, np.uint8)
     for cx, cy in centres:
         if 0 <= cx < shape[1] and 0 <= cy < shape[0]:
@@ -75,10 +76,18 @@ def main(argv=None):
     for n in (30, 100, 300):
         for use in (False, True):
             tr, em = run(n, args.frames, emb if use else None)
-            results.append({"droplets": n, "embedder": use, "tracker_ms_per_frame": round(tr, 3),
-                            "embedder_ms_per_frame": None if em is None else round(em, 3)})
-            print(f"{n:4d} droplets, embedder {'on ' if use else 'off'}: tracker {tr:.2f} ms/frame"
-                  + (f", embedder {em:.2f} ms/frame" if em is not None else ""))
+            results.append(
+                {
+                    "droplets": n,
+                    "embedder": use,
+                    "tracker_ms_per_frame": round(tr, 3),
+                    "embedder_ms_per_frame": None if em is None else round(em, 3),
+                }
+            )
+            print(
+                f"{n:4d} droplets, embedder {'on ' if use else 'off'}: tracker {tr:.2f} ms/frame"
+                + (f", embedder {em:.2f} ms/frame" if em is not None else "")
+            )
     if args.json:
         print(json.dumps({"results": results}))
 

@@ -1,4 +1,5 @@
 """Command line of the solver: ``python -m lbm simulate|inspect|demo`` (``--help`` on each)."""
+
 from __future__ import annotations
 
 import argparse
@@ -10,17 +11,25 @@ from .errors import InstabilityError, ParameterError
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m lbm", description="Colour-gradient lattice Boltzmann solver for emulsions.")
+    p = argparse.ArgumentParser(
+        prog="python -m lbm", description="Colour-gradient lattice Boltzmann solver for emulsions."
+    )
     sub = p.add_subparsers(dest="command", required=True)
-    d = sub.add_parser("demo", help="two droplets pressed together, with and without near-contact repulsion",
-                       description="Two droplets pressed together, with and without near-contact repulsion; "
-                                   "writes DIR/two_droplets.png.")
+    d = sub.add_parser(
+        "demo",
+        help="two droplets pressed together, with and without near-contact repulsion",
+        description="Two droplets pressed together, with and without near-contact repulsion; "
+        "writes DIR/two_droplets.png.",
+    )
     d.add_argument("--out", default="runs/demo", help="output folder (default: runs/demo)")
     d.add_argument("--steps", type=int, default=5000, help="time steps per run (default: 5000)")
     d.add_argument("--arch", default="cpu", choices=ARCHES, help="Taichi arch (default: cpu)")
-    m = sub.add_parser("simulate", help="simulate the simple or tapered channel into DIR/frames.h5",
-                       description="Simulate a channel flow; writes DIR/frames.h5 (frames, exact droplet ground "
-                                   "truth, events). Ctrl-C stops cleanly; --resume continues.")
+    m = sub.add_parser(
+        "simulate",
+        help="simulate the simple or tapered channel into DIR/frames.h5",
+        description="Simulate a channel flow; writes DIR/frames.h5 (frames, exact droplet ground "
+        "truth, events). Ctrl-C stops cleanly; --resume continues.",
+    )
     m.add_argument("scenario", choices=("simple", "tapered"))
     m.add_argument("--out", required=True, help="output folder")
     m.add_argument("--frames", type=int, help="number of frames (default: the scenario's)")
@@ -33,8 +42,11 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--A", type=float, help="surface-tension amplitude A (sigma = 2/9 A tau)")
     m.add_argument("--A-h", type=float, help="near-contact repulsion strength")
     m.add_argument("--arch", default="cpu", choices=ARCHES, help="Taichi arch (default: cpu)")
-    i = sub.add_parser("inspect", help="print ground-truth statistics of a frames file",
-                       description="Droplet counts, size spread, aspect ratios and events of a frames file.")
+    i = sub.add_parser(
+        "inspect",
+        help="print ground-truth statistics of a frames file",
+        description="Droplet counts, size spread, aspect ratios and events of a frames file.",
+    )
     i.add_argument("file", help="frames.h5")
     return p
 
@@ -46,8 +58,13 @@ def _simulate(args):
 
     cls = SCENARIOS[args.scenario]
     knobs = {"seed": args.seed}
-    for flag, field in (("frames", "frames"), ("steps_per_frame", "steps_per_frame"), ("u_inlet", "u_inlet"),
-                        ("A", "A"), ("A_h", "A_h")):
+    for flag, field in (
+        ("frames", "frames"),
+        ("steps_per_frame", "steps_per_frame"),
+        ("u_inlet", "u_inlet"),
+        ("A", "A"),
+        ("A_h", "A_h"),
+    ):
         if getattr(args, flag) is not None:
             knobs[field] = getattr(args, flag)
     if knobs.get("frames", 2) < 2:
@@ -58,8 +75,10 @@ def _simulate(args):
         raise ValueError(f"{args.out}/frames.h5 exists: use --resume to continue it, or another --out")
     summary = simulate(scenario, args.out, arch=args.arch, resume=args.resume, save_phase=args.save_phase)
     state = "interrupted (continue with --resume)" if summary["interrupted"] else "done"
-    print(f"{state}: {summary['frames']} frames, {summary['truth_rows']} droplet rows, arch {summary['arch']}, "
-          f"{summary['wall_s']:.0f} s, {summary['mlups']:.1f} MLUPS -> {summary['path']}")
+    print(
+        f"{state}: {summary['frames']} frames, {summary['truth_rows']} droplet rows, arch {summary['arch']}, "
+        f"{summary['wall_s']:.0f} s, {summary['mlups']:.1f} MLUPS -> {summary['path']}"
+    )
     return 130 if summary["interrupted"] else 0
 
 

@@ -4,6 +4,7 @@ Taichi falls back to the CPU silently when a requested GPU backend is not
 available; :func:`init` returns the arch that actually runs so callers can
 print it.
 """
+
 from __future__ import annotations
 
 import os
@@ -31,14 +32,17 @@ def init(arch: str = "cpu", precision: str = "f32") -> str:
 
     if _state["arch"] is not None:
         if precision != _state["precision"]:
-            raise RuntimeError(
-                f"Taichi already runs with {_state['precision']}; one precision per process"
-            )
+            raise RuntimeError(f"Taichi already runs with {_state['precision']}; one precision per process")
         return _state["arch"]
     # "auto" tries the GPU backends one by one (each falls back to the CPU when absent);
     # not ti.gpu, whose OpenGL probe crashes the process on headless machines without a driver
-    candidates = {"auto": [ti.cuda, ti.vulkan] + ([ti.metal] if sys.platform == "darwin" else []),
-                  "cpu": [ti.cpu], "cuda": [ti.cuda], "vulkan": [ti.vulkan], "metal": [ti.metal]}[arch]
+    candidates = {
+        "auto": [ti.cuda, ti.vulkan] + ([ti.metal] if sys.platform == "darwin" else []),
+        "cpu": [ti.cpu],
+        "cuda": [ti.cuda],
+        "vulkan": [ti.vulkan],
+        "metal": [ti.metal],
+    }[arch]
     threads = os.environ.get("LBTRACK_CPU_THREADS")
     kwargs = {"cpu_max_num_threads": int(threads)} if threads else {}
     if os.environ.get("LBTRACK_PROFILE"):

@@ -6,6 +6,7 @@ the node flags, inlet arrays, the step count and every parameter. A run
 restored from it continues bit-for-bit like the uninterrupted run on the
 same arch and precision.
 """
+
 from __future__ import annotations
 
 import h5py
@@ -28,11 +29,24 @@ def save_checkpoint(solver: ColorGradientSolver, target, group: str = "checkpoin
         fR, fB = solver.populations()
         ux, uy = solver._lat.ux.to_numpy(), solver._lat.uy.to_numpy()
         in_ux, in_uy, in_phi = solver._inlet_arrays()
-        for name, arr in (("fR", fR), ("fB", fB), ("ux", ux), ("uy", uy), ("flags", solver.flags),
-                          ("inlet_ux", in_ux), ("inlet_uy", in_uy), ("inlet_phi", in_phi)):
+        for name, arr in (
+            ("fR", fR),
+            ("fB", fB),
+            ("ux", ux),
+            ("uy", uy),
+            ("flags", solver.flags),
+            ("inlet_ux", in_ux),
+            ("inlet_uy", in_uy),
+            ("inlet_phi", in_phi),
+        ):
             g.create_dataset(name, data=arr, compression="gzip", compression_opts=1)
-        g.attrs.update(step=solver.step_count, params=solver.params.to_json(), arch=solver.arch,
-                       precision=solver.precision, format_version=FORMAT_VERSION)
+        g.attrs.update(
+            step=solver.step_count,
+            params=solver.params.to_json(),
+            arch=solver.arch,
+            precision=solver.precision,
+            format_version=FORMAT_VERSION,
+        )
         h5.flush()
     finally:
         if own:
@@ -55,11 +69,16 @@ def load_checkpoint(source, group: str = "checkpoint", arch: str = "cpu") -> Col
         inlet_mask = flags == INLET
         inlet = None
         if inlet_mask.any():
-            inlet = {"mask": inlet_mask, "ux": g["inlet_ux"][()], "uy": g["inlet_uy"][()],
-                     "phi": g["inlet_phi"][()]}
-        solver = ColorGradientSolver(flags.shape, params, solid=flags == SOLID, inlet=inlet,
-                                     outlet=flags == OUTLET, arch=arch,
-                                     precision=str(g.attrs.get("precision", "f32")))
+            inlet = {"mask": inlet_mask, "ux": g["inlet_ux"][()], "uy": g["inlet_uy"][()], "phi": g["inlet_phi"][()]}
+        solver = ColorGradientSolver(
+            flags.shape,
+            params,
+            solid=flags == SOLID,
+            inlet=inlet,
+            outlet=flags == OUTLET,
+            arch=arch,
+            precision=str(g.attrs.get("precision", "f32")),
+        )
         solver._load_populations(g["fR"][()], g["fB"][()], g["ux"][()], g["uy"][()], int(g.attrs["step"]))
         return solver
     finally:

@@ -6,6 +6,7 @@ repulsion the film drains and they coalesce, with it they stay two droplets
 separated by a thin film. Writes ``two_droplets.png`` (phase field
 snapshots) into the output folder.
 """
+
 from __future__ import annotations
 
 import pathlib
@@ -20,8 +21,8 @@ from .phase_field import interface_phi
 from .solver import ColorGradientSolver
 
 SHAPE = (80, 160)  # ny, nx (lu)
-RADIUS = 16.0       # lu
-PUSH = 2e-5         # body force density on the dispersed phase (lattice units)
+RADIUS = 16.0  # lu
+PUSH = 2e-5  # body force density on the dispersed phase (lattice units)
 
 
 def initial_phase(shape=SHAPE, radius=RADIUS, gap=8.0, width=2.0):
@@ -84,6 +85,8 @@ def main(out: str, steps: int = 5000, arch: str = "cpu") -> pathlib.Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     final = {A_h: ndimage.label(frames[-1][1] > 0)[1] for A_h, frames in results.items()}
-    print(f"arch: {solver.arch}; without repulsion: {final[0.0]} droplet(s), "
-          f"with repulsion: {final[0.02]} droplet(s); wrote {path}")
+    print(
+        f"arch: {solver.arch}; without repulsion: {final[0.0]} droplet(s), "
+        f"with repulsion: {final[0.02]} droplet(s); wrote {path}"
+    )
     return path

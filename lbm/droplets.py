@@ -15,6 +15,7 @@ it. For each one we report, in pixels (= lattice units, image order):
 * cut: True if the droplet touches the domain's left or right edge (it is
   entering or leaving, its shape is partial).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -25,11 +26,23 @@ MIN_AREA = 20  # core nodes (D < 5 px, about the interface width): smaller cores
 CORE_PHI = 0.5  # phi above which a node is the core of a droplet
 HALO = 4  # px of diffuse interface outside phi = 0 counted in a droplet's mass
 
-TRUTH_DTYPE = np.dtype([
-    ("frame", "i4"), ("droplet_id", "i4"), ("cx", "f4"), ("cy", "f4"), ("x", "f4"), ("y", "f4"),
-    ("w", "f4"), ("h", "f4"), ("area", "f4"), ("diameter", "f4"), ("aspect", "f4"),
-    ("parent_id", "i4"), ("cut", "?"),
-])
+TRUTH_DTYPE = np.dtype(
+    [
+        ("frame", "i4"),
+        ("droplet_id", "i4"),
+        ("cx", "f4"),
+        ("cy", "f4"),
+        ("x", "f4"),
+        ("y", "f4"),
+        ("w", "f4"),
+        ("h", "f4"),
+        ("area", "f4"),
+        ("diameter", "f4"),
+        ("aspect", "f4"),
+        ("parent_id", "i4"),
+        ("cut", "?"),
+    ]
+)
 
 
 def label_droplets(phi: np.ndarray, solid: np.ndarray | None = None, min_area: int = MIN_AREA):

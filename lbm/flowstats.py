@@ -2,6 +2,7 @@
 
 ``python -m lbm inspect DIR/frames.h5`` prints them.
 """
+
 from __future__ import annotations
 
 import json
@@ -50,16 +51,21 @@ def summarize(path, min_track_frames: int = 5, stuck_px: float = 2.0) -> dict:
         down = ok & (truth["cx"] >= config["wide_length"])
         nozzle["max_aspect_in_nozzle"] = float(truth["aspect"][down].max()) if down.any() else float("nan")
     return {
-        "scenario": attrs.get("scenario"), "frames": n_frames,
-        "droplets": int(len(ids)), "produced": int(sum(1 for i in ids if first[i] > 0)),
+        "scenario": attrs.get("scenario"),
+        "frames": n_frames,
+        "droplets": int(len(ids)),
+        "produced": int(sum(1 for i in ids if first[i] > 0)),
         "per_frame_min": int(per_frame.min()) if n_frames else 0,
         "per_frame_max": int(per_frame.max()) if n_frames else 0,
         "mean_diameter": float(diam.mean()) if len(diam) else float("nan"),
         "size_cv": float(diam.std() / diam.mean()) if len(diam) > 1 else float("nan"),
         "mean_aspect": float(truth["aspect"][ok].mean()) if ok.any() else float("nan"),
         "max_aspect": float(truth["aspect"][ok].max()) if ok.any() else float("nan"),
-        "breakups": int((kinds == "breakup").sum()), "merges": int((kinds == "merge").sum()),
-        "exits": int((kinds == "exit").sum()), "stuck": stuck, **nozzle,
+        "breakups": int((kinds == "breakup").sum()),
+        "merges": int((kinds == "merge").sum()),
+        "exits": int((kinds == "exit").sum()),
+        "stuck": stuck,
+        **nozzle,
     }
 
 

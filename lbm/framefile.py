@@ -14,6 +14,7 @@ Layout (``../shared/DESIGN.md``)::
 Frames are appended one at a time and flushed, chunked per frame and
 gzip-compressed, so an interrupted file stays readable.
 """
+
 from __future__ import annotations
 
 import json
@@ -31,8 +32,13 @@ from .identity import EVENT_DTYPE
 
 def git_revision() -> str:
     try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                             cwd=pathlib.Path(__file__).parent, timeout=5)
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            cwd=pathlib.Path(__file__).parent,
+            timeout=5,
+        )
         return out.stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -47,11 +53,25 @@ class FramesWriter:
         if mode == "w":
             ny, nx = shape
             h = self.h5
-            h.create_dataset("frames", (0, ny, nx), np.uint8, maxshape=(None, ny, nx), chunks=(1, ny, nx),
-                             compression="gzip", compression_opts=4)
+            h.create_dataset(
+                "frames",
+                (0, ny, nx),
+                np.uint8,
+                maxshape=(None, ny, nx),
+                chunks=(1, ny, nx),
+                compression="gzip",
+                compression_opts=4,
+            )
             if save_phase:
-                h.create_dataset("phase", (0, ny, nx), np.float16, maxshape=(None, ny, nx),
-                                 chunks=(1, ny, nx), compression="gzip", compression_opts=4)
+                h.create_dataset(
+                    "phase",
+                    (0, ny, nx),
+                    np.float16,
+                    maxshape=(None, ny, nx),
+                    chunks=(1, ny, nx),
+                    compression="gzip",
+                    compression_opts=4,
+                )
             h.create_dataset("solid", data=np.asarray(solid, bool), compression="gzip")
             h.create_dataset("time", (0,), np.int64, maxshape=(None,), chunks=(1024,))
             h.create_dataset("truth", (0,), TRUTH_DTYPE, maxshape=(None,), chunks=(4096,), compression="gzip")

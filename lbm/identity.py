@@ -15,6 +15,7 @@ and covers at least ``min_share`` of the previous or of the current droplet:
 in a dense emulsion a droplet that moved by more than the film thickness
 also overlaps its neighbours' old footprints, by a sliver.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -58,10 +59,13 @@ class IdentityTracker:
             both = (self._prev_labels > 0) & (labels > 0)
             pair = self._prev_labels[both].astype(np.int64) * (n_cur + 1) + labels[both]
             counts = np.bincount(pair, minlength=(n_prev + 1) * (n_cur + 1)).reshape(n_prev + 1, n_cur + 1)
-            area_prev = counts.sum(axis=1, keepdims=True) + np.bincount(
-                self._prev_labels[~both].ravel(), minlength=n_prev + 1)[:, None]
-            area_cur = counts.sum(axis=0, keepdims=True) + np.bincount(
-                labels[~both].ravel(), minlength=n_cur + 1)[None, :]
+            area_prev = (
+                counts.sum(axis=1, keepdims=True)
+                + np.bincount(self._prev_labels[~both].ravel(), minlength=n_prev + 1)[:, None]
+            )
+            area_cur = (
+                counts.sum(axis=0, keepdims=True) + np.bincount(labels[~both].ravel(), minlength=n_cur + 1)[None, :]
+            )
             # a lineage link needs a substantial share of one of the two droplets:
             # in a dense packing a droplet also grazes its neighbours' old footprints
             share = np.maximum(counts / np.maximum(area_prev, 1), counts / np.maximum(area_cur, 1))
@@ -86,7 +90,7 @@ class IdentityTracker:
                 if n_children[p] == 0:
                     events.append((frame, b"exit", self._prev_ids[p], b""))
                 elif n_children[p] > 1:
-                    kids = np.flatnonzero(links[p, 1:]) 
+                    kids = np.flatnonzero(links[p, 1:])
                     children = b",".join(str(int(ids[k])).encode() for k in kids)
                     events.append((frame, b"breakup", self._prev_ids[p], children))
         table["frame"] = frame

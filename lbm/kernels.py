@@ -29,6 +29,7 @@ Walls are half-way bounce-back. To keep the pull loop free of wall tests,
 the bounce-back pass writes into each solid node, for every direction j a
 fluid node pulls from it, the value that bounces back: f_j(s) = f*_opp(j)(s + c_j).
 """
+
 import numpy as np
 import taichi as ti
 
@@ -116,8 +117,17 @@ class Lattice:
         self.fB = [ti.field(real, shape=(Q, ny, nx)) for _ in range(2)]
         self.flag = ti.field(ti.i8, shape=(ny, nx))
         self.flag.from_numpy(flags)
-        (self.phi, self.rho, self.ux, self.uy, self.force_x, self.force_y,
-         self.inlet_ux, self.inlet_uy, self.inlet_phi) = (ti.field(real, shape=(ny, nx)) for _ in range(9))
+        (
+            self.phi,
+            self.rho,
+            self.ux,
+            self.uy,
+            self.force_x,
+            self.force_y,
+            self.inlet_ux,
+            self.inlet_uy,
+            self.inlet_phi,
+        ) = (ti.field(real, shape=(ny, nx)) for _ in range(9))
         self.n_links = len(links)
         self.links = ti.field(ti.i32, shape=(max(1, len(links)), 6))  # n_links = 0: the loop is skipped
         if len(links):
@@ -311,8 +321,9 @@ class Lattice:
             self.fB[dst][i, y, x] = f[i] - fr
 
     @ti.func
-    def fluid_node(self, src: ti.template(), dst: ti.template(), y, x, periodic: ti.template(),
-                   force_field: ti.template()):
+    def fluid_node(
+        self, src: ti.template(), dst: ti.template(), y, x, periodic: ti.template(), force_field: ti.template()
+    ):
         f = ti.Vector([0.0] * Q)
         r_red = 0.0
         for i in ti.static(range(Q)):
@@ -388,8 +399,9 @@ class Lattice:
             self.fB[dst][i, y, x] = feq - cR * feq
 
     @ti.func
-    def collide_node(self, src: ti.template(), dst: ti.template(), y, x, periodic: ti.template(),
-                     force_field: ti.template()):
+    def collide_node(
+        self, src: ti.template(), dst: ti.template(), y, x, periodic: ti.template(), force_field: ti.template()
+    ):
         kind = self.flag[y, x]
         if kind == FLUID:
             self.fluid_node(src, dst, y, x, periodic, force_field)
@@ -448,8 +460,9 @@ class Lattice:
         self.bounce_back(buf)
 
     @ti.kernel
-    def initialise(self, phi0: ti.types.ndarray(), ux0: ti.types.ndarray(), uy0: ti.types.ndarray(),
-                   rho0: ti.types.ndarray()):
+    def initialise(
+        self, phi0: ti.types.ndarray(), ux0: ti.types.ndarray(), uy0: ti.types.ndarray(), rho0: ti.types.ndarray()
+    ):
         """Buffer 0: f^R = (1+phi)/2 f^eq(rho, u), f^B = (1-phi)/2 f^eq(rho, u)."""
         for y, x in ti.ndrange(phi0.shape[0], phi0.shape[1]):
             ux = ux0[y, x]

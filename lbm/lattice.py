@@ -9,6 +9,7 @@ Ordering: 0 rest, 1-4 axis directions (E, N, W, S), 5-8 diagonals
 (NE, NW, SW, SE). "N" is +y, which is *down* in image order (row index y
 grows downward); the physics does not care which way y points.
 """
+
 import numpy as np
 
 Q = 9

@@ -4,6 +4,7 @@ All quantities are in lattice units (lu for length, ts for time steps,
 mass per node for density). "R" (red) is the dispersed phase, phi = +1;
 "B" (blue) is the continuous phase, phi = -1.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -65,9 +66,7 @@ class FluidParameters:
         for name in ("tau_dispersed", "tau_continuous"):
             tau = getattr(self, name)
             if not (tau > 0.5):
-                raise ParameterError(
-                    f"{name} = {tau} must be > 0.5 (viscosity (tau - 1/2)/3 would be <= 0)"
-                )
+                raise ParameterError(f"{name} = {tau} must be > 0.5 (viscosity (tau - 1/2)/3 would be <= 0)")
         if not (0.0 < self.beta <= 1.0):
             raise ParameterError(f"beta = {self.beta} must lie in (0, 1]")
         if not (self.A >= 0.0):

@@ -5,6 +5,7 @@ phi = -tanh(d / width), d the signed distance from the interface (lu,
 positive in the continuous phase, phi = -1 there; +1 inside a droplet). A
 state started from that profile starts close to equilibrium.
 """
+
 from __future__ import annotations
 
 import numpy as np

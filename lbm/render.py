@@ -5,6 +5,7 @@ continuous phase (phi = -1) -> 20, dispersed phase (phi = +1) -> 230,
 linear in phi in between; walls -> 110, a level between the two that a
 droplet never takes in the bulk.
 """
+
 import numpy as np
 
 CONTINUOUS_LEVEL = 20

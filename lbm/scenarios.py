@@ -6,6 +6,7 @@ its methods turn them into the solver's inputs (solid mask, inlet, outlet,
 parameters, initial phase field, the inlet's phase at a given step).
 Copy one, change fields, and hand it to :func:`lbm.simulate.simulate`.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -35,8 +36,14 @@ class _Scenario:
     name = "scenario"
 
     def params(self) -> FluidParameters:
-        return FluidParameters(tau_dispersed=self.tau_dispersed, tau_continuous=self.tau_continuous,
-                               A=self.A, beta=self.beta, A_h=self.A_h, h_min=self.h_min)
+        return FluidParameters(
+            tau_dispersed=self.tau_dispersed,
+            tau_continuous=self.tau_continuous,
+            A=self.A,
+            beta=self.beta,
+            A_h=self.A_h,
+            h_min=self.h_min,
+        )
 
     @property
     def shape(self):
@@ -101,8 +108,8 @@ class SimpleChannel(_Scenario):
         yc = self.ny // 2
         half = self.nozzle_width // 2
         t = self.wall_thickness
-        s[yc - half - t:yc - half, :self.nozzle_length] = True
-        s[yc + half:yc + half + t, :self.nozzle_length] = True
+        s[yc - half - t : yc - half, : self.nozzle_length] = True
+        s[yc + half : yc + half + t, : self.nozzle_length] = True
         return s
 
     def _nozzle_rows(self):
@@ -125,8 +132,17 @@ class SimpleChannel(_Scenario):
     @classmethod
     def quick(cls, **kw):
         """A small, fast variant for tests and demos."""
-        base = dict(nx=320, ny=96, nozzle_width=16, nozzle_length=30, u_inlet=0.04, pulse_on=400,
-                    pulse_period=1000, steps_per_frame=100, frames=40)
+        base = dict(
+            nx=320,
+            ny=96,
+            nozzle_width=16,
+            nozzle_length=30,
+            u_inlet=0.04,
+            pulse_on=400,
+            pulse_period=1000,
+            steps_per_frame=100,
+            frames=40,
+        )
         base.update(kw)
         return cls(**base)
 
@@ -199,14 +215,26 @@ class TaperedChannel(_Scenario):
         """Dispersed area / fluid area in the wide section at the start."""
         phi = self.initial_phase()
         wide = ~self.solid()
-        wide[:, self.wide_length:] = False
+        wide[:, self.wide_length :] = False
         return float(((phi > 0) & wide).sum() / wide.sum())
 
     @classmethod
     def quick(cls, **kw):
-        base = dict(nx=360, ny=180, wide_height=160, wide_length=150, taper_length=90, narrow_height=50,
-                    droplet_diameter=22.0, gap=3.5, u_inlet=0.01, A=0.1, A_h=0.15, steps_per_frame=100,
-                    frames=40)
+        base = dict(
+            nx=360,
+            ny=180,
+            wide_height=160,
+            wide_length=150,
+            taper_length=90,
+            narrow_height=50,
+            droplet_diameter=22.0,
+            gap=3.5,
+            u_inlet=0.01,
+            A=0.1,
+            A_h=0.15,
+            steps_per_frame=100,
+            frames=40,
+        )
         base.update(kw)
         return cls(**base)
 

@@ -10,6 +10,7 @@ chunks, so the file and checkpoint are always consistent). ``resume=True``
 drops the frames written after the checkpoint and continues from it; the
 result is identical to an uninterrupted run on the same arch.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -65,14 +66,19 @@ def _save_tracker(h5, tracker):
 def _load_tracker(h5):
     g = h5["checkpoint"]
     t = IdentityTracker()
-    t.restore({"next_id": g.attrs["tracker_next_id"],
-               "labels": g["tracker_labels"][()] if "tracker_labels" in g else None,
-               "ids": g["tracker_ids"][()]})
+    t.restore(
+        {
+            "next_id": g.attrs["tracker_next_id"],
+            "labels": g["tracker_labels"][()] if "tracker_labels" in g else None,
+            "ids": g["tracker_ids"][()],
+        }
+    )
     return t
 
 
-def simulate(scenario, out_dir, arch="cpu", resume=False, save_phase=False, checkpoint_every=10,
-             progress=True, max_frames=None):
+def simulate(
+    scenario, out_dir, arch="cpu", resume=False, save_phase=False, checkpoint_every=10, progress=True, max_frames=None
+):
     """Simulate ``scenario`` into ``out_dir/frames.h5``; return a summary dict.
 
     ``max_frames`` stops early after that many frames in this call (for tests
@@ -100,15 +106,25 @@ def simulate(scenario, out_dir, arch="cpu", resume=False, save_phase=False, chec
     else:
         inlet, outlet = scenario.boundaries()
         ux, uy = scenario.inlet_velocity()
-        solver = ColorGradientSolver(scenario.shape, scenario.params(), solid=solid, outlet=outlet,
-                                     inlet={"mask": inlet, "ux": ux, "uy": uy, "phi": scenario.inlet_phi(0)},
-                                     arch=arch)
+        solver = ColorGradientSolver(
+            scenario.shape,
+            scenario.params(),
+            solid=solid,
+            outlet=outlet,
+            inlet={"mask": inlet, "ux": ux, "uy": uy, "phi": scenario.inlet_phi(0)},
+            arch=arch,
+        )
         solver.set_state(scenario.initial_phase())
         tracker = IdentityTracker()
-        attrs = {"scenario": scenario.name, "scenario_config": json.dumps(scenario.description()),
-                 "parameters": solver.params.to_json(), "steps_per_frame": spf, "arch": solver.arch,
-                 "surface_tension": solver.params.surface_tension, "pixel_mapping":
-                 "continuous 20, dispersed 230, linear in phi; walls 110"}
+        attrs = {
+            "scenario": scenario.name,
+            "scenario_config": json.dumps(scenario.description()),
+            "parameters": solver.params.to_json(),
+            "steps_per_frame": spf,
+            "arch": solver.arch,
+            "surface_tension": solver.params.surface_tension,
+            "pixel_mapping": "continuous 20, dispersed 230, linear in phi; walls 110",
+        }
         writer = FramesWriter(path, scenario.shape, solid, attrs, save_phase=save_phase)
         n_done = 0
 
@@ -116,8 +132,13 @@ def simulate(scenario, out_dir, arch="cpu", resume=False, save_phase=False, chec
         phi = solver.phi
         labels, table = label_droplets(phi, solid)
         events = tracker.update(writer.n_frames, labels, table)
-        writer.append(render_frame(phi, solid), solver.step_count, table, events,
-                      phase=phi.astype(np.float16) if "phase" in writer.h5 else None)
+        writer.append(
+            render_frame(phi, solid),
+            solver.step_count,
+            table,
+            events,
+            phase=phi.astype(np.float16) if "phase" in writer.h5 else None,
+        )
 
     def checkpoint():
         save_checkpoint(solver, writer.h5)
@@ -129,8 +150,15 @@ def simulate(scenario, out_dir, arch="cpu", resume=False, save_phase=False, chec
     interrupted = False
     t0 = time.perf_counter()
     steps0 = solver.step_count
-    bar = tqdm(total=total_steps, initial=solver.step_count, unit="step", disable=not progress,
-               desc=f"{scenario.name} ({solver.arch})", dynamic_ncols=True, mininterval=1.0)
+    bar = tqdm(
+        total=total_steps,
+        initial=solver.step_count,
+        unit="step",
+        disable=not progress,
+        desc=f"{scenario.name} ({solver.arch})",
+        dynamic_ncols=True,
+        mininterval=1.0,
+    )
     try:
         with _stop_on_sigint() as flag:
             if writer.n_frames == 0:
@@ -163,6 +191,13 @@ def simulate(scenario, out_dir, arch="cpu", resume=False, save_phase=False, chec
         n_truth = writer.h5["truth"].shape[0]
         writer.close()
     wall = time.perf_counter() - t0
-    return {"path": str(path), "frames": n_frames, "truth_rows": n_truth, "interrupted": interrupted,
-            "arch": solver.arch, "wall_s": wall, "steps": solver.step_count,
-            "mlups": (solver.step_count - steps0) * solid.size / max(wall, 1e-9) / 1e6}
+    return {
+        "path": str(path),
+        "frames": n_frames,
+        "truth_rows": n_truth,
+        "interrupted": interrupted,
+        "arch": solver.arch,
+        "wall_s": wall,
+        "steps": solver.step_count,
+        "mlups": (solver.step_count - steps0) * solid.size / max(wall, 1e-9) / 1e6,
+    }

@@ -4,6 +4,7 @@ Build it on a domain (ny, nx) with a solid mask and :class:`FluidParameters`,
 set a phase field (and velocity), step it, and read phi, rho, u back as
 numpy arrays in image order (rows = y, columns = x, lattice units).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -29,8 +30,7 @@ def wall_links(solid: np.ndarray) -> np.ndarray:
         xf = (xs + CX[j]) % nx
         keep = ~solid[yf, xf]
         n = int(keep.sum())
-        rows.append(np.stack([ys[keep], xs[keep], np.full(n, j), yf[keep], xf[keep],
-                              np.full(n, OPPOSITE[j])], axis=1))
+        rows.append(np.stack([ys[keep], xs[keep], np.full(n, j), yf[keep], xf[keep], np.full(n, OPPOSITE[j])], axis=1))
     return np.concatenate(rows).astype(np.int32) if rows else np.zeros((0, 6), np.int32)
 
 
@@ -64,8 +64,16 @@ class ColorGradientSolver:
         The arch that actually runs.
     """
 
-    def __init__(self, shape, params: FluidParameters, solid=None, inlet=None, outlet=None,
-                 arch: str = "cpu", precision: str = "f32"):
+    def __init__(
+        self,
+        shape,
+        params: FluidParameters,
+        solid=None,
+        inlet=None,
+        outlet=None,
+        arch: str = "cpu",
+        precision: str = "f32",
+    ):
         ny, nx = (int(s) for s in shape)
         if ny < 3 or nx < 3:
             raise ParameterError(f"domain {shape} too small: need at least 3x3 nodes")
@@ -82,7 +90,9 @@ class ColorGradientSolver:
         flags = np.zeros((ny, nx), np.int8)
         self.solid = np.zeros((ny, nx), bool) if solid is None else self._mask(solid, "solid")
         flags[self.solid] = SOLID
-        in_ux = np.zeros((ny, nx)); in_uy = np.zeros((ny, nx)); in_phi = np.zeros((ny, nx))
+        in_ux = np.zeros((ny, nx))
+        in_uy = np.zeros((ny, nx))
+        in_phi = np.zeros((ny, nx))
         if inlet is not None:
             m = self._mask(inlet["mask"], "inlet mask")
             ux = np.broadcast_to(np.asarray(inlet.get("ux", 0.0), float), (ny, nx))
@@ -107,8 +117,15 @@ class ColorGradientSolver:
             omega0=1.0 / params.tau_continuous,
             a_nu=0.5 * (1.0 / params.nu_dispersed + 1.0 / params.nu_continuous),
             b_nu=0.5 * (1.0 / params.nu_dispersed - 1.0 / params.nu_continuous),
-            A=params.A, beta=params.beta, bfx=params.body_force[0], bfy=params.body_force[1],
-            wall_phi=params.wall_phi, outlet_rho=params.outlet_rho, A_h=params.A_h, h_min=int(np.floor(params.h_min)))
+            A=params.A,
+            beta=params.beta,
+            bfx=params.body_force[0],
+            bfy=params.body_force[1],
+            wall_phi=params.wall_phi,
+            outlet_rho=params.outlet_rho,
+            A_h=params.A_h,
+            h_min=int(np.floor(params.h_min)),
+        )
         self._cur = 0
         self._has_force_field = False
         self._lat.inlet_ux.from_numpy(in_ux.astype(self._np_real))
@@ -130,8 +147,10 @@ class ColorGradientSolver:
         shape (ny, nx) or scalars. Resets ``step_count`` to 0.
         """
         shp = self.shape
-        arrays = [np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), shp), dtype=self._np_real)
-                  for v in (phi, ux, uy, rho)]
+        arrays = [
+            np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), shp), dtype=self._np_real)
+            for v in (phi, ux, uy, rho)
+        ]
         if np.any(np.abs(arrays[0]) > 1):
             raise ParameterError("phi must lie in [-1, 1]")
         validate_inlet_velocity(arrays[1], arrays[2])
@@ -153,8 +172,10 @@ class ColorGradientSolver:
         if fx is None:
             self._has_force_field = False
             return
-        arrays = [np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), self.shape), dtype=self._np_real)
-                  for v in (fx, fy)]
+        arrays = [
+            np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), self.shape), dtype=self._np_real)
+            for v in (fx, fy)
+        ]
         if not all(np.all(np.isfinite(a)) for a in arrays):
             raise ParameterError("force field contains NaN or inf")
         self._lat.force_x.from_numpy(arrays[0])

@@ -4,6 +4,7 @@ The code lives in three packages with one-way imports (``lbm`` -> frames
 file -> ``vision`` -> ``pipelines``); this one holds the ``lbtrack``
 command and the version. ``docs/ARCHITECTURE.md`` is the map.
 """
+
 from importlib.metadata import PackageNotFoundError, version
 
 try:

@@ -10,6 +10,7 @@
 
 ``lbtrack COMMAND --help`` shows the command's own options.
 """
+
 from __future__ import annotations
 
 import importlib

@@ -5,6 +5,7 @@ Per frame, detections are matched one-to-one to the ground-truth droplets
 of area tells which droplets the detector loses (for example the thin,
 slanted droplets of a nozzle, or break-up fragments).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -35,13 +36,16 @@ def _bins(values, edges, found, unit=""):
     for lo, hi in zip(edges[:-1], edges[1:]):
         sel = (values >= lo) & (values < hi)
         label = f"{lo:g}-{hi:g}{unit}" if np.isfinite(hi) else f">= {lo:g}{unit}"
-        out.append({"bin": label, "droplets": int(sel.sum()),
-                    "recall": float(found[sel].mean()) if sel.any() else None})
+        out.append(
+            {"bin": label, "droplets": int(sel.sum()), "recall": float(found[sel].mean()) if sel.any() else None}
+        )
     return out
 
 
 def recall_by_shape(truth: np.ndarray, detections) -> dict:
     """{"aspect": [...], "area": [...]} rows of bin, droplet-frames and recall."""
     found = detected_mask(truth, detections)
-    return {"aspect": _bins(truth["aspect"].astype(float), ASPECT_BINS, found),
-            "area": _bins(truth["area"].astype(float), AREA_BINS, found, " px")}
+    return {
+        "aspect": _bins(truth["aspect"].astype(float), ASPECT_BINS, found),
+        "area": _bins(truth["area"].astype(float), AREA_BINS, found, " px"),
+    }

@@ -2,6 +2,7 @@
 
 detections.csv rows: frame (0-based), x, y, w, h (px, top-left box), confidence.
 """
+
 from __future__ import annotations
 
 import csv

@@ -1,4 +1,5 @@
 """Figures of the report (PNG, matplotlib with the Agg backend)."""
+
 from __future__ import annotations
 
 import matplotlib
@@ -49,13 +50,23 @@ def trajectories(background, tracks, truth_rows, path):
     """
     h, w = background.shape
     wide = w / h > 2
-    fig, axes = plt.subplots(2 if wide else 1, 1 if wide else 2, figsize=(9, 2 * 9 * h / w * 1.12 + 0.7) if wide
-                             else (12, 6 * h / w * 1.12 + 0.6))
+    fig, axes = plt.subplots(
+        2 if wide else 1,
+        1 if wide else 2,
+        figsize=(9, 2 * 9 * h / w * 1.12 + 0.7) if wide else (12, 6 * h / w * 1.12 + 0.6),
+    )
     tracks = with_centroids(tracks)
-    panels = ((axes[0], "tracker (DeepSORT on YOLO detections)", tracks[:, 1], tracks[:, 0], tracks[:, 7],
-               tracks[:, 8]),
-              (axes[1], "ground truth (solver's phase field)", truth_rows[:, 1], truth_rows[:, 0],
-               truth_rows[:, 2], truth_rows[:, 3]))
+    panels = (
+        (axes[0], "tracker (DeepSORT on YOLO detections)", tracks[:, 1], tracks[:, 0], tracks[:, 7], tracks[:, 8]),
+        (
+            axes[1],
+            "ground truth (solver's phase field)",
+            truth_rows[:, 1],
+            truth_rows[:, 0],
+            truth_rows[:, 2],
+            truth_rows[:, 3],
+        ),
+    )
     for ax, title, ids, fr, x, y in panels:
         _frame_axes(ax, (background * 0.35).astype(np.uint8))
         for i in np.unique(ids):

@@ -4,6 +4,7 @@ Rows are ``(frame, id, x, y, w, h)`` with 0-based frames and (x, y, w, h)
 the bounding box of phi > 0 in px (edges on pixel borders), plus the
 mass-weighted centroid (cx, cy) for the physics checks.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -14,8 +15,10 @@ from lbm.identity import EVENT_DTYPE
 def read_truth(h5) -> tuple[np.ndarray, np.ndarray]:
     """(truth table, events table) of an open frames file; empty tables if it has none."""
     if "truth" not in h5:
-        raise ValueError(f"{h5.filename}: no /truth table, nothing to validate against "
-                         "(python -m pipelines.track detects and tracks frames without ground truth)")
+        raise ValueError(
+            f"{h5.filename}: no /truth table, nothing to validate against "
+            "(python -m pipelines.track detects and tracks frames without ground truth)"
+        )
     truth = h5["truth"][()]
     events = h5["events"][()] if "events" in h5 else np.zeros(0, EVENT_DTYPE)
     return truth, events
@@ -23,8 +26,11 @@ def read_truth(h5) -> tuple[np.ndarray, np.ndarray]:
 
 def gt_rows(truth: np.ndarray) -> np.ndarray:
     """(N, 6) float rows (frame, droplet_id, x, y, w, h)."""
-    return np.stack([truth["frame"], truth["droplet_id"], truth["x"], truth["y"], truth["w"], truth["h"]],
-                    1).astype(float).reshape(-1, 6)
+    return (
+        np.stack([truth["frame"], truth["droplet_id"], truth["x"], truth["y"], truth["w"], truth["h"]], 1)
+        .astype(float)
+        .reshape(-1, 6)
+    )
 
 
 def write_gt(path, truth: np.ndarray) -> None:

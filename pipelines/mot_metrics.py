@@ -12,6 +12,7 @@ trackeval==1.3.0``, as the Makefile does): its metadata asks for
 opencv-python, which needs libGL, and the metric classes use only numpy
 and scipy.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -28,9 +29,16 @@ def sequence_data(gt: np.ndarray, tracks: np.ndarray, n_frames: int) -> dict:
     tracks = np.asarray(tracks, float).reshape(-1, 6)
     gt_map = {v: k for k, v in enumerate(np.unique(gt[:, 1]).tolist())}
     tr_map = {v: k for k, v in enumerate(np.unique(tracks[:, 1]).tolist())}
-    data = {"num_timesteps": n_frames, "num_gt_ids": len(gt_map), "num_tracker_ids": len(tr_map),
-            "num_gt_dets": len(gt), "num_tracker_dets": len(tracks),
-            "gt_ids": [], "tracker_ids": [], "similarity_scores": []}
+    data = {
+        "num_timesteps": n_frames,
+        "num_gt_ids": len(gt_map),
+        "num_tracker_ids": len(tr_map),
+        "num_gt_dets": len(gt),
+        "num_tracker_dets": len(tracks),
+        "gt_ids": [],
+        "tracker_ids": [],
+        "similarity_scores": [],
+    }
     for f in range(n_frames):
         g, t = gt[gt[:, 0] == f], tracks[tracks[:, 0] == f]
         data["gt_ids"].append(np.array([gt_map[i] for i in g[:, 1].tolist()], int))
@@ -63,7 +71,15 @@ def tracking_metrics(gt, tracks, n_frames: int) -> dict:
     out = {k: float(np.mean(hota[k])) for k in ("HOTA", "DetA", "AssA", "LocA")}
     out.update({k: float(clear[k]) for k in ("MOTA", "MOTP", "MODA")})
     out.update({k: int(clear[k]) for k in ("IDSW", "Frag", "MT", "PT", "ML", "CLR_TP", "CLR_FN", "CLR_FP")})
-    out.update({"IDF1": float(ident["IDF1"]), "IDP": float(ident["IDP"]), "IDR": float(ident["IDR"]),
-                "gt_ids": data["num_gt_ids"], "tracker_ids": data["num_tracker_ids"],
-                "gt_dets": data["num_gt_dets"], "tracker_dets": data["num_tracker_dets"]})
+    out.update(
+        {
+            "IDF1": float(ident["IDF1"]),
+            "IDP": float(ident["IDP"]),
+            "IDR": float(ident["IDR"]),
+            "gt_ids": data["num_gt_ids"],
+            "tracker_ids": data["num_tracker_ids"],
+            "gt_dets": data["num_gt_dets"],
+            "tracker_dets": data["num_tracker_dets"],
+        }
+    )
     return out

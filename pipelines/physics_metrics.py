@@ -14,6 +14,7 @@ For each break-up event, each child droplet is looked at over the frames
 after its birth: did it get a track that did not exist before the break-up
 (a new track), keep the parent's track, or stay unmatched?
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -57,8 +58,10 @@ def centroid_errors(matches: np.ndarray) -> np.ndarray:
 
 def velocity_errors(matches: np.ndarray, truth: np.ndarray, tracks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(|v_track - v_true| px/frame, |v_true| px/frame) for consecutive matched frames of one droplet+track."""
-    true_c = {(int(f), int(i)): (cx, cy) for f, i, cx, cy in zip(truth["frame"], truth["droplet_id"],
-                                                                 truth["cx"], truth["cy"])}
+    true_c = {
+        (int(f), int(i)): (cx, cy)
+        for f, i, cx, cy in zip(truth["frame"], truth["droplet_id"], truth["cx"], truth["cy"])
+    }
     track_c = {(int(r[0]), int(r[1])): (r[7], r[8]) for r in tracks}
     pairs = {(int(f), int(d)): int(t) for f, d, t in matches[:, :3]}
     err, speed = [], []
@@ -103,12 +106,15 @@ def physics_metrics(truth, events, tracks, n_frames: int) -> dict:
     m = match_frames(truth, tracks, n_frames)
     e = centroid_errors(m)
     ve, speed = velocity_errors(m, truth, tracks)
-    return {"matched": int(len(m)),
-            "centroid_rmse_px": float(np.sqrt(np.mean(e ** 2))) if len(e) else None,
-            "centroid_max_px": float(e.max()) if len(e) else None,
-            "centroid_median_px": float(np.median(e)) if len(e) else None,
-            "velocity_rmse_px_per_frame": float(np.sqrt(np.mean(ve ** 2))) if len(ve) else None,
-            "mean_speed_px_per_frame": float(speed.mean()) if len(speed) else None,
-            "velocity_relative_rmse": float(np.sqrt(np.mean(ve ** 2)) / speed.mean()) if len(ve) and speed.mean() > 0
-            else None,
-            "breakup": breakup_outcomes(events, m, tracks)}, e
+    return {
+        "matched": int(len(m)),
+        "centroid_rmse_px": float(np.sqrt(np.mean(e**2))) if len(e) else None,
+        "centroid_max_px": float(e.max()) if len(e) else None,
+        "centroid_median_px": float(np.median(e)) if len(e) else None,
+        "velocity_rmse_px_per_frame": float(np.sqrt(np.mean(ve**2))) if len(ve) else None,
+        "mean_speed_px_per_frame": float(speed.mean()) if len(speed) else None,
+        "velocity_relative_rmse": float(np.sqrt(np.mean(ve**2)) / speed.mean())
+        if len(ve) and speed.mean() > 0
+        else None,
+        "breakup": breakup_outcomes(events, m, tracks),
+    }, e

@@ -1,4 +1,5 @@
 """report.html: one self-contained page (figures embedded as base64 PNG) from metrics.json's content."""
+
 from __future__ import annotations
 
 import base64
@@ -7,10 +8,14 @@ import json
 import pathlib
 
 # The paper's Table 1 (Durve et al.): detect+track frames per second
-PAPER_FPS = {"simple_channel": {"1x Intel i3-2328M": 1.61, "16x Intel Xeon Platinum 8176": 8.14,
-                                "NVIDIA RTX 2060 Super": 400.0},
-             "tapered_channel": {"1x Intel i3-2328M": 0.69, "16x Intel Xeon Platinum 8176": 5.10,
-                                 "NVIDIA RTX 2060 Super": 370.0}}
+PAPER_FPS = {
+    "simple_channel": {"1x Intel i3-2328M": 1.61, "16x Intel Xeon Platinum 8176": 8.14, "NVIDIA RTX 2060 Super": 400.0},
+    "tapered_channel": {
+        "1x Intel i3-2328M": 0.69,
+        "16x Intel Xeon Platinum 8176": 5.10,
+        "NVIDIA RTX 2060 Super": 370.0,
+    },
+}
 
 LABELS = {"ap50": "detection AP@0.5", "centroid_rmse_px": "centroid RMSE (px)"}
 
@@ -56,35 +61,48 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
     """Write report.html from the metrics dict ``m`` and figure paths {name: png}."""
     name = m["scenario"]
     t, ph, det = m["tracking"], m["physics"], m["detection"]
-    s = [f"<!doctype html><html><head><meta charset='utf-8'><title>lbtrack: {html.escape(name)}</title>"
-         f"<style>{STYLE}</style></head><body>",
-         f"<h1>lbtrack validation report: {html.escape(name.replace('_', ' '))}</h1>",
-         f"<p>{m['frames']} frames of {m['shape'][1]} x {m['shape'][0]} px, simulated by the colour-gradient "
-         f"lattice Boltzmann solver (arch {html.escape(str(m['arch']['lbm']))}); droplets detected by YOLOv3-tiny "
-         f"trained on synthetic images only ({html.escape(m['arch']['detector'])}), linked by DeepSORT "
-         f"({html.escape(_tracker_words(m))}); everything scored against the solver's exact phase-field droplets. "
-         f"Machine: {html.escape(m['machine'])}. Generated {html.escape(m['created'])}.</p>"]
+    s = [
+        f"<!doctype html><html><head><meta charset='utf-8'><title>lbtrack: {html.escape(name)}</title>"
+        f"<style>{STYLE}</style></head><body>",
+        f"<h1>lbtrack validation report: {html.escape(name.replace('_', ' '))}</h1>",
+        f"<p>{m['frames']} frames of {m['shape'][1]} x {m['shape'][0]} px, simulated by the colour-gradient "
+        f"lattice Boltzmann solver (arch {html.escape(str(m['arch']['lbm']))}); droplets detected by YOLOv3-tiny "
+        f"trained on synthetic images only ({html.escape(m['arch']['detector'])}), linked by DeepSORT "
+        f"({html.escape(_tracker_words(m))}); everything scored against the solver's exact phase-field droplets. "
+        f"Machine: {html.escape(m['machine'])}. Generated {html.escape(m['created'])}.</p>",
+    ]
     missed = [k for k, v in m["pass"].items() if v is False]
     if missed:
         oracle = m.get("ablations", {}).get("ground_truth_boxes")
         why = ""
         if oracle is not None:
-            why = (f" Fed the ground-truth boxes instead of the detections, the same tracker scores MOTA "
-                   f"{oracle['MOTA']:.3f}, IDF1 {oracle['IDF1']:.3f}, HOTA {oracle['HOTA']:.3f}: "
-                   + ("the detector is what limits this run (see the recall by droplet shape)."
-                      if oracle["MOTA"] - t["MOTA"] > 0.05 else "the tracker is what limits this run."))
-        s.append(f"<p class='note'>Targets missed: {', '.join(html.escape(LABELS.get(k, k)) for k in missed)}. "
-                 f"The figures below are what was measured.{why}</p>")
+            why = (
+                f" Fed the ground-truth boxes instead of the detections, the same tracker scores MOTA "
+                f"{oracle['MOTA']:.3f}, IDF1 {oracle['IDF1']:.3f}, HOTA {oracle['HOTA']:.3f}: "
+                + (
+                    "the detector is what limits this run (see the recall by droplet shape)."
+                    if oracle["MOTA"] - t["MOTA"] > 0.05
+                    else "the tracker is what limits this run."
+                )
+            )
+        s.append(
+            f"<p class='note'>Targets missed: {', '.join(html.escape(LABELS.get(k, k)) for k in missed)}. "
+            f"The figures below are what was measured.{why}</p>"
+        )
     s.append("<h2>Scenario</h2>")
     s.append(_table(["parameter", "value"], [(html.escape(k), _fmt(v)) for k, v in m["scenario_config"].items()]))
     s.append("<h2>Snapshot</h2>" + _img(figures["snapshot"]))
-    s.append("<h2>Trajectories</h2><p>Centroids of each track, measured in the image inside its box "
-             "(top or left), and exact centroids of each droplet from the phase field (bottom or right), "
-             "coloured by id.</p>" + _img(figures["trajectories"]))
+    s.append(
+        "<h2>Trajectories</h2><p>Centroids of each track, measured in the image inside its box "
+        "(top or left), and exact centroids of each droplet from the phase field (bottom or right), "
+        "coloured by id.</p>" + _img(figures["trajectories"])
+    )
     s.append(_img(figures["positions"]))
     if (pathlib.Path(path).parent / "video.mp4").exists():
-        s.append("<p>Video: <a href='video.mp4'>video.mp4</a> (boxes, ids, trailing trajectories).</p>"
-                 "<video src='video.mp4' controls muted style='max-width:100%'></video>")
+        s.append(
+            "<p>Video: <a href='video.mp4'>video.mp4</a> (boxes, ids, trailing trajectories).</p>"
+            "<video src='video.mp4' controls muted style='max-width:100%'></video>"
+        )
     s.append("<h2>Counts per frame</h2>" + _img(figures["counts"]))
     s.append("<h2>Metrics</h2>")
     rows = []
@@ -93,42 +111,93 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
         bound = "" if target is None else f"{'&le;' if sense == '<=' else '&ge;'} {target:g}"
         rows.append((html.escape(LABELS.get(key, key)), _fmt(value), bound, _verdict(ok)))
     s.append(_table(["metric", "measured", "target", ""], rows))
-    s.append(_table(["more", "value"], [
-        ("DetA / AssA / LocA", f"{_fmt(t['DetA'])} / {_fmt(t['AssA'])} / {_fmt(t['LocA'])}"),
-        ("MOTP (IoU)", _fmt(t["MOTP"])), ("ID switches", _fmt(t["IDSW"])), ("fragmentations", _fmt(t["Frag"])),
-        ("mostly tracked / partly / mostly lost", f"{t['MT']} / {t['PT']} / {t['ML']}"),
-        ("ground-truth droplets / track ids", f"{t['gt_ids']} / {t['tracker_ids']}"),
-        ("TP / FN / FP (CLEAR)", f"{t['CLR_TP']} / {t['CLR_FN']} / {t['CLR_FP']}"),
-        ("detection AP@0.5", _fmt(det["ap50"])),
-        ("centroid error median / max (px)", f"{_fmt(ph['centroid_median_px'])} / {_fmt(ph['centroid_max_px'])}"),
-        ("velocity error RMSE (px/frame; relative to mean speed)",
-         f"{_fmt(ph['velocity_rmse_px_per_frame'])} ({_fmt(ph['velocity_relative_rmse'])})"),
-        ("break-ups: children with a new track / parent's track / unmatched",
-         f"{ph['breakup']['new_track']} / {ph['breakup']['parent_track']} / {ph['breakup']['unmatched']} "
-         f"of {ph['breakup']['children']} ({ph['breakup']['breakups']} break-ups)")]))
+    s.append(
+        _table(
+            ["more", "value"],
+            [
+                ("DetA / AssA / LocA", f"{_fmt(t['DetA'])} / {_fmt(t['AssA'])} / {_fmt(t['LocA'])}"),
+                ("MOTP (IoU)", _fmt(t["MOTP"])),
+                ("ID switches", _fmt(t["IDSW"])),
+                ("fragmentations", _fmt(t["Frag"])),
+                ("mostly tracked / partly / mostly lost", f"{t['MT']} / {t['PT']} / {t['ML']}"),
+                ("ground-truth droplets / track ids", f"{t['gt_ids']} / {t['tracker_ids']}"),
+                ("TP / FN / FP (CLEAR)", f"{t['CLR_TP']} / {t['CLR_FN']} / {t['CLR_FP']}"),
+                ("detection AP@0.5", _fmt(det["ap50"])),
+                (
+                    "centroid error median / max (px)",
+                    f"{_fmt(ph['centroid_median_px'])} / {_fmt(ph['centroid_max_px'])}",
+                ),
+                (
+                    "velocity error RMSE (px/frame; relative to mean speed)",
+                    f"{_fmt(ph['velocity_rmse_px_per_frame'])} ({_fmt(ph['velocity_relative_rmse'])})",
+                ),
+                (
+                    "break-ups: children with a new track / parent's track / unmatched",
+                    f"{ph['breakup']['new_track']} / {ph['breakup']['parent_track']} / {ph['breakup']['unmatched']} "
+                    f"of {ph['breakup']['children']} ({ph['breakup']['breakups']} break-ups)",
+                ),
+            ],
+        )
+    )
     s.append("<h3>Centroid error</h3>" + _img(figures["centroid_errors"]))
     rec = det.get("recall_by_shape")
     if rec:
-        s.append("<h3>Detection recall by droplet shape</h3><p>Share of ground-truth droplet-frames found by a "
-                 "detection at IoU &ge; 0.5, by aspect ratio and by area.</p>")
-        s.append(_table(["aspect ratio", "droplet-frames", "recall"],
-                        [(html.escape(b["bin"]), b["droplets"], _fmt(b["recall"])) for b in rec["aspect"]]))
-        s.append(_table(["area", "droplet-frames", "recall"],
-                        [(html.escape(b["bin"]), b["droplets"], _fmt(b["recall"])) for b in rec["area"]]))
+        s.append(
+            "<h3>Detection recall by droplet shape</h3><p>Share of ground-truth droplet-frames found by a "
+            "detection at IoU &ge; 0.5, by aspect ratio and by area.</p>"
+        )
+        s.append(
+            _table(
+                ["aspect ratio", "droplet-frames", "recall"],
+                [(html.escape(b["bin"]), b["droplets"], _fmt(b["recall"])) for b in rec["aspect"]],
+            )
+        )
+        s.append(
+            _table(
+                ["area", "droplet-frames", "recall"],
+                [(html.escape(b["bin"]), b["droplets"], _fmt(b["recall"])) for b in rec["area"]],
+            )
+        )
     if m.get("ablations"):
         s.append("<h2>Ablations (same frames)</h2>")
-        this = {"label": f"this run: DeepSORT {_tracker_words(m)}, detector trained on our recipe",
-                **t, "ap50": det["ap50"], "centroid_rmse_px": ph["centroid_rmse_px"]}
-        s.append(_table(["variant", "AP@0.5", "MOTA", "IDF1", "HOTA", "ID switches", "centroid RMSE (px)"],
-                        [(html.escape(a["label"]), _fmt(a.get("ap50")), _fmt(a["MOTA"]), _fmt(a["IDF1"]),
-                          _fmt(a["HOTA"]), _fmt(a["IDSW"]), _fmt(a.get("centroid_rmse_px")))
-                         for a in (this, *m["ablations"].values())]))
+        this = {
+            "label": f"this run: DeepSORT {_tracker_words(m)}, detector trained on our recipe",
+            **t,
+            "ap50": det["ap50"],
+            "centroid_rmse_px": ph["centroid_rmse_px"],
+        }
+        s.append(
+            _table(
+                ["variant", "AP@0.5", "MOTA", "IDF1", "HOTA", "ID switches", "centroid RMSE (px)"],
+                [
+                    (
+                        html.escape(a["label"]),
+                        _fmt(a.get("ap50")),
+                        _fmt(a["MOTA"]),
+                        _fmt(a["IDF1"]),
+                        _fmt(a["HOTA"]),
+                        _fmt(a["IDSW"]),
+                        _fmt(a.get("centroid_rmse_px")),
+                    )
+                    for a in (this, *m["ablations"].values())
+                ],
+            )
+        )
     sp = m["speed"]
-    s.append("<h2>Speed</h2><p>Detection and tracking measured on this run's frames read from disk "
-             "(detector forward passes and post-processing; tracker including the embedder when it "
-             "is on, and the centroids).</p>")
-    rows = [(f"this run: {html.escape(m['machine'])}", _fmt(sp["detect_fps"]), _fmt(sp["track_fps"]),
-             _fmt(sp["detect_track_fps"]), _fmt(sp.get("lbm_mlups")))]
+    s.append(
+        "<h2>Speed</h2><p>Detection and tracking measured on this run's frames read from disk "
+        "(detector forward passes and post-processing; tracker including the embedder when it "
+        "is on, and the centroids).</p>"
+    )
+    rows = [
+        (
+            f"this run: {html.escape(m['machine'])}",
+            _fmt(sp["detect_fps"]),
+            _fmt(sp["track_fps"]),
+            _fmt(sp["detect_track_fps"]),
+            _fmt(sp.get("lbm_mlups")),
+        )
+    ]
     rows += [(f"paper: {html.escape(k)}", "", "", _fmt(v), "") for k, v in PAPER_FPS.get(name, {}).items()]
     s.append(_table(["machine", "detect fps", "track fps", "detect+track fps", "LBM MLUPS"], rows))
     s.append("<p>All numbers are in <code>metrics.json</code> beside this page.</p></body></html>")

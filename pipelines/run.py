@@ -6,6 +6,7 @@ tracks.txt, gt.txt, tracks.csv, metrics.json, report.html, the figures
 Ctrl-C leaves the files of the finished stages usable (and a simulation
 interrupted mid-way resumes from its checkpoint on the next run).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -53,17 +54,20 @@ class PipelineSpec:
 
 
 SPECS = {
-    "simple_channel": PipelineSpec("simple_channel", "simple",
-                                   {"MOTA": 0.95, "IDF1": 0.95, "HOTA": 0.85, "centroid_rmse_px": 1.0,
-                                    "ap50": 0.95}),
+    "simple_channel": PipelineSpec(
+        "simple_channel", "simple", {"MOTA": 0.95, "IDF1": 0.95, "HOTA": 0.85, "centroid_rmse_px": 1.0, "ap50": 0.95}
+    ),
     # In the tapered channel's dense packing of look-alike droplets the appearance cost
     # picks wrong neighbours inside the motion gate: with each of three successive
     # detectors, tracking without the embedder kept more identities (IDF1 0.714 vs
     # 0.699, 0.820 vs 0.787, 0.849 vs 0.797; BENCHMARKS.md), so motion only is its default
     # and the embedder is an ablation row of its report.
-    "tapered_channel": PipelineSpec("tapered_channel", "tapered",
-                                    {"MOTA": 0.90, "IDF1": 0.85, "HOTA": 0.75, "centroid_rmse_px": 2.0,
-                                     "ap50": 0.90}, embedder=False),
+    "tapered_channel": PipelineSpec(
+        "tapered_channel",
+        "tapered",
+        {"MOTA": 0.90, "IDF1": 0.85, "HOTA": 0.75, "centroid_rmse_px": 2.0, "ap50": 0.90},
+        embedder=False,
+    ),
 }
 MAXIMA = ("centroid_rmse_px",)  # targets that are upper bounds
 
@@ -91,8 +95,9 @@ def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog=f"python -m pipelines.{spec.name}",
         description=f"The {spec.name.replace('_', ' ')} end to end: simulate (or reuse frames) -> detect "
-                    "(YOLOv3-tiny) -> track (DeepSORT) -> validate against the solver's ground truth -> "
-                    "report.html, metrics.json, video.mp4 in the run folder.")
+        "(YOLOv3-tiny) -> track (DeepSORT) -> validate against the solver's ground truth -> "
+        "report.html, metrics.json, video.mp4 in the run folder.",
+    )
     p.add_argument("--out", help=f"run folder (default runs/{spec.name}, runs/{spec.name}_quick with --quick)")
     p.add_argument("--frames", metavar="FILE", help="use this frames file instead of simulating")
     p.add_argument("--resimulate", action="store_true", help="simulate again even if the run folder has frames")
@@ -104,9 +109,13 @@ def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
     p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
     p.add_argument("--conf", type=float, default=0.25, help="detector confidence threshold (default 0.25)")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation's initial state (default 0)")
-    p.add_argument("--embedder", choices=("on", "off"), default="on" if spec.embedder else "off",
-                   help="DeepSORT's appearance embedder (default "
-                        f"{'on' if spec.embedder else 'off: motion only, better in this dense packing'})")
+    p.add_argument(
+        "--embedder",
+        choices=("on", "off"),
+        default="on" if spec.embedder else "off",
+        help="DeepSORT's appearance embedder (default "
+        f"{'on' if spec.embedder else 'off: motion only, better in this dense packing'})",
+    )
     p.add_argument("--no-video", action="store_true", help="skip video.mp4")
     p.add_argument("--no-ablations", action="store_true", help="skip the ablation runs of the report")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -141,8 +150,10 @@ def simulate_stage(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
         if stored != scenario.name:
             raise ValueError(f"{out} holds a {stored!r} simulation, not {scenario.name!r}: use another --out")
         if config != json.loads(json.dumps(scenario.description())):
-            raise ValueError(f"{path} was simulated with other parameters (quick or not, seed, frames): "
-                             "use --resimulate or another --out")
+            raise ValueError(
+                f"{path} was simulated with other parameters (quick or not, seed, frames): "
+                "use --resimulate or another --out"
+            )
         if done >= scenario.frames:
             info = json.loads(info_path.read_text()) if info_path.exists() else {}
             return path, info | {"reused": str(path)}
@@ -161,8 +172,13 @@ def simulate_stage(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
 def detector_for(args, weights=None):
     from vision.detect.detector import DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
 
-    return Detector(args.cfg or DEFAULT_CFG, weights or args.weights or DEFAULT_WEIGHTS, backend=args.backend,
-                    device=torch_device(args.arch), conf_threshold=args.conf)
+    return Detector(
+        args.cfg or DEFAULT_CFG,
+        weights or args.weights or DEFAULT_WEIGHTS,
+        backend=args.backend,
+        device=torch_device(args.arch),
+        conf_threshold=args.conf,
+    )
 
 
 def validate(truth, events, dets, track_rows, n_frames) -> dict:
@@ -230,16 +246,20 @@ def frames_stage(run: Run) -> None:
     run.n = len(run.source)
     run.truth, run.events = read_truth(run.source.h5)
     run.sim.setdefault("arch", run.source.h5.attrs.get("arch", "unknown"))
-    print(f"[1/5] frames: {run.frames_path} ({'reused' if 'reused' in run.sim else 'simulated'}, {run.n} frames, "
-          f"lbm arch {run.sim['arch']})")
+    print(
+        f"[1/5] frames: {run.frames_path} ({'reused' if 'reused' in run.sim else 'simulated'}, {run.n} frames, "
+        f"lbm arch {run.sim['arch']})"
+    )
 
 
 def detection_stage(run: Run) -> None:
     run.detector = detector_for(run.args)
     run.dets, run.t_det = detect_all(run.detector, run.source, run.progress)
     write_detections(run.out / "detections.csv", run.dets)
-    print(f"[2/5] detections.csv: {sum(map(len, run.dets))} boxes, {run.n / run.t_det:.1f} fps "
-          f"({run.args.backend}, {run.detector.device})")
+    print(
+        f"[2/5] detections.csv: {sum(map(len, run.dets))} boxes, {run.n / run.t_det:.1f} fps "
+        f"({run.args.backend}, {run.detector.device})"
+    )
 
 
 def tracking_stage(run: Run) -> None:
@@ -250,20 +270,28 @@ def tracking_stage(run: Run) -> None:
     # the embedder also serves the ablation that runs the other way
     if run.use_embedder or not run.args.no_ablations:
         run.embedder = Embedder(device=run.detector.device)
-    run.rows, run.t_emb, run.t_trk = track_all(run.source, run.dets, run.embedder if run.use_embedder else None,
-                                               run.progress)
+    run.rows, run.t_emb, run.t_trk = track_all(
+        run.source, run.dets, run.embedder if run.use_embedder else None, run.progress
+    )
     write_tracks(run.rows, run.out / "tracks.txt", run.out / "tracks.csv")
     write_gt(run.out / "gt.txt", run.truth)
-    print(f"[3/5] tracks.txt, tracks.csv: {len(np.unique(run.tracks[:, 1]))} tracks, "
-          f"{run.n / (run.t_emb + run.t_trk):.1f} fps; gt.txt")
+    print(
+        f"[3/5] tracks.txt, tracks.csv: {len(np.unique(run.tracks[:, 1]))} tracks, "
+        f"{run.n / (run.t_emb + run.t_trk):.1f} fps; gt.txt"
+    )
 
 
 def _ablations(run: Run) -> dict:
     """The same frames through other trackers and detectors, keyed by ``ABLATIONS`` ids."""
     out = {}
     other = "motion_only" if run.use_embedder else "with_embedder"
-    rows, _, _ = track_all(run.source, run.dets, None if run.use_embedder else run.embedder, run.progress,
-                           desc="track (no embedder)" if run.use_embedder else "track (embedder)")
+    rows, _, _ = track_all(
+        run.source,
+        run.dets,
+        None if run.use_embedder else run.embedder,
+        run.progress,
+        desc="track (no embedder)" if run.use_embedder else "track (embedder)",
+    )
     out[other] = validate(run.truth, run.events, None, rows, run.n)
     oracle = [np.column_stack([b, np.ones(len(b))]) for b in per_frame_boxes(run.truth, run.n)]
     rows, _, _ = track_all(run.source, oracle, None, run.progress, desc="track (ground-truth boxes)")
@@ -271,13 +299,21 @@ def _ablations(run: Run) -> dict:
     from vision.detect.detector import PAPER_WEIGHTS
 
     if PAPER_WEIGHTS.exists() and not run.args.weights:
-        dets, _ = detect_all(detector_for(run.args, PAPER_WEIGHTS), run.source, run.progress,
-                             desc="detect (paper recipe)")
-        rows, _, _ = track_all(run.source, dets, run.embedder if run.use_embedder else None, run.progress,
-                               desc="track (paper recipe)")
+        dets, _ = detect_all(
+            detector_for(run.args, PAPER_WEIGHTS), run.source, run.progress, desc="detect (paper recipe)"
+        )
+        rows, _, _ = track_all(
+            run.source, dets, run.embedder if run.use_embedder else None, run.progress, desc="track (paper recipe)"
+        )
         out["paper_detector"] = validate(run.truth, run.events, dets, rows, run.n)
-    return {key: {"label": ABLATIONS[key], **{k: v for k, v in a.items() if k not in ("physics", "_errors")},
-                  "centroid_rmse_px": a["physics"]["centroid_rmse_px"]} for key, a in out.items()}
+    return {
+        key: {
+            "label": ABLATIONS[key],
+            **{k: v for k, v in a.items() if k not in ("physics", "_errors")},
+            "centroid_rmse_px": a["physics"]["centroid_rmse_px"],
+        }
+        for key, a in out.items()
+    }
 
 
 def validation_stage(run: Run) -> None:
@@ -288,19 +324,26 @@ def validation_stage(run: Run) -> None:
     if not run.args.no_ablations:
         run.ablations = _ablations(run)
     table, verdict = _target_table(run.spec, {**run.scores, **run.physics})
-    print("[4/5] " + ", ".join(f"{k} {v:.3f}{'' if verdict[k] else ' (target missed)'}"
-                               for k, v, _, _ in table if v is not None))
+    print(
+        "[4/5] "
+        + ", ".join(f"{k} {v:.3f}{'' if verdict[k] else ' (target missed)'}" for k, v, _, _ in table if v is not None)
+    )
 
 
 def _figures(run: Run) -> dict:
     out, tr, truth, n = run.out, run.tracks, run.truth, run.n
-    figs = {"snapshot": out / "snapshot.png", "trajectories": out / "trajectories.png",
-            "counts": out / "counts.png", "positions": out / "x_vs_time.png",
-            "centroid_errors": out / "centroid_errors.png"}
+    figs = {
+        "snapshot": out / "snapshot.png",
+        "trajectories": out / "trajectories.png",
+        "counts": out / "counts.png",
+        "positions": out / "x_vs_time.png",
+        "centroid_errors": out / "centroid_errors.png",
+    }
     frames = run.source.frames
     snap_k = n // 2  # mid-run: the channel is full of droplets in both flows
-    figures.snapshot(frames[snap_k], tr[tr[:, 0] == snap_k], figs["snapshot"],
-                     f"frame {snap_k}: tracked droplets with their ids")
+    figures.snapshot(
+        frames[snap_k], tr[tr[:, 0] == snap_k], figs["snapshot"], f"frame {snap_k}: tracked droplets with their ids"
+    )
     centroids = np.stack([truth["frame"], truth["droplet_id"], truth["cx"], truth["cy"]], 1).astype(float)
     figures.trajectories(frames[0], tr, centroids, figs["trajectories"])
     figures.positions_in_time(tr, centroids, figs["positions"])
@@ -316,23 +359,42 @@ def _metrics(run: Run) -> dict:
     t_all = run.t_det + run.t_emb + run.t_trk
     table, verdict = _target_table(run.spec, {**run.scores, **run.physics})
     return {
-        "scenario": run.spec.name, "created": datetime.datetime.now().isoformat(timespec="seconds"),
-        "machine": machine_name(), "frames": run.n, "shape": list(run.source.shape),
-        "frames_file": str(run.frames_path), "scenario_config": json.loads(attrs.get("scenario_config", "{}")),
+        "scenario": run.spec.name,
+        "created": datetime.datetime.now().isoformat(timespec="seconds"),
+        "machine": machine_name(),
+        "frames": run.n,
+        "shape": list(run.source.shape),
+        "frames_file": str(run.frames_path),
+        "scenario_config": json.loads(attrs.get("scenario_config", "{}")),
         "embedder": run.use_embedder,
-        "arch": {"lbm": run.sim["arch"], "detector": f"{run.args.backend} on {device}",
-                 "tracker": f"numpy on CPU; embedder torch on {device}" if run.use_embedder
-                 else "numpy on CPU; motion only (no embedder)"},
+        "arch": {
+            "lbm": run.sim["arch"],
+            "detector": f"{run.args.backend} on {device}",
+            "tracker": f"numpy on CPU; embedder torch on {device}"
+            if run.use_embedder
+            else "numpy on CPU; motion only (no embedder)",
+        },
         "simulation": run.sim,
-        "detection": {"ap50": run.scores["ap50"], "boxes": int(sum(map(len, run.dets))),
-                      "recall_by_shape": recall_by_shape(run.truth, run.dets)},
+        "detection": {
+            "ap50": run.scores["ap50"],
+            "boxes": int(sum(map(len, run.dets))),
+            "recall_by_shape": recall_by_shape(run.truth, run.dets),
+        },
         "tracking": {k: v for k, v in run.scores.items() if k != "ap50"},
         "physics": run.physics,
         "ablations": run.ablations,
-        "speed": {"detect_fps": run.n / run.t_det, "track_fps": run.n / (run.t_emb + run.t_trk),
-                  "embed_s": run.t_emb, "tracker_s": run.t_trk, "detect_s": run.t_det,
-                  "detect_track_fps": run.n / t_all, "lbm_mlups": run.sim.get("mlups")},
-        "targets": run.spec.targets, "target_table": table, "pass": verdict,
+        "speed": {
+            "detect_fps": run.n / run.t_det,
+            "track_fps": run.n / (run.t_emb + run.t_trk),
+            "embed_s": run.t_emb,
+            "tracker_s": run.t_trk,
+            "detect_s": run.t_det,
+            "detect_track_fps": run.n / t_all,
+            "lbm_mlups": run.sim.get("mlups"),
+        },
+        "targets": run.spec.targets,
+        "target_table": table,
+        "pass": verdict,
     }
 
 
@@ -360,14 +422,16 @@ def main(name: str, argv=None) -> int:
     try:
         metric_classes()  # before hours of simulation, not after
         out.mkdir(parents=True, exist_ok=True)
-        for stage, work in zip(STAGES, (frames_stage, detection_stage, tracking_stage, validation_stage,
-                                        report_stage)):
+        for stage, work in zip(STAGES, (frames_stage, detection_stage, tracking_stage, validation_stage, report_stage)):
             work(run)
         return 0
     except KeyboardInterrupt:
         _cleanup_partial(out)
-        print(f"\ninterrupted during the {stage}; the files of the finished stages in {out} are kept "
-              "(run the same command again to continue)", file=sys.stderr)
+        print(
+            f"\ninterrupted during the {stage}; the files of the finished stages in {out} are kept "
+            "(run the same command again to continue)",
+            file=sys.stderr,
+        )
         return 130
     except ValueError as exc:  # bad input: one clear line
         print(f"error: {exc}", file=sys.stderr)

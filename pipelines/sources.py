@@ -3,6 +3,7 @@
 ``open_source(path)`` picks the reader from what ``path`` is and raises
 ValueError with one clear line when it cannot be read.
 """
+
 from __future__ import annotations
 
 import pathlib
@@ -39,7 +40,7 @@ class FramesFileSource:
 
     def __iter__(self):
         for k in range(0, len(self), 32):  # read in slabs: one HDF5 call per 32 frames
-            yield from (as_grey(f) for f in self.frames[k:k + 32])
+            yield from (as_grey(f) for f in self.frames[k : k + 32])
 
     def close(self):
         self.h5.close()

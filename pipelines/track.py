@@ -8,6 +8,7 @@ Writes detections.csv, tracks.txt (MOTChallenge), tracks.csv (trackpy-friendly)
 and video.mp4 into ``--out``. No ground truth needed; for scored runs on
 simulated channels use ``python -m pipelines.simple_channel`` / ``tapered_channel``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -24,8 +25,12 @@ from .tracking_stage import rows_array, track_all
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m pipelines.track", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
+    p = argparse.ArgumentParser(
+        prog="python -m pipelines.track",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__.split("\n\n", 1)[1],
+    )
     p.add_argument("input", help="frames file (.h5), folder of images, or video file")
     p.add_argument("--out", required=True, help="output folder")
     add_backend_option(p)
@@ -47,8 +52,13 @@ def main(argv=None) -> int:
 
         source = open_source(args.input)
         device = torch_device(args.arch)
-        detector = Detector(args.cfg or DEFAULT_CFG, args.weights or DEFAULT_WEIGHTS, backend=args.backend,
-                            device=device, conf_threshold=args.conf)
+        detector = Detector(
+            args.cfg or DEFAULT_CFG,
+            args.weights or DEFAULT_WEIGHTS,
+            backend=args.backend,
+            device=device,
+            conf_threshold=args.conf,
+        )
         embedder = None if args.no_embedder else Embedder(device=device)
         out.mkdir(parents=True, exist_ok=True)
         dets, t_det = detect_all(detector, source, progress)
@@ -72,9 +82,11 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"\ninterrupted; finished files in {out} are kept", file=sys.stderr)
         return 130
-    print(f"{n} frames ({source.kind}, {source.shape[1]}x{source.shape[0]}): {sum(map(len, dets))} detections, "
-          f"{len(np.unique(tr[:, 1]))} tracks; detect {n / t_det:.1f} fps, track {n / (t_emb + t_trk):.1f} fps "
-          f"({args.backend}, {device}) -> {out}")
+    print(
+        f"{n} frames ({source.kind}, {source.shape[1]}x{source.shape[0]}): {sum(map(len, dets))} detections, "
+        f"{len(np.unique(tr[:, 1]))} tracks; detect {n / t_det:.1f} fps, track {n / (t_emb + t_trk):.1f} fps "
+        f"({args.backend}, {device}) -> {out}"
+    )
     return 0
 
 

@@ -5,6 +5,7 @@ inside its box (vision.track.centroid), the position the trajectories and the
 physics checks use: a box centre is off a crescent's or a bent droplet's
 centre of mass by pixels.
 """
+
 from __future__ import annotations
 
 import time

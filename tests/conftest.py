@@ -3,6 +3,7 @@
 Every shape is ``lbm.phase_field``'s: phi = -tanh(d / width) at signed
 distance d from the interface, +1 inside a droplet, -1 outside.
 """
+
 import numpy as np
 
 from lbm.phase_field import interface_phi, tanh_ellipse  # noqa: F401  (shared with the test modules)

@@ -4,6 +4,7 @@ The import graph is built from the package sources (module-level and
 function-level imports alike), so a lazy import inside a function counts
 as much as one at the top of a file.
 """
+
 import ast
 import pathlib
 import subprocess
@@ -96,13 +97,16 @@ def test_vision_and_the_solver_reach_no_pipeline(graph):
             assert not [d for d in _reachable(graph, m) if d.startswith("pipelines")], m
 
 
-@pytest.mark.parametrize("module, absent", [
-    ("pipelines.sources", "torch"),  # reading frames needs no network library
-    ("vision.conventions", "torch"),
-    ("vision.options", "torch"),
-    ("lbm.solver", "torch"),
-    ("vision.detect.detector", "vision.detect.training"),
-])
+@pytest.mark.parametrize(
+    "module, absent",
+    [
+        ("pipelines.sources", "torch"),  # reading frames needs no network library
+        ("vision.conventions", "torch"),
+        ("vision.options", "torch"),
+        ("lbm.solver", "torch"),
+        ("vision.detect.detector", "vision.detect.training"),
+    ],
+)
 def test_importing_a_module_does_not_load(module, absent):
     code = f"import sys, {module}; print({absent!r} in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)

@@ -1,4 +1,5 @@
 """AP@0.5 against hand-worked examples."""
+
 import numpy as np
 import pytest
 

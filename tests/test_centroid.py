@@ -1,4 +1,5 @@
 """Droplet centroids measured in the image inside detection boxes (vision.track.centroid)."""
+
 import numpy as np
 from conftest import disk_fraction
 

@@ -65,7 +65,7 @@ def test_weights_write_read_is_bit_exact(tmp_path):
     b = DarknetModel(CFG)
     header = load_darknet_weights(b, tmp_path / "w.weights")
     assert header == {"major": 0, "minor": 2, "revision": 5, "seen": 12345}
-    for (ta, tb) in zip(a.state_dict().values(), b.state_dict().values()):
+    for ta, tb in zip(a.state_dict().values(), b.state_dict().values()):
         if ta.is_floating_point():
             assert torch.equal(ta, tb)
 

@@ -1,4 +1,5 @@
 """Detector plumbing: ONNX export parity, padding, input validation (no trained weights needed)."""
+
 import numpy as np
 import pytest
 import torch

@@ -1,4 +1,5 @@
 """Appearance embedder: crop extraction, shipped weights, same-droplet pairs closer than different ones."""
+
 import numpy as np
 import pytest
 

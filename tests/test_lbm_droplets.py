@@ -1,4 +1,5 @@
 """Ground truth from the phase field: centroids, shapes, identities, lineage."""
+
 import numpy as np
 import pytest
 from conftest import tanh_ellipse
@@ -8,11 +9,14 @@ from lbm.identity import IdentityTracker
 from lbm.render import CONTINUOUS_LEVEL, DISPERSED_LEVEL, WALL_LEVEL, render_frame
 
 
-@pytest.mark.parametrize("cx, cy, a, b, angle", [
-    (40.3, 30.7, 12, 12, 0.0),
-    (51.77, 28.15, 16, 9, 0.0),
-    (44.5, 33.25, 15, 8, 0.6),
-])
+@pytest.mark.parametrize(
+    "cx, cy, a, b, angle",
+    [
+        (40.3, 30.7, 12, 12, 0.0),
+        (51.77, 28.15, 16, 9, 0.0),
+        (44.5, 33.25, 15, 8, 0.6),
+    ],
+)
 def test_centroid_of_analytic_droplet_is_within_005_px(cx, cy, a, b, angle):
     phi = tanh_ellipse((64, 96), cx, cy, a, b, angle)
     _, t = label_droplets(phi)

@@ -1,4 +1,5 @@
 """Frames file: layout, round trip, interruption and bit-identical resume; scenario configs."""
+
 import h5py
 import numpy as np
 import pytest
@@ -12,8 +13,9 @@ from lbm.simulate import simulate
 
 
 def tiny():
-    return SimpleChannel.quick(nx=160, ny=64, nozzle_width=14, nozzle_length=10, pulse_on=200,
-                               pulse_period=400, steps_per_frame=100, frames=8)
+    return SimpleChannel.quick(
+        nx=160, ny=64, nozzle_width=14, nozzle_length=10, pulse_on=200, pulse_period=400, steps_per_frame=100, frames=8
+    )
 
 
 def test_frames_file_round_trip(tmp_path):

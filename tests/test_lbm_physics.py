@@ -1,4 +1,5 @@
 """Physics of the colour-gradient solver against analytic results (CPU, small domains)."""
+
 import numpy as np
 import pytest
 from conftest import disk_phi, interface_phi
@@ -74,8 +75,7 @@ def test_layered_two_phase_poiseuille_matches_analytic_profile(tau_inner, tau_ou
     solid, y, y0, y1 = _channel(40)
     yc, h, a = (y0 + y1) / 2, (y1 - y0) / 2, 10.0
     F = 1e-6
-    params = FluidParameters(tau_dispersed=tau_inner, tau_continuous=tau_outer, A=0.005, beta=0.7,
-                             body_force=(F, 0.0))
+    params = FluidParameters(tau_dispersed=tau_inner, tau_continuous=tau_outer, A=0.005, beta=0.7, body_force=(F, 0.0))
     s = ColorGradientSolver(solid.shape, params, solid=solid)
     s.set_state(interface_phi(np.abs(y - yc) - a, 1.5)[:, None] * np.ones(solid.shape))
     s.step(10000)
@@ -84,8 +84,9 @@ def test_layered_two_phase_poiseuille_matches_analytic_profile(tau_inner, tau_ou
     d = np.abs(y[1:-1] - yc)
     nu_in, nu_out = params.nu_dispersed, params.nu_continuous
     # shear stress nu du/dy = -F d (rho = 1): parabolas joined at |d| = a
-    exact = np.where(d >= a, F / (2 * nu_out) * (h**2 - d**2),
-                     F / (2 * nu_out) * (h**2 - a**2) + F / (2 * nu_in) * (a**2 - d**2))
+    exact = np.where(
+        d >= a, F / (2 * nu_out) * (h**2 - d**2), F / (2 * nu_out) * (h**2 - a**2) + F / (2 * nu_in) * (a**2 - d**2)
+    )
     assert np.linalg.norm(u - exact) / np.linalg.norm(exact) < 0.03
 
 

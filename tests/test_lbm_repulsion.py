@@ -1,4 +1,5 @@
 """Near-contact repulsion: two droplets pressed together coalesce without it and stay apart with it."""
+
 import numpy as np
 from conftest import disk_phi
 from scipy import ndimage

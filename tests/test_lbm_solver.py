@@ -1,4 +1,5 @@
 """Solver API: parameter validation, instability detection, checkpoints, image-order read-out."""
+
 import numpy as np
 import pytest
 from conftest import disk_phi
@@ -8,15 +9,18 @@ from lbm.parameters import FluidParameters, ParameterError
 from lbm.solver import ColorGradientSolver, InstabilityError
 
 
-@pytest.mark.parametrize("kwargs, words", [
-    ({"tau_dispersed": 0.5}, "tau_dispersed"),
-    ({"tau_continuous": 0.3}, "tau_continuous"),
-    ({"beta": 0.0}, "beta"),
-    ({"beta": 1.5}, "beta"),
-    ({"A": -0.1}, "A ="),
-    ({"A_h": -0.01}, "A_h"),
-    ({"h_min": 0.5}, "h_min"),
-])
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"tau_dispersed": 0.5}, "tau_dispersed"),
+        ({"tau_continuous": 0.3}, "tau_continuous"),
+        ({"beta": 0.0}, "beta"),
+        ({"beta": 1.5}, "beta"),
+        ({"A": -0.1}, "A ="),
+        ({"A_h": -0.01}, "A_h"),
+        ({"h_min": 0.5}, "h_min"),
+    ],
+)
 def test_unphysical_parameters_are_refused_with_a_clear_message(kwargs, words):
     with pytest.raises(ParameterError, match=words):
         FluidParameters(**kwargs)
@@ -60,8 +64,13 @@ def _channel_solver():
     outlet[1:-1, -1] = True
     y = np.arange(shape[0])[:, None] * np.ones(shape)
     params = FluidParameters(A=0.01, A_h=0.01, tau_dispersed=0.9, tau_continuous=1.1)
-    s = ColorGradientSolver(shape, params, solid=solid, outlet=outlet,
-                            inlet={"mask": inlet, "ux": 0.02, "phi": np.where(np.abs(y - 20) < 5, 1.0, -1.0)})
+    s = ColorGradientSolver(
+        shape,
+        params,
+        solid=solid,
+        outlet=outlet,
+        inlet={"mask": inlet, "ux": 0.02, "phi": np.where(np.abs(y - 20) < 5, 1.0, -1.0)},
+    )
     s.set_state(disk_phi(shape, [(45, 12)], 6))
     return s
 
@@ -93,7 +102,12 @@ def test_arch_auto_falls_back_to_the_cpu_without_crashing():
     import subprocess
     import sys
 
-    out = subprocess.run([sys.executable, "-c", "from lbm.backend import init; print('ARCH', init('auto'))"],
-                         capture_output=True, text=True, timeout=120, check=False)
+    out = subprocess.run(
+        [sys.executable, "-c", "from lbm.backend import init; print('ARCH', init('auto'))"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert out.returncode == 0, out.stderr[-500:]
     assert out.stdout.split("ARCH")[-1].strip() in ("cpu", "cuda", "vulkan", "metal")

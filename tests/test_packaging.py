@@ -3,6 +3,7 @@
 The non-editable install into a fresh venv, run from another folder, is
 ``.ci/check_install`` (CI runs it after the tests).
 """
+
 import importlib.metadata
 import subprocess
 import sys
@@ -26,8 +27,13 @@ def test_the_version_is_written_once_in_pyproject():
 def test_every_shipped_model_file_is_package_data():
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
     patterns = data["vision.models"]
-    for name in ("yolov3-tiny-droplet.cfg", "yolov3-tiny-droplet.pt", "yolov3-tiny-paper.pt",
-                 "droplet_embedder.pt", "yolov3-tiny-droplet.json"):
+    for name in (
+        "yolov3-tiny-droplet.cfg",
+        "yolov3-tiny-droplet.pt",
+        "yolov3-tiny-paper.pt",
+        "droplet_embedder.pt",
+        "yolov3-tiny-droplet.json",
+    ):
         path = model_file(name)
         assert path.is_file() and path.stat().st_size > 0, name
         assert any(path.match(p) for p in patterns), f"{name} would not be installed"
@@ -57,6 +63,7 @@ def test_lbtrack_command_lists_and_dispatches(capsys):
 
 def test_console_script_runs_from_another_folder(tmp_path):
     exe = Path(sys.executable).with_name("lbtrack")
-    out = subprocess.run([str(exe), "inspect", str(tmp_path / "missing.h5")], capture_output=True, text=True,
-                         cwd=tmp_path)
+    out = subprocess.run(
+        [str(exe), "inspect", str(tmp_path / "missing.h5")], capture_output=True, text=True, cwd=tmp_path
+    )
     assert out.returncode == 2 and out.stderr.startswith("error:")

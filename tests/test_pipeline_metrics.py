@@ -1,4 +1,5 @@
 """Validation metrics of the pipelines on hand-worked cases."""
+
 import numpy as np
 import pytest
 
@@ -6,8 +7,16 @@ from lbm.identity import EVENT_DTYPE
 from pipelines.mot_metrics import tracking_metrics
 from pipelines.physics_metrics import physics_metrics
 
-TRUTH_DTYPE = [("frame", "i4"), ("droplet_id", "i4"), ("cx", "f4"), ("cy", "f4"), ("x", "f4"), ("y", "f4"),
-               ("w", "f4"), ("h", "f4")]
+TRUTH_DTYPE = [
+    ("frame", "i4"),
+    ("droplet_id", "i4"),
+    ("cx", "f4"),
+    ("cy", "f4"),
+    ("x", "f4"),
+    ("y", "f4"),
+    ("w", "f4"),
+    ("h", "f4"),
+]
 
 
 def test_one_identity_switch_by_hand():
@@ -54,14 +63,27 @@ def test_centroid_and_velocity_errors_by_hand():
 
 def test_breakup_children_with_new_tracks_are_counted():
     # droplet 1 breaks into 2 and 3 at frame 2; the tracker gives 2 a new track and 3 the parent's
-    rows = [(0, 1, 30, 20, 10, 10, 40, 20), (1, 1, 32, 20, 12, 10, 40, 20),
-            (2, 2, 24, 20, 4, 15, 20, 10), (2, 3, 44, 20, 34, 15, 20, 10),
-            (3, 2, 24, 20, 4, 15, 20, 10), (3, 3, 46, 20, 36, 15, 20, 10)]
+    rows = [
+        (0, 1, 30, 20, 10, 10, 40, 20),
+        (1, 1, 32, 20, 12, 10, 40, 20),
+        (2, 2, 24, 20, 4, 15, 20, 10),
+        (2, 3, 44, 20, 34, 15, 20, 10),
+        (3, 2, 24, 20, 4, 15, 20, 10),
+        (3, 3, 46, 20, 36, 15, 20, 10),
+    ]
     truth = _truth(rows)
-    tracks = np.array([(0, 1, 10, 10, 40, 20, 1), (1, 1, 12, 10, 40, 20, 1), (2, 1, 34, 15, 20, 10, 1),
-                       (3, 1, 36, 15, 20, 10, 1), (2, 6, 4, 15, 20, 10, 1), (3, 6, 4, 15, 20, 10, 1)], float)
-    events = np.array([(2, b"breakup", 1, b"2,3")],
-                      EVENT_DTYPE)
+    tracks = np.array(
+        [
+            (0, 1, 10, 10, 40, 20, 1),
+            (1, 1, 12, 10, 40, 20, 1),
+            (2, 1, 34, 15, 20, 10, 1),
+            (3, 1, 36, 15, 20, 10, 1),
+            (2, 6, 4, 15, 20, 10, 1),
+            (3, 6, 4, 15, 20, 10, 1),
+        ],
+        float,
+    )
+    events = np.array([(2, b"breakup", 1, b"2,3")], EVENT_DTYPE)
     phys, _ = physics_metrics(truth, events, tracks, 4)
     assert phys["breakup"] == {"breakups": 1, "children": 2, "new_track": 1, "parent_track": 1, "unmatched": 0}
 
@@ -70,8 +92,14 @@ def test_recall_by_shape_counts_the_missed_elongated_droplet():
     from pipelines.detection_recall import recall_by_shape
 
     dtype = TRUTH_DTYPE + [("area", "f4"), ("aspect", "f4")]
-    truth = np.array([(0, 1, 15, 15, 10, 10, 10, 10, 80, 1.0), (0, 2, 60, 15, 40, 13, 40, 4, 120, 8.0),
-                      (1, 1, 17, 15, 12, 10, 10, 10, 80, 1.0)], dtype)
+    truth = np.array(
+        [
+            (0, 1, 15, 15, 10, 10, 10, 10, 80, 1.0),
+            (0, 2, 60, 15, 40, 13, 40, 4, 120, 8.0),
+            (1, 1, 17, 15, 12, 10, 10, 10, 80, 1.0),
+        ],
+        dtype,
+    )
     dets = [np.array([[10.0, 10, 10, 10, 0.9], [50, 10, 12, 12, 0.8]]), np.array([[12.0, 10, 10, 10, 0.9]])]
     r = recall_by_shape(truth, dets)
     assert r["aspect"][0] == {"bin": "1-1.3", "droplets": 2, "recall": 1.0}

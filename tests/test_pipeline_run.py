@@ -1,4 +1,5 @@
 """A miniature pipeline end to end (quick simple channel, 24 frames) and its bad-input paths."""
+
 import json
 
 import h5py
@@ -19,9 +20,21 @@ def run_dir(tmp_path_factory):
 
 
 def test_run_folder_has_every_file(run_dir):
-    for name in ("frames.h5", "detections.csv", "tracks.txt", "gt.txt", "tracks.csv", "metrics.json",
-                 "report.html", "snapshot.png", "trajectories.png", "counts.png", "centroid_errors.png",
-                 "x_vs_time.png", "video.mp4"):
+    for name in (
+        "frames.h5",
+        "detections.csv",
+        "tracks.txt",
+        "gt.txt",
+        "tracks.csv",
+        "metrics.json",
+        "report.html",
+        "snapshot.png",
+        "trajectories.png",
+        "counts.png",
+        "centroid_errors.png",
+        "x_vs_time.png",
+        "video.mp4",
+    ):
         assert (run_dir / name).stat().st_size > 0, name
     assert not (run_dir / "video.partial.mp4").exists()
 
@@ -78,13 +91,28 @@ def test_bad_frames_file_and_bad_weights_give_one_line(tmp_path, run_dir, capsys
     assert main("simple_channel", ["--frames", str(junk), "--out", str(tmp_path / "a"), "--no-progress"]) == 2
     with h5py.File(tmp_path / "empty.h5", "w") as h5:
         h5["other"] = np.zeros(3)
-    assert main("simple_channel", ["--frames", str(tmp_path / "empty.h5"), "--out", str(tmp_path / "b"),
-                                   "--no-progress"]) == 2
+    assert (
+        main("simple_channel", ["--frames", str(tmp_path / "empty.h5"), "--out", str(tmp_path / "b"), "--no-progress"])
+        == 2
+    )
     import torch
 
     torch.save({"not.a.layer": torch.zeros(3)}, tmp_path / "bad.pt")
-    assert main("simple_channel", ["--frames", str(run_dir / "frames.h5"), "--weights", str(tmp_path / "bad.pt"),
-                                   "--out", str(tmp_path / "c"), "--no-progress"]) == 2
+    assert (
+        main(
+            "simple_channel",
+            [
+                "--frames",
+                str(run_dir / "frames.h5"),
+                "--weights",
+                str(tmp_path / "bad.pt"),
+                "--out",
+                str(tmp_path / "c"),
+                "--no-progress",
+            ],
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3
     assert "not an HDF5 file" in err[0] and "without /frames" in err[1] and "do not match" in err[2]

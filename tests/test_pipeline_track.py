@@ -1,4 +1,5 @@
 """python -m pipelines.track on a folder of images and on a video, and its bad-input errors."""
+
 import numpy as np
 from PIL import Image
 
@@ -22,8 +23,9 @@ def test_folder_of_images_and_a_video(tmp_path, capsys):
 
     folder = tmp_path / "images"
     folder.mkdir()
-    video = imageio_ffmpeg.write_frames(str(tmp_path / "clip.mp4"), (288, 128), pix_fmt_in="gray",
-                                        codec="libx264", quality=9, macro_block_size=16)
+    video = imageio_ffmpeg.write_frames(
+        str(tmp_path / "clip.mp4"), (288, 128), pix_fmt_in="gray", codec="libx264", quality=9, macro_block_size=16
+    )
     video.send(None)
     for k, img in enumerate(_frames()):
         Image.fromarray(img).save(folder / f"frame{k:03d}.png")

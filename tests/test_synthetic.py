@@ -1,4 +1,5 @@
 """Synthetic training images: deterministic, labels on the droplets, Darknet layout."""
+
 import numpy as np
 from conftest import disk_fraction
 
@@ -139,5 +140,5 @@ def test_satellites_sit_in_the_gaps_and_small_ones_are_not_droplets():
     for r, n in ((1.5, 0), (4.0, 1)):  # a core of < 20 nodes is debris, as in the solver
         x0, y0, phi = _disk_phi(16.0, 16.0, r, (32, 32), 1.0)
         full = -np.ones((32, 32))
-        full[y0:y0 + phi.shape[0], x0:x0 + phi.shape[1]] = phi
+        full[y0 : y0 + phi.shape[0], x0 : x0 + phi.shape[1]] = phi
         assert len(droplet_boxes(full, np.ones((32, 32), bool))) == n

@@ -1,4 +1,5 @@
 """DeepSORT tracker: Kalman filter by hand, gating, cascade priority, synthetic scenes."""
+
 import numpy as np
 import pytest
 
@@ -81,7 +82,7 @@ def id_switches_and_fragments(assigned):
         switches += int(np.sum(seen[1:] != seen[:-1]))
         tracked = col >= 0
         first = np.argmax(tracked) if tracked.any() else len(col)
-        frags += int(np.sum(tracked[first:-1] & ~tracked[first + 1:]))
+        frags += int(np.sum(tracked[first:-1] & ~tracked[first + 1 :]))
     return switches, frags
 
 
@@ -122,7 +123,7 @@ def test_identity_survives_a_miss_shorter_than_max_age(k):
     t = np.arange(T, dtype=float)
     paths = np.stack([20 + 2 * t, 60 + 0 * t], axis=1)[:, None, :]
     miss = np.zeros((T, 1), bool)
-    miss[15:15 + k] = True
+    miss[15 : 15 + k] = True
     a = run_scene(paths, noise=0.2, miss=miss)
     ids = set(a[:, 0][a[:, 0] >= 0])
     assert len(ids) == 1

@@ -29,6 +29,7 @@ Droplets
 
 Importing this module imports neither torch nor OpenCV.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -104,7 +105,7 @@ def nms(dets: np.ndarray, iou_threshold: float = 0.45) -> np.ndarray:
         if not alive[i]:
             continue
         keep.append(i)
-        rest = np.flatnonzero(alive[i + 1:]) + i + 1
+        rest = np.flatnonzero(alive[i + 1 :]) + i + 1
         if len(rest) == 0:
             break
         alive[rest[iou_matrix(d[i, :4], d[rest, :4])[0] > iou_threshold]] = False
@@ -135,8 +136,9 @@ def from_yolo_labels(cxcywh, shape) -> np.ndarray:
 def xywh_to_xyah(boxes: np.ndarray) -> np.ndarray:
     """(x, y, w, h) top-left boxes -> the Kalman filter's (cx, cy, w/h, h)."""
     b = np.asarray(boxes, float).reshape(-1, 4)
-    return np.stack([b[:, 0] + b[:, 2] / 2, b[:, 1] + b[:, 3] / 2, b[:, 2] / np.maximum(b[:, 3], 1e-9), b[:, 3]],
-                    axis=1)
+    return np.stack(
+        [b[:, 0] + b[:, 2] / 2, b[:, 1] + b[:, 3] / 2, b[:, 2] / np.maximum(b[:, 3], 1e-9), b[:, 3]], axis=1
+    )
 
 
 def xyah_to_xywh(states: np.ndarray) -> np.ndarray:

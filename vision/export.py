@@ -1,4 +1,5 @@
 """``python -m vision.export``: export the detector (ONNX, Darknet); the code is ``vision.detect.export``."""
+
 from .detect import export as _command
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@
 Taichi's arches with the same flag); ``--device``, its old name in some of
 them, is still accepted. Importing this module imports no torch.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -17,14 +18,22 @@ DEFAULT_BACKEND = "onnxruntime-int8"
 
 def add_arch_option(parser: argparse.ArgumentParser, choices=TORCH_ARCHES, default="auto", what="torch") -> None:
     """``--arch`` (and its hidden old name ``--device``)."""
-    parser.add_argument("--arch", choices=choices, default=default,
-                        help=f"device for {what}; auto = a GPU when one is found (default {default})")
+    parser.add_argument(
+        "--arch",
+        choices=choices,
+        default=default,
+        help=f"device for {what}; auto = a GPU when one is found (default {default})",
+    )
     parser.add_argument("--device", dest="arch", choices=TORCH_ARCHES, help=argparse.SUPPRESS)
 
 
 def add_backend_option(parser: argparse.ArgumentParser, default=DEFAULT_BACKEND) -> None:
-    parser.add_argument("--backend", default=default, choices=BACKENDS,
-                        help=f"detector backend (default {default}; onnxruntime-int8 is the fastest on CPU)")
+    parser.add_argument(
+        "--backend",
+        default=default,
+        choices=BACKENDS,
+        help=f"detector backend (default {default}; onnxruntime-int8 is the fastest on CPU)",
+    )
 
 
 def torch_device(arch: str) -> str:

@@ -7,6 +7,7 @@ AP is the area under the precision-recall curve made monotone
 (precision at recall r = the best precision at any recall >= r), summed at
 every recall point.
 """
+
 from __future__ import annotations
 
 import numpy as np

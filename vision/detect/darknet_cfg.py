@@ -4,6 +4,7 @@ A cfg is a sequence of ``[section]`` headers each followed by ``key=value``
 lines; ``#`` and ``;`` start comments. The first section is ``[net]`` (input
 size, channels, training hyper-parameters); the others are layers, in order.
 """
+
 from __future__ import annotations
 
 import pathlib

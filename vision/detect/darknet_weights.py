@@ -5,6 +5,7 @@ major*10 + minor >= 2 (else int32); then for every [convolutional] in cfg
 order, float32: with batch norm biases (beta), scales (gamma), rolling mean,
 rolling variance, weights (OIHW); without: biases, weights.
 """
+
 from __future__ import annotations
 
 import pathlib
@@ -51,7 +52,7 @@ def load_darknet_weights(model, path) -> dict:
     with torch.no_grad():
         for t in _tensors(model):
             n = t.numel()
-            t.copy_(torch.from_numpy(data[k:k + n].copy()).view_as(t))
+            t.copy_(torch.from_numpy(data[k : k + n].copy()).view_as(t))
             k += n
     return {"major": int(major), "minor": int(minor), "revision": int(revision), "seen": seen}
 

@@ -7,6 +7,7 @@ image can be regenerated alone. 5 % of the images (every 20th) are held out
 for validation, as in the paper. The layout is Darknet's, so the same data
 trains with Darknet itself (``darknet detector train obj.data cfg``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,8 +36,10 @@ def write_dataset(out, n, recipe="emulsion", seed=0, progress=True):
     (out / "train.txt").write_text("\n".join(train) + "\n")
     (out / "valid.txt").write_text("\n".join(valid) + "\n")
     (out / "obj.names").write_text("droplet\n")
-    (out / "obj.data").write_text(f"classes = 1\ntrain = {out.resolve()}/train.txt\nvalid = {out.resolve()}/valid.txt\n"
-                                  f"names = {out.resolve()}/obj.names\nbackup = {out.resolve()}/backup\n")
+    (out / "obj.data").write_text(
+        f"classes = 1\ntrain = {out.resolve()}/train.txt\nvalid = {out.resolve()}/valid.txt\n"
+        f"names = {out.resolve()}/obj.names\nbackup = {out.resolve()}/backup\n"
+    )
     return out
 
 

@@ -4,6 +4,7 @@ Boxes leave :func:`decode` in Darknet's convention (pixel k spans [k, k + 1])
 on the network input; the detector shifts them to ours
 (``vision.conventions.DARKNET_SHIFT``).
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -6,6 +6,7 @@ through the network in batches, decoded, thresholded and NMS-ed; boxes come
 back in frame pixels as (x, y, w, h, score) in ``vision.conventions``' box
 convention (a box around columns i..j has x = i - 0.5, w = j - i + 1).
 """
+
 from __future__ import annotations
 
 import io
@@ -63,8 +64,16 @@ class Detector:
         Frames per forward pass.
     """
 
-    def __init__(self, cfg=DEFAULT_CFG, weights=DEFAULT_WEIGHTS, backend="torch", device="cpu",
-                 conf_threshold=0.25, nms_threshold=0.45, batch=8):
+    def __init__(
+        self,
+        cfg=DEFAULT_CFG,
+        weights=DEFAULT_WEIGHTS,
+        backend="torch",
+        device="cpu",
+        conf_threshold=0.25,
+        nms_threshold=0.45,
+        batch=8,
+    ):
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
         self.model = load_model(cfg, weights).to(device)
@@ -85,7 +94,9 @@ class Detector:
                 buf = io.BytesIO()  # exported in memory: nothing cached on disk that could go stale
                 export_onnx(self.model, buf)
                 onnx_bytes = buf.getvalue()
-            providers = [p for p in ("CUDAExecutionProvider", "CPUExecutionProvider") if p in ort.get_available_providers()]
+            providers = [
+                p for p in ("CUDAExecutionProvider", "CPUExecutionProvider") if p in ort.get_available_providers()
+            ]
             self._ort = ort.InferenceSession(onnx_bytes, providers=providers)
 
     def _heads(self, x: np.ndarray):
@@ -103,7 +114,7 @@ class Detector:
             raise ValueError("all frames of one call must have the same size")
         results = []
         for k in range(0, len(grey), self.batch):
-            chunk = pad_to_multiple(np.stack(grey[k:k + self.batch]))
+            chunk = pad_to_multiple(np.stack(grey[k : k + self.batch]))
             x = to_input(chunk).numpy()
             h, w = chunk.shape[1:]
             for d in decode(self._heads(x), self.anchors, (w, h)):

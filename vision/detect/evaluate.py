@@ -8,6 +8,7 @@
 A frames file is read through its HDF5 contract (/frames, /truth), so any
 file with that layout works, not only the solver's.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -56,7 +57,7 @@ def evaluate(detector, images, truths, progress=True) -> float:
     dets = []
     step = detector.batch
     for k in tqdm(range(0, len(images), step), desc="detect", disable=not progress, mininterval=1.0):
-        dets += detector(images[k:k + step])
+        dets += detector(images[k : k + step])
     return average_precision(dets, truths)
 
 

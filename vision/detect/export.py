@@ -3,6 +3,7 @@
 Darknet: a ``.cfg`` + ``.weights`` pair Darknet (and OpenCV 4's readNetFromDarknet) loads.
 ONNX: the graph of ``vision.detect.onnx_export`` (opset 17, dynamic batch and size, raw heads).
 """
+
 from __future__ import annotations
 
 import argparse

@@ -1,6 +1,7 @@
 """The detector as an ONNX graph: opset 17, input ``images`` (B, 3, H, W) float in [0, 1],
 dynamic batch and size, one raw output per [yolo] head (as the PyTorch model returns them).
 """
+
 from __future__ import annotations
 
 import pathlib
@@ -22,6 +23,14 @@ def export_onnx(model, path):
     dyn.update({n: {0: "batch", 2: f"h{n}", 3: f"w{n}"} for n in names})
     with warnings.catch_warnings():  # the exporter's notes on constant folding of Slice are harmless
         warnings.simplefilter("ignore")
-        torch.onnx.export(model.eval(), (x,), target, input_names=["images"], output_names=names,
-                          dynamic_axes=dyn, opset_version=17, dynamo=False)
+        torch.onnx.export(
+            model.eval(),
+            (x,),
+            target,
+            input_names=["images"],
+            output_names=names,
+            dynamic_axes=dyn,
+            opset_version=17,
+            dynamo=False,
+        )
     return path

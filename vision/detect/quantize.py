@@ -13,6 +13,7 @@ the float model's ONNX bytes and the quantization recipe, so a change of
 weights, cfg or recipe never reuses a stale file; quantizing takes a few
 seconds.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -36,8 +37,9 @@ def _calibration_reader(n=CALIBRATION_TILES):
 
     class Tiles(CalibrationDataReader):
         def __init__(self):
-            self.it = (to_input(make_image("emulsion", np.random.default_rng([7, k]))[0][None]).numpy()
-                       for k in range(n))
+            self.it = (
+                to_input(make_image("emulsion", np.random.default_rng([7, k]))[0][None]).numpy() for k in range(n)
+            )
 
         def get_next(self):
             x = next(self.it, None)
@@ -79,9 +81,16 @@ def quantized_onnx(model) -> bytes:
         fp32.write_bytes(buf.getvalue())
         # symbolic shape inference cannot follow the dynamic input size; ONNX's own inference is enough
         quant_pre_process(str(fp32), str(pre), skip_symbolic_shape=True)
-        quantize_static(str(pre), str(out), _calibration_reader(), quant_format=QuantFormat.QDQ,
-                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=True,
-                        nodes_to_exclude=_head_convs(pre))
+        quantize_static(
+            str(pre),
+            str(out),
+            _calibration_reader(),
+            quant_format=QuantFormat.QDQ,
+            activation_type=QuantType.QUInt8,
+            weight_type=QuantType.QInt8,
+            per_channel=True,
+            nodes_to_exclude=_head_convs(pre),
+        )
         data = out.read_bytes()
     CACHE.mkdir(parents=True, exist_ok=True)
     tmp_path = cached.with_suffix(".partial")

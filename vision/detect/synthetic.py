@@ -34,6 +34,7 @@ satellite droplets (radius 3-6 px) in their gaps, the debris of break-up.
 Grey levels imitate the frames (continuous phase ~20, droplets ~230, walls
 ~110, linear in phi, see lbm.render) without importing lbm.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -97,8 +98,10 @@ def droplet_boxes(phi: np.ndarray, fluid: np.ndarray) -> np.ndarray:
         return np.zeros((0, 4))
     _, (iy, ix) = ndimage.distance_transform_edt(cores == 0, return_indices=True)
     labels = np.where((phi > 0) & fluid, cores[iy, ix], 0)
-    boxes = [(xs.start - 0.5, ys.start - 0.5, xs.stop - xs.start, ys.stop - ys.start)
-             for ys, xs in (sl for sl in ndimage.find_objects(labels) if sl is not None)]
+    boxes = [
+        (xs.start - 0.5, ys.start - 0.5, xs.stop - xs.start, ys.stop - ys.start)
+        for ys, xs in (sl for sl in ndimage.find_objects(labels) if sl is not None)
+    ]
     return np.array(boxes, float).reshape(-1, 4)
 
 
@@ -133,8 +136,7 @@ def satellites(conc, fluid, rng, n, width, radius=(3.0, 6.0)):
     return out
 
 
-def render(droplets, shape, rng, width=1.5, walls=None, levels=(20, 230, 110), noise=2.0, patches=(),
-           n_satellites=0):
+def render(droplets, shape, rng, width=1.5, walls=None, levels=(20, 230, 110), noise=2.0, patches=(), n_satellites=0):
     """uint8 image and (N, 4) boxes (x, y, w, h, px, edges at pixel borders) of visible droplets.
 
     ``patches``: extra droplets given as (x0, y0, phi) phase-field patches placed at column x0, row y0.
@@ -163,7 +165,7 @@ def render(droplets, shape, rng, width=1.5, walls=None, levels=(20, 230, 110), n
             x1, y1 = min(w, x0 + pw), min(h, y0 + ph)
             xa, ya = max(0, x0), max(0, y0)
             if xa < x1 and ya < y1:
-                conc[ya:y1, xa:x1] += (1 + phi[ya - y0:y1 - y0, xa - x0:x1 - x0]) / 2
+                conc[ya:y1, xa:x1] += (1 + phi[ya - y0 : y1 - y0, xa - x0 : x1 - x0]) / 2
 
     add(patches)
     if n_satellites:
@@ -244,8 +246,16 @@ def emulsion_image(rng, shape=(256, 256), with_foam=False):
     bg = rng.uniform(5, 45)
     levels = (bg, rng.uniform(170, 250), rng.uniform(80, 140))
     n_sat = rng.integers(1, 9) if mode == "dense" and rng.random() < 0.5 else 0
-    return render(drops, shape, rng, width=rng.uniform(0.8, 2.2), walls=walls, levels=levels,
-                  noise=rng.uniform(0.5, 4), n_satellites=n_sat)
+    return render(
+        drops,
+        shape,
+        rng,
+        width=rng.uniform(0.8, 2.2),
+        walls=walls,
+        levels=levels,
+        noise=rng.uniform(0.5, 4),
+        n_satellites=n_sat,
+    )
 
 
 def foam_patches(rng, shape, pitch, squeeze, gap, width, corner=2.0, fill=1.05, angle=0.0, shear=0.0, bend=0.0):
@@ -273,8 +283,13 @@ def foam_patches(rng, shape, pitch, squeeze, gap, width, corner=2.0, fill=1.05, 
     U = xr + shear * V
     sx, sy = pitch * squeeze, pitch * 0.866 / squeeze
     u0, v0 = U.min() - sx, V.min() - sy
-    seeds = np.array([(u0 + sx * (i + 0.5 * (j % 2)), v0 + sy * j)
-                      for j in np.arange(0, (V.max() - v0) / sy + 2) for i in np.arange(0, (U.max() - u0) / sx + 2)])
+    seeds = np.array(
+        [
+            (u0 + sx * (i + 0.5 * (j % 2)), v0 + sy * j)
+            for j in np.arange(0, (V.max() - v0) / sy + 2)
+            for i in np.arange(0, (U.max() - u0) / sx + 2)
+        ]
+    )
     seeds += rng.normal(0, 0.06 * min(sx, sy), seeds.shape)
     radius = fill * pitch / 2 * rng.uniform(0.95, 1.05, len(seeds))
     out = []
@@ -284,7 +299,7 @@ def foam_patches(rng, shape, pitch, squeeze, gap, width, corner=2.0, fill=1.05, 
         rows, cols = np.nonzero(near.any(1))[0], np.nonzero(near.any(0))[0]
         if not len(rows):
             continue
-        win = np.s_[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+        win = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
         du, dv = U[win] - p[0], V[win] - p[1]
         d2 = ((seeds - p) ** 2).sum(1)
         dist = [(r - np.hypot(du / rx, dv / ry) * r) * min(squeeze, 1 / squeeze) + gap / 2]
@@ -304,18 +319,30 @@ def foam_image(rng, shape=(256, 256)):
     squeeze = float(np.clip(squeeze, 12 / pitch, 0.866 * pitch / 12))  # no cell thinner than 12 px
     width = rng.uniform(0.8, 2.0)
     warped = rng.random() < 0.6
-    patches = foam_patches(rng, shape, pitch, squeeze, rng.uniform(1.5, 4.5), width, rng.uniform(1.0, 3.0),
-                           fill=rng.uniform(0.9, 1.2), angle=rng.uniform(0, np.pi) if warped else 0.0,
-                           shear=rng.uniform(-0.5, 0.5) if warped else 0.0,
-                           bend=rng.uniform(0, 0.3) * pitch if warped else 0.0)
+    patches = foam_patches(
+        rng,
+        shape,
+        pitch,
+        squeeze,
+        rng.uniform(1.5, 4.5),
+        width,
+        rng.uniform(1.0, 3.0),
+        fill=rng.uniform(0.9, 1.2),
+        angle=rng.uniform(0, np.pi) if warped else 0.0,
+        shear=rng.uniform(-0.5, 0.5) if warped else 0.0,
+        bend=rng.uniform(0, 0.3) * pitch if warped else 0.0,
+    )
     drops = []
     if rng.random() < 0.5:  # break-up debris: some cells replaced by a few small fragments
         holes = rng.random(len(patches)) < rng.uniform(0.05, 0.2)
         for x0, y0, phi in (q for q, hole in zip(patches, holes) if hole):
             cy, cx = y0 + phi.shape[0] / 2, x0 + phi.shape[1] / 2
             for _ in range(rng.integers(1, 4)):
-                drops.append(_random_droplet(rng, cx + rng.normal(0, pitch / 5), cy + rng.normal(0, pitch / 5),
-                                             rng.uniform(6, 16), 1.8))
+                drops.append(
+                    _random_droplet(
+                        rng, cx + rng.normal(0, pitch / 5), cy + rng.normal(0, pitch / 5), rng.uniform(6, 16), 1.8
+                    )
+                )
         patches = [q for q, hole in zip(patches, holes) if not hole]
     bg = rng.uniform(5, 45)
     levels = (bg, rng.uniform(170, 250), rng.uniform(80, 140))
@@ -326,8 +353,17 @@ def foam_image(rng, shape=(256, 256)):
         edge = rng.uniform(0.1, 0.4) * h + rng.uniform(-0.5, 0.5) * (xx - w / 2)
         walls = (yy < edge) if rng.random() < 0.5 else (yy > h - edge)
     n_sat = rng.integers(1, 9) if rng.random() < 0.5 else 0
-    return render(drops, shape, rng, width=width, walls=walls, levels=levels, noise=rng.uniform(0.5, 4),
-                  patches=patches, n_satellites=n_sat)
+    return render(
+        drops,
+        shape,
+        rng,
+        width=width,
+        walls=walls,
+        levels=levels,
+        noise=rng.uniform(0.5, 4),
+        patches=patches,
+        n_satellites=n_sat,
+    )
 
 
 def make_image(recipe: str, rng):

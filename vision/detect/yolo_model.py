@@ -8,6 +8,7 @@ padding would be wrong because leaky outputs can be negative), ``[route]``,
 the detector). BatchNorm uses Darknet's epsilon 1e-5 and rolling statistics
 0.99/0.01 (PyTorch momentum 0.01).
 """
+
 from __future__ import annotations
 
 import torch

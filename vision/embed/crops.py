@@ -11,6 +11,7 @@ CONTEXT) filling the crop, like :func:`vision.embed.embedder.extract_crops` make
 them. Levels imitate the solver's frames (dark continuous phase, bright
 droplets, ``lbm.render``'s mapping), without importing it.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -24,9 +25,13 @@ CONTEXT = 1.3  # crop side = CONTEXT x box side
 def _identity(rng):
     n_nb = rng.integers(0, 7)
     return {
-        "aspect": rng.uniform(1.0, 2.2), "angle": rng.uniform(0, np.pi),
-        "harm": rng.normal(0, 0.04, 4), "phase": rng.uniform(0, 2 * np.pi, 4),
-        "fg": rng.uniform(0.7, 0.95), "bg": rng.uniform(0.03, 0.15), "width": rng.uniform(0.03, 0.08),
+        "aspect": rng.uniform(1.0, 2.2),
+        "angle": rng.uniform(0, np.pi),
+        "harm": rng.normal(0, 0.04, 4),
+        "phase": rng.uniform(0, 2 * np.pi, 4),
+        "fg": rng.uniform(0.7, 0.95),
+        "bg": rng.uniform(0.03, 0.15),
+        "width": rng.uniform(0.03, 0.08),
         "nb": [(rng.uniform(0, 2 * np.pi), rng.uniform(0.85, 1.15), rng.uniform(0.6, 1.3)) for _ in range(n_nb)],
     }
 

@@ -6,6 +6,7 @@ appearance) and resampled bilinearly to CROP x CROP in numpy, all boxes at
 once. The network (4 strided convs + batch norm + ReLU, global average pool,
 linear, L2 normalisation) costs ~0.7 MMAC per crop.
 """
+
 from __future__ import annotations
 
 import pathlib
@@ -26,8 +27,9 @@ class EmbedderNet(nn.Module):
         super().__init__()
 
         def block(i, o):
-            return nn.Sequential(nn.Conv2d(i, o, 3, stride=2, padding=1, bias=False), nn.BatchNorm2d(o),
-                                 nn.ReLU(inplace=True))
+            return nn.Sequential(
+                nn.Conv2d(i, o, 3, stride=2, padding=1, bias=False), nn.BatchNorm2d(o), nn.ReLU(inplace=True)
+            )
 
         self.features = nn.Sequential(block(1, 16), block(16, 32), block(32, 64), block(64, 64))
         self.head = nn.Linear(64, dim)
@@ -64,8 +66,9 @@ def extract_crops(image: np.ndarray, boxes: np.ndarray, size: int = CROP, contex
     grid[0, :, :, 0] = np.repeat(gx, size, axis=0)  # x varies along columns
     grid[0, :, :, 1] = np.repeat(gy.reshape(-1, 1), size, axis=1)  # y along rows
     src = torch.from_numpy(np.ascontiguousarray(img, dtype=np.float32))[None, None]
-    out = nn.functional.grid_sample(src, torch.from_numpy(grid), mode="bilinear", padding_mode="border",
-                                    align_corners=True)
+    out = nn.functional.grid_sample(
+        src, torch.from_numpy(grid), mode="bilinear", padding_mode="border", align_corners=True
+    )
     return (out[0, 0].numpy() / scale).reshape(len(b), size, size)
 
 

@@ -8,6 +8,7 @@ al. 2017) with margin 0.3 on cosine distance. Held-out triplet accuracy
 (same-droplet pair closer than a different-droplet pair) is printed at the
 end and written to the model card next to the weights.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -86,15 +87,24 @@ def main(argv=None):
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save({k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}, out)
-    card = {"model": "EmbedderNet (4 strided conv + BN + ReLU, GAP, linear 64->128, L2)",
-            "input": "32x32 grey crop, box enlarged x1.3", "data": "vision.embed.crops synthetic identities",
-            "loss": "batch-hard triplet, margin 0.3, cosine", "steps": args.steps, "ids_per_batch": args.ids,
-            "seed": args.seed, "wall_s": round(wall, 1), "heldout_triplet_accuracy": acc,
-            "heldout_rank1_retrieval_of_400": rank1,
-            "machine": "2-core x86_64 CPU (the development machine)"}
+    card = {
+        "model": "EmbedderNet (4 strided conv + BN + ReLU, GAP, linear 64->128, L2)",
+        "input": "32x32 grey crop, box enlarged x1.3",
+        "data": "vision.embed.crops synthetic identities",
+        "loss": "batch-hard triplet, margin 0.3, cosine",
+        "steps": args.steps,
+        "ids_per_batch": args.ids,
+        "seed": args.seed,
+        "wall_s": round(wall, 1),
+        "heldout_triplet_accuracy": acc,
+        "heldout_rank1_retrieval_of_400": rank1,
+        "machine": "2-core x86_64 CPU (the development machine)",
+    }
     out.with_suffix(".json").write_text(json.dumps(card, indent=1) + "\n")
-    print(f"triplet accuracy {acc:.4f}, rank-1 retrieval among 400 {rank1:.4f} on held-out synthetic crops; "
-          f"{wall:.0f} s; wrote {out}")
+    print(
+        f"triplet accuracy {acc:.4f}, rank-1 retrieval among 400 {rank1:.4f} on held-out synthetic crops; "
+        f"{wall:.0f} s; wrote {out}"
+    )
 
 
 if __name__ == "__main__":

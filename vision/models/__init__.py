@@ -3,6 +3,7 @@
 They are package data, found beside this file whether lbtrack runs from a
 checkout or from an installed wheel.
 """
+
 from __future__ import annotations
 
 import importlib.resources

@@ -13,6 +13,7 @@ droplet is the largest region whose pixels lie mostly inside the box.
 Without such a region (a faint or tiny droplet, or dark droplets on a
 bright background) the box centre is kept.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -86,7 +87,7 @@ def droplet_centroids(image: np.ndarray, boxes: np.ndarray, levels=None, halo: i
         y0, y1 = max(0, int(np.ceil(y))), min(h - 1, int(np.floor(y + bh)))
         if x0 > x1 or y0 > y1:
             continue
-        area_in = np.bincount(regions[y0:y1 + 1, x0:x1 + 1].ravel(), minlength=n + 1)
+        area_in = np.bincount(regions[y0 : y1 + 1, x0 : x1 + 1].ravel(), minlength=n + 1)
         area_in[0] = 0
         # mostly inside the box: this box's droplet, not a neighbour's corner
         score = np.where(area_in > 0.5 * area, area_in, 0)

@@ -1,4 +1,5 @@
 """IoU cost between track boxes and detections, vectorised (boxes are x, y, w, h in px)."""
+
 import numpy as np
 
 from ..conventions import iou_matrix

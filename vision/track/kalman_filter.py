@@ -13,6 +13,7 @@ loses the droplet, and every such droplet switched identity in the simple
 channel). Every function works on stacks: means
 (N, 8), covariances (N, 8, 8), so one call serves all tracks.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -37,8 +38,13 @@ class KalmanFilter:
         (DeepSORT: 1e-2, 1e-5; droplets deform, hence 1e-2 for the velocity).
     """
 
-    def __init__(self, std_weight_position: float = 1 / 20, std_weight_velocity: float = 1 / 160,
-                 std_aspect: float = 1e-2, std_aspect_velocity: float = 1e-2):
+    def __init__(
+        self,
+        std_weight_position: float = 1 / 20,
+        std_weight_velocity: float = 1 / 160,
+        std_aspect: float = 1e-2,
+        std_aspect_velocity: float = 1e-2,
+    ):
         self.wp = std_weight_position
         self.wv = std_weight_velocity
         self.sa = std_aspect
@@ -50,18 +56,40 @@ class KalmanFilter:
         m = len(z)
         mean = np.concatenate([z, np.zeros((m, 4))], axis=1)
         h = z[:, 3]
-        std = np.stack([2 * self.wp * h, 2 * self.wp * h, np.full(m, 1e-2), 2 * self.wp * h,
-                        10 * self.wv * h, 10 * self.wv * h, np.full(m, 1e-5), 10 * self.wv * h], axis=1)
-        return mean, _diag(std ** 2)
+        std = np.stack(
+            [
+                2 * self.wp * h,
+                2 * self.wp * h,
+                np.full(m, 1e-2),
+                2 * self.wp * h,
+                10 * self.wv * h,
+                10 * self.wv * h,
+                np.full(m, 1e-5),
+                10 * self.wv * h,
+            ],
+            axis=1,
+        )
+        return mean, _diag(std**2)
 
     def predict(self, mean: np.ndarray, cov: np.ndarray):
         """One frame ahead: x = F x, P = F P F^T + Q (Q from the current heights)."""
         h = mean[:, 3]
         n = len(mean)
-        std = np.stack([self.wp * h, self.wp * h, np.full(n, self.sa), self.wp * h,
-                        self.wv * h, self.wv * h, np.full(n, self.sva), self.wv * h], axis=1)
+        std = np.stack(
+            [
+                self.wp * h,
+                self.wp * h,
+                np.full(n, self.sa),
+                self.wp * h,
+                self.wv * h,
+                self.wv * h,
+                np.full(n, self.sva),
+                self.wv * h,
+            ],
+            axis=1,
+        )
         mean = mean @ _F.T
-        cov = _F @ cov @ _F.T + _diag(std ** 2)
+        cov = _F @ cov @ _F.T + _diag(std**2)
         return mean, cov
 
     def project(self, mean: np.ndarray, cov: np.ndarray):
@@ -69,7 +97,7 @@ class KalmanFilter:
         h = mean[:, 3]
         n = len(mean)
         std = np.stack([self.wp * h, self.wp * h, np.full(n, 1e-1), self.wp * h], axis=1)
-        return mean[:, :4], cov[:, :4, :4] + _diag(std ** 2)
+        return mean[:, :4], cov[:, :4, :4] + _diag(std**2)
 
     def update(self, mean: np.ndarray, cov: np.ndarray, z: np.ndarray):
         """Correct N tracks with their N matched measurements z (N, 4)."""

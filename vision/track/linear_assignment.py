@@ -1,4 +1,5 @@
 """Assignment stages of DeepSORT: min-cost matching, gating, and the matching cascade."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,8 +35,9 @@ def gate_cost_matrix(cost: np.ndarray, gating_distance: np.ndarray, threshold: f
     return cost
 
 
-def matching_cascade(cost: np.ndarray, max_distance: float, time_since_update: np.ndarray, depth: int,
-                     rows=None, cols=None):
+def matching_cascade(
+    cost: np.ndarray, max_distance: float, time_since_update: np.ndarray, depth: int, rows=None, cols=None
+):
     """DeepSORT's cascade: tracks seen 1 frame ago choose first, then 2 frames ago, ...
 
     ``cost`` (tracks x detections) is computed once; each level assigns the

@@ -6,6 +6,7 @@ centroid (cx, cy) px; the MOT file is 1-based (frame,id,x,y,w,h,conf,-1,-1,-1),
 the CSV keeps 0-based frames and gives the centroid (the box centre when the
 rows have none).
 """
+
 from __future__ import annotations
 
 import csv
@@ -27,8 +28,9 @@ def write_tracks(rows, mot_path=None, csv_path=None) -> None:
             wr.writerow(["frame", "track_id", "x", "y", "w", "h", "cx", "cy"])
             for fr, tid, x, y, w, h, _, *centre in rows:
                 cx, cy = centre if centre else (x + w / 2, y + h / 2)
-                wr.writerow([int(fr), int(tid), f"{x:.2f}", f"{y:.2f}", f"{w:.2f}", f"{h:.2f}",
-                             f"{cx:.3f}", f"{cy:.3f}"])
+                wr.writerow(
+                    [int(fr), int(tid), f"{x:.2f}", f"{y:.2f}", f"{w:.2f}", f"{h:.2f}", f"{cx:.3f}", f"{cy:.3f}"]
+                )
 
 
 def read_mot(path) -> np.ndarray:

@@ -1,4 +1,5 @@
 """Nearest-neighbour cosine metric over each track's recent appearance features (DeepSORT)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -14,8 +15,8 @@ class NearestNeighborDistanceMetric:
     def __init__(self, matching_threshold: float = 0.2, budget: int = 100):
         self.matching_threshold = matching_threshold
         self.budget = int(budget)
-        self._bank: dict[int, np.ndarray] = {}   # id -> (budget, d) float32
-        self._count: dict[int, int] = {}          # id -> features written so far
+        self._bank: dict[int, np.ndarray] = {}  # id -> (budget, d) float32
+        self._count: dict[int, int] = {}  # id -> features written so far
 
     def partial_fit(self, features: np.ndarray, ids, active_ids) -> None:
         """Append features (K, d) of tracks ``ids`` (K,), keep only ``active_ids``."""

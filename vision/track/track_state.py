@@ -1,4 +1,5 @@
 """Track states and the read-only view of one track that the tracker hands out."""
+
 from __future__ import annotations
 
 import dataclasses

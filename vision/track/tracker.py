@@ -13,6 +13,7 @@ Without features (``features=None``, no embedder) it runs motion only: step 1
 is skipped and all tracks enter the IoU stage against their predicted boxes,
 a SORT-like tracker for ablations.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -44,9 +45,16 @@ class Tracker:
         Squared Mahalanobis gate (default chi2inv95 with 4 dof = 9.4877).
     """
 
-    def __init__(self, max_cosine_distance: float = 0.2, nn_budget: int = 100, max_iou_distance: float = 0.7,
-                 max_age: int = 30, n_init: int = 3, gating_threshold: float = CHI2INV95[4],
-                 kalman: KalmanFilter | None = None):
+    def __init__(
+        self,
+        max_cosine_distance: float = 0.2,
+        nn_budget: int = 100,
+        max_iou_distance: float = 0.7,
+        max_age: int = 30,
+        n_init: int = 3,
+        gating_threshold: float = CHI2INV95[4],
+        kalman: KalmanFilter | None = None,
+    ):
         self.max_iou_distance = max_iou_distance
         self.max_age = max_age
         self.n_init = n_init
@@ -126,9 +134,19 @@ class Tracker:
     def tracks(self) -> list[Track]:
         """All live tracks (tentative and confirmed) as read-only views."""
         boxes = xyah_to_xywh(self.mean) if len(self.ids) else np.zeros((0, 4))
-        return [Track(int(i), boxes[k], TrackState(int(self.state[k])), int(self.age[k]), int(self.hits[k]),
-                      int(self.tsu[k]), self.mean[k, 4:6].copy(), int(self.det[k]))
-                for k, i in enumerate(self.ids)]
+        return [
+            Track(
+                int(i),
+                boxes[k],
+                TrackState(int(self.state[k])),
+                int(self.age[k]),
+                int(self.hits[k]),
+                int(self.tsu[k]),
+                self.mean[k, 4:6].copy(),
+                int(self.det[k]),
+            )
+            for k, i in enumerate(self.ids)
+        ]
 
     # ------------------------------------------------------------- internals
     def _initiate(self, z: np.ndarray) -> np.ndarray:
@@ -160,8 +178,9 @@ class Tracker:
             # appearance distances only inside the gate: the rest is infinite anyway
             cost = self.metric.distance(np.asarray(features), self.ids[confirmed], candidates=inside)
             cost = gate_cost_matrix(cost, gate, self.gating_threshold)
-            m, unmatched_c, free = matching_cascade(cost, self.metric.matching_threshold, self.tsu[confirmed],
-                                                    self.max_age)
+            m, unmatched_c, free = matching_cascade(
+                cost, self.metric.matching_threshold, self.tsu[confirmed], self.max_age
+            )
             matches_a = np.stack([confirmed[m[:, 0]], m[:, 1]], axis=1) if len(m) else np.zeros((0, 2), int)
             unmatched_c = confirmed[unmatched_c]
             recent = unmatched_c[self.tsu[unmatched_c] == 1]

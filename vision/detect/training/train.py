@@ -16,6 +16,7 @@ Checkpoints (``last.pt``: model, optimiser, iteration, history) every
 ``--checkpoint-every`` iterations; AP@0.5 on the validation split every
 ``--eval-every``; ``training.png`` shows the loss with the AP curve inset.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -66,7 +67,7 @@ def random_crop(img, boxes, size, rng, keep=0.4):
     xb, yb = np.clip(b[:, 0] + b[:, 2] / 2 - x0, 0, size), np.clip(b[:, 1] + b[:, 3] / 2 - y0, 0, size)
     ok = ((xb - xa) * (yb - ya) >= keep * b[:, 2] * b[:, 3]) & (xb - xa > 2) & (yb - ya > 2)
     out = np.stack([(xa + xb) / 2, (ya + yb) / 2, xb - xa, yb - ya], 1)[ok] / size
-    return pad_to_multiple(img[y0:y0 + size, x0:x0 + size], size), out
+    return pad_to_multiple(img[y0 : y0 + size, x0 : x0 + size], size), out
 
 
 def evaluate_ap(model, images, boxes, anchors_per_head, batch=16, conf=0.005):
@@ -78,7 +79,7 @@ def evaluate_ap(model, images, boxes, anchors_per_head, batch=16, conf=0.005):
     dets = []
     with torch.inference_mode():
         for k in range(0, len(images), batch):
-            imgs = pad_to_multiple(np.stack(images[k:k + batch]))
+            imgs = pad_to_multiple(np.stack(images[k : k + batch]))
             h, w = imgs.shape[1:]
             for d in postprocess(model(to_input(imgs)), anchors_per_head, (w, h), conf, 0.45):
                 d[:, :2] -= DARKNET_SHIFT
@@ -122,11 +123,17 @@ def ship(checkpoint, out, data_desc: str, extra: dict | None = None) -> pathlib.
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save({k: v.half() if v.is_floating_point() else v for k, v in state["model"].items()}, out)
     hist = state["history"]
-    card = {"model": "yolov3-tiny, 1 class (vision/models/yolov3-tiny-droplet.cfg)", "data": data_desc,
-            "iterations": state["iter"], "input": "256x256 synthetic tiles at the frames' pixel scale, grey x3",
-            "wall_s": round(hist["ap"][-1]["wall_s"], 1) if hist["ap"] else None,
-            "ap50_validation": hist["ap"][-1]["ap50"] if hist["ap"] else None,
-            "ap50_curve": hist["ap"], "machine": "2-core x86_64 CPU (the development machine)", **(extra or {})}
+    card = {
+        "model": "yolov3-tiny, 1 class (vision/models/yolov3-tiny-droplet.cfg)",
+        "data": data_desc,
+        "iterations": state["iter"],
+        "input": "256x256 synthetic tiles at the frames' pixel scale, grey x3",
+        "wall_s": round(hist["ap"][-1]["wall_s"], 1) if hist["ap"] else None,
+        "ap50_validation": hist["ap"][-1]["ap50"] if hist["ap"] else None,
+        "ap50_curve": hist["ap"],
+        "machine": "2-core x86_64 CPU (the development machine)",
+        **(extra or {}),
+    }
     out.with_suffix(".json").write_text(json.dumps(card, indent=1) + "\n")
     return out
 
@@ -142,8 +149,12 @@ def main(argv=None):
     ap.add_argument("--burn-in", type=int, default=200)
     ap.add_argument("--eval-every", type=int, default=200)
     ap.add_argument("--checkpoint-every", type=int, default=50)
-    ap.add_argument("--input", type=int, default=256,
-                    help="square training input (px, multiple of 32); larger images are randomly cropped to it")
+    ap.add_argument(
+        "--input",
+        type=int,
+        default=256,
+        help="square training input (px, multiple of 32); larger images are randomly cropped to it",
+    )
     ap.add_argument("--seed", type=int, default=0)
     add_arch_option(ap)
     ap.add_argument("--resume", action="store_true")
@@ -169,8 +180,9 @@ def main(argv=None):
                 no_decay.append(m.bias)
         elif isinstance(m, torch.nn.BatchNorm2d):
             no_decay += [m.weight, m.bias]
-    opt = torch.optim.SGD([{"params": decay, "weight_decay": 5e-4}, {"params": no_decay, "weight_decay": 0.0}],
-                          lr=args.lr, momentum=0.9)
+    opt = torch.optim.SGD(
+        [{"params": decay, "weight_decay": 5e-4}, {"params": no_decay, "weight_decay": 0.0}], lr=args.lr, momentum=0.9
+    )
     images, boxes = read_split(args.data, "train")
     v_images, v_boxes = read_split(args.data, "valid")
     start, history = 0, {"loss": [], "ap": []}
@@ -186,8 +198,9 @@ def main(argv=None):
     bar = tqdm(range(start, args.iters), initial=start, total=args.iters, desc="yolo", mininterval=2.0)
 
     def save(i):
-        torch.save({"model": model.state_dict(), "opt": opt.state_dict(), "iter": i, "history": history,
-                    "cfg": args.cfg}, ck)
+        torch.save(
+            {"model": model.state_dict(), "opt": opt.state_dict(), "iter": i, "history": history, "cfg": args.cfg}, ck
+        )
         plot_history(history, out / "training.png")
         (out / "history.json").write_text(json.dumps(history))
 

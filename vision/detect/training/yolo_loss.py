@@ -10,6 +10,7 @@ prediction gets objectness BCE toward 0, except those whose decoded box
 overlaps some truth with IoU > ignore_thresh (0.7). Summed, divided by the
 batch size.
 """
+
 from __future__ import annotations
 
 import torch
@@ -76,17 +77,27 @@ def yolo_loss(heads, targets, anchors_all, masks, net_wh, ignore_thresh=0.7):
                 tx, ty = ts[:, 0] * W - i, ts[:, 1] * H - j
                 tw = torch.log(ts[:, 2] / anc[k, 0] + 1e-12)
                 th = torch.log(ts[:, 3] / anc[k, 1] + 1e-12)
-                parts["xy"] = parts["xy"] + (scale * (F.binary_cross_entropy_with_logits(pr[:, 0], tx, reduction="none")
-                                                      + F.binary_cross_entropy_with_logits(pr[:, 1], ty, reduction="none"))).sum()
+                parts["xy"] = (
+                    parts["xy"]
+                    + (
+                        scale
+                        * (
+                            F.binary_cross_entropy_with_logits(pr[:, 0], tx, reduction="none")
+                            + F.binary_cross_entropy_with_logits(pr[:, 1], ty, reduction="none")
+                        )
+                    ).sum()
+                )
                 parts["wh"] = parts["wh"] + (scale * 0.5 * ((pr[:, 2] - tw) ** 2 + (pr[:, 3] - th) ** 2)).sum()
                 parts["cls"] = parts["cls"] + F.binary_cross_entropy_with_logits(
-                    pr[:, 5:], torch.ones_like(pr[:, 5:]), reduction="sum")
+                    pr[:, 5:], torch.ones_like(pr[:, 5:]), reduction="sum"
+                )
                 obj_t[b, k, j, i] = 1.0
         obj_logit = p[..., 4]
         pos = obj_t > 0
         parts["obj"] = parts["obj"] + F.binary_cross_entropy_with_logits(obj_logit[pos], obj_t[pos], reduction="sum")
         neg = noobj & ~pos
         parts["noobj"] = parts["noobj"] + F.binary_cross_entropy_with_logits(
-            obj_logit[neg], torch.zeros_like(obj_logit[neg]), reduction="sum")
+            obj_logit[neg], torch.zeros_like(obj_logit[neg]), reduction="sum"
+        )
     total = sum(parts.values()) / B
     return total, {k: float(v.detach() if torch.is_tensor(v) else v) / B for k, v in parts.items()}
