@@ -115,7 +115,7 @@ class FluidParameters:
         return json.dumps(dataclasses.asdict(self))
 
     @classmethod
-    def from_json(cls, text: str) -> "FluidParameters":
+    def from_json(cls, text: str) -> FluidParameters:
         d = json.loads(text)
         d["body_force"] = tuple(d["body_force"])
         return cls(**d)

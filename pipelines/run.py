@@ -422,7 +422,8 @@ def main(name: str, argv=None) -> int:
     try:
         metric_classes()  # before hours of simulation, not after
         out.mkdir(parents=True, exist_ok=True)
-        for stage, work in zip(STAGES, (frames_stage, detection_stage, tracking_stage, validation_stage, report_stage)):
+        for name, work in zip(STAGES, (frames_stage, detection_stage, tracking_stage, validation_stage, report_stage)):
+            stage = name  # named in the message if Ctrl-C comes
             work(run)
         return 0
     except KeyboardInterrupt:

@@ -1,4 +1,4 @@
-"""``python -m pipelines.simple_channel``: the simple channel end to end (see pipelines.run; ``--help`` for the options)."""
+"""``python -m pipelines.simple_channel``: the simple channel end to end (``pipelines.run``; ``--help``)."""
 
 from .run import main
 

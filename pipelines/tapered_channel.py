@@ -1,4 +1,4 @@
-"""``python -m pipelines.tapered_channel``: the tapered channel end to end (see pipelines.run; ``--help`` for the options)."""
+"""``python -m pipelines.tapered_channel``: the tapered channel end to end (``pipelines.run``; ``--help``)."""
 
 from .run import main
 

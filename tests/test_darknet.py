@@ -56,7 +56,7 @@ def test_shipped_cfg_has_exactly_8669876_parameters():
 def test_weights_write_read_is_bit_exact(tmp_path):
     torch.manual_seed(0)
     a = DarknetModel(CFG)
-    for conv, bn in a.conv_layers():
+    for _, bn in a.conv_layers():
         if bn is not None:
             bn.running_mean.uniform_(-1, 1)
             bn.running_var.uniform_(0.5, 2)

@@ -132,7 +132,7 @@ def test_satellites_sit_in_the_gaps_and_small_ones_are_not_droplets():
     fluid = np.ones_like(conc, bool)
     patches = satellites(conc, fluid, np.random.default_rng(0), 5, 1.0, radius=(3.0, 4.0))
     assert 1 <= len(patches) <= 5
-    for x0, y0, phi in patches:
+    for x0, _, phi in patches:
         _, xs = np.nonzero(phi > 0)
         assert xs.min() + x0 >= 20  # clear of the large droplet
     from vision.detect.synthetic import _disk_phi, droplet_boxes
