@@ -81,17 +81,24 @@ def interface_phi(distance, width: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------- boxes
+def _corners(boxes):
+    """(x1, y1, x2, y2, area) columns of (x, y, w, h) boxes."""
+    b = np.asarray(boxes, float).reshape(-1, 4)
+    return b[:, 0], b[:, 1], b[:, 0] + b[:, 2], b[:, 1] + b[:, 3], b[:, 2] * b[:, 3]
+
+
+def _iou(a, b):
+    """IoU of boxes in ``_corners`` form (columns broadcast against each other); 0 where both are empty."""
+    iw = np.maximum(np.minimum(a[2], b[2]) - np.maximum(a[0], b[0]), 0.0)
+    ih = np.maximum(np.minimum(a[3], b[3]) - np.maximum(a[1], b[1]), 0.0)
+    inter = iw * ih
+    union = a[4] + b[4] - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
 def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """IoU (len(a), len(b)) of two sets of (x, y, w, h) boxes; 0 where both are empty."""
-    a = np.asarray(a, float).reshape(-1, 4)
-    b = np.asarray(b, float).reshape(-1, 4)
-    ax2, ay2 = a[:, 0] + a[:, 2], a[:, 1] + a[:, 3]
-    bx2, by2 = b[:, 0] + b[:, 2], b[:, 1] + b[:, 3]
-    iw = np.clip(np.minimum(ax2[:, None], bx2[None]) - np.maximum(a[:, None, 0], b[None, :, 0]), 0, None)
-    ih = np.clip(np.minimum(ay2[:, None], by2[None]) - np.maximum(a[:, None, 1], b[None, :, 1]), 0, None)
-    inter = iw * ih
-    union = (a[:, 2] * a[:, 3])[:, None] + (b[:, 2] * b[:, 3])[None] - inter
-    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+    return _iou([c[:, None] for c in _corners(a)], [c[None] for c in _corners(b)])
 
 
 def nms(dets: np.ndarray, iou_threshold: float = 0.45) -> np.ndarray:
@@ -99,6 +106,7 @@ def nms(dets: np.ndarray, iou_threshold: float = 0.45) -> np.ndarray:
     if len(dets) == 0:
         return dets.reshape(0, 5)
     d = dets[np.argsort(-dets[:, 4])]
+    corners = _corners(d[:, :4])  # once: the loop compares one kept box with the rest
     alive = np.ones(len(d), bool)
     keep = []
     for i in range(len(d)):
@@ -108,7 +116,8 @@ def nms(dets: np.ndarray, iou_threshold: float = 0.45) -> np.ndarray:
         rest = np.flatnonzero(alive[i + 1 :]) + i + 1
         if len(rest) == 0:
             break
-        alive[rest[iou_matrix(d[i, :4], d[rest, :4])[0] > iou_threshold]] = False
+        iou = _iou([c[i] for c in corners], [c[rest] for c in corners])
+        alive[rest[iou > iou_threshold]] = False
     return d[keep]
 
 
