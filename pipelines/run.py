@@ -40,7 +40,6 @@ ABLATIONS = {
     "ground_truth_boxes": "DeepSORT (motion only) on the ground-truth boxes: the tracker's ceiling",
     "paper_detector": "detector trained on the paper's recipe",
 }
-STAGES = ("simulation", "detection", "tracking", "validation", "report")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,7 +122,7 @@ def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
 
 
 # ---------------------------------------------------------------------------------------------- stages
-def simulate_stage(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
+def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
     """Frames file of this run and the simulation summary (run now, or read from simulation.json)."""
     from lbm.framefile import read_frames_file
     from lbm.scenarios import SCENARIOS
@@ -233,15 +232,17 @@ class Run:
     physics: dict = dataclasses.field(default_factory=dict)
     centroid_errors: np.ndarray | None = None
     ablations: dict = dataclasses.field(default_factory=dict)
+    target_table: list = dataclasses.field(default_factory=list)  # (metric, value, target, sense)
+    verdict: dict = dataclasses.field(default_factory=dict)  # metric -> met (None: not measured)
 
     @property
     def tracks(self) -> np.ndarray:
         return rows_array(self.rows)
 
 
-def frames_stage(run: Run) -> None:
+def simulation_stage(run: Run) -> None:
     """Simulate (or reuse) the frames and read their ground truth."""
-    run.frames_path, run.sim = simulate_stage(run.spec, run.args, run.out)
+    run.frames_path, run.sim = _frames_file(run.spec, run.args, run.out)
     run.source = FramesFileSource(run.frames_path)
     run.n = len(run.source)
     run.truth, run.events = read_truth(run.source.h5)
@@ -323,10 +324,14 @@ def validation_stage(run: Run) -> None:
     run.scores = scores
     if not run.args.no_ablations:
         run.ablations = _ablations(run)
-    table, verdict = _target_table(run.spec, {**run.scores, **run.physics})
+    run.target_table, run.verdict = _target_table(run.spec, {**run.scores, **run.physics})
     print(
         "[4/5] "
-        + ", ".join(f"{k} {v:.3f}{'' if verdict[k] else ' (target missed)'}" for k, v, _, _ in table if v is not None)
+        + ", ".join(
+            f"{k} {v:.3f}{'' if run.verdict[k] else ' (target missed)'}"
+            for k, v, _, _ in run.target_table
+            if v is not None
+        )
     )
 
 
@@ -357,7 +362,6 @@ def _metrics(run: Run) -> dict:
     attrs = run.source.h5.attrs
     device = run.detector.device
     t_all = run.t_det + run.t_emb + run.t_trk
-    table, verdict = _target_table(run.spec, {**run.scores, **run.physics})
     return {
         "scenario": run.spec.name,
         "created": datetime.datetime.now().isoformat(timespec="seconds"),
@@ -393,8 +397,8 @@ def _metrics(run: Run) -> dict:
             "lbm_mlups": run.sim.get("mlups"),
         },
         "targets": run.spec.targets,
-        "target_table": table,
-        "pass": verdict,
+        "target_table": run.target_table,
+        "pass": run.verdict,
     }
 
 
@@ -412,6 +416,16 @@ def report_stage(run: Run) -> None:
     print(f"[5/5] {run.out / 'report.html'}, metrics.json{', video.mp4' if not run.args.no_video else ''}")
 
 
+# the run, in order: (name in messages, stage)
+STAGES = (
+    ("simulation", simulation_stage),
+    ("detection", detection_stage),
+    ("tracking", tracking_stage),
+    ("validation", validation_stage),
+    ("report", report_stage),
+)
+
+
 def main(name: str, argv=None) -> int:
     """Run the pipeline ``name`` (a ``SPECS`` key) with command-line arguments ``argv``; the exit code."""
     spec = SPECS[name]
@@ -422,8 +436,8 @@ def main(name: str, argv=None) -> int:
     try:
         metric_classes()  # before hours of simulation, not after
         out.mkdir(parents=True, exist_ok=True)
-        for name, work in zip(STAGES, (frames_stage, detection_stage, tracking_stage, validation_stage, report_stage)):
-            stage = name  # named in the message if Ctrl-C comes
+        for stage_name, work in STAGES:
+            stage = stage_name  # named in the message if Ctrl-C comes
             work(run)
         return 0
     except KeyboardInterrupt:
