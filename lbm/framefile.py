@@ -17,7 +17,9 @@ gzip-compressed, so an interrupted file stays readable.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import pathlib
 import subprocess
 
@@ -119,6 +121,39 @@ class FramesWriter:
 
     def close(self):
         self.h5.close()
+
+
+@contextlib.contextmanager
+def folder_lock(out_dir):
+    """Hold ``out_dir/frames.h5.lock`` for a whole simulation (an advisory OS lock).
+
+    A second simulation of the same folder is refused, with ValueError,
+    before it opens, truncates or deletes anything; the lock goes with the
+    process, so a killed run leaves no stale lock behind.
+    """
+    path = pathlib.Path(out_dir) / "frames.h5.lock"
+    fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        _lock(fd)
+    except OSError:
+        os.close(fd)
+        raise ValueError(f"{out_dir}: another simulation is writing this folder ({path.name} is held)") from None
+    try:
+        yield
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
+def _lock(fd: int) -> None:
+    """Non-blocking exclusive lock of an open file; OSError if another process holds it."""
+    try:
+        import fcntl
+    except ImportError:  # Windows
+        import msvcrt
+
+        msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+    else:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
 
 
 def read_frames_file(path):

@@ -201,6 +201,8 @@ class Lattice:
         ny, nx = ti.static(self.shape)
         pmin = p0
         hit = 0
+        if not (ti.abs(nxu) <= 1.0 and ti.abs(nyu) <= 1.0):
+            hit = -1  # a non-finite normal (the run has blown up): no march, no index out of the lattice
         for k in range(1, self.params[None].h_min + 1):
             if hit == 0:
                 xs = wrap(ti.cast(ti.round(x - k * nxu), ti.i32), nx)

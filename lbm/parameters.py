@@ -128,7 +128,8 @@ def validate_inlet_velocity(ux, uy) -> None:
     speed = np.hypot(np.asarray(ux, float), np.asarray(uy, float))
     if speed.size and not np.all(np.isfinite(speed)):
         raise ParameterError("inlet velocity contains NaN or inf")
-    if speed.size and speed.max() > 0.1:
+    # the float32 copy of a speed of exactly 0.1 reads 0.1000000015: the limit allows for that rounding
+    if speed.size and speed.max() > 0.1 * (1 + 1e-6):
         raise ParameterError(
             f"inlet speed {speed.max():.3g} lu/ts exceeds 0.1 (compressibility errors grow as u^2/c_s^2)"
         )

@@ -36,6 +36,13 @@ class _Scenario:
     name = "scenario"
 
     def params(self) -> FluidParameters:
+        """The fluid parameters; refuses (ValueError, one line) a scenario that cannot run."""
+        for name in ("nx", "ny", "steps_per_frame", "frames"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or value < (2 if name == "frames" else 1):
+                raise ValueError(f"{name} = {value!r}: must be an integer >= {2 if name == 'frames' else 1}")
+        if not np.isfinite(self.u_inlet) or self.u_inlet < 0:
+            raise ValueError(f"u_inlet = {self.u_inlet!r}: must be a finite speed >= 0 lu/ts")
         return FluidParameters(
             tau_dispersed=self.tau_dispersed,
             tau_continuous=self.tau_continuous,

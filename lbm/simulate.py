@@ -9,12 +9,18 @@ interrupted (SIGINT/Ctrl-C is turned into a stop request honoured between
 chunks, so the file and checkpoint are always consistent). ``resume=True``
 drops the frames written after the checkpoint and continues from it; the
 result is identical to an uninterrupted run on the same arch.
+
+A checkpoint is written whole beside the previous one (``/checkpoint.next``,
+flushed) and only then swapped in, so a kill at any instant leaves a
+complete checkpoint to resume from: the previous one, or the new one under
+either name (:func:`checkpoint_group`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import os
 import pathlib
 import signal
 import time
@@ -25,7 +31,7 @@ from tqdm import tqdm
 
 from .checkpoint import load_checkpoint, save_checkpoint
 from .droplets import label_droplets
-from .framefile import FramesWriter
+from .framefile import FramesWriter, folder_lock
 from .identity import IdentityTracker
 from .render import render_frame
 from .solver import ColorGradientSolver
@@ -51,9 +57,51 @@ def _stop_on_sigint():
         signal.signal(signal.SIGINT, old)
 
 
-def _save_tracker(h5, tracker):
+CHECKPOINT, STAGING = "checkpoint", "checkpoint.next"
+# Fault injection for the tests: LBTRACK_KILL_AT=<point>:<n> SIGKILLs the process the n-th
+# time a checkpoint write reaches <point> ("staged": the new checkpoint is complete beside the
+# old one; "swapping": the old one is deleted, the new one not yet renamed).
+_KILL_AT = os.environ.get("LBTRACK_KILL_AT", "")
+_reached: dict = {}
+
+
+def _fault_point(name: str) -> None:
+    if not _KILL_AT.startswith(name + ":"):
+        return
+    _reached[name] = _reached.get(name, 0) + 1
+    if _reached[name] == int(_KILL_AT.split(":")[1]):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def checkpoint_group(h5) -> str | None:
+    """Name of the complete checkpoint in an open frames file, or None.
+
+    ``/checkpoint`` when present; else ``/checkpoint.next``, which is then
+    complete (it is flushed before the old one is deleted).
+    """
+    if CHECKPOINT in h5:
+        return CHECKPOINT
+    return STAGING if STAGING in h5 else None
+
+
+def _write_checkpoint(h5, solver, tracker, frames_done: int) -> None:
+    """Stage the new checkpoint beside the old one, flush, then swap it in."""
+    if STAGING in h5:
+        del h5[STAGING]  # a partial one left by a kill
+    save_checkpoint(solver, h5, group=STAGING)
+    h5[STAGING].attrs["frames_done"] = frames_done
+    _save_tracker(h5[STAGING], tracker)
+    h5.flush()
+    _fault_point("staged")
+    if CHECKPOINT in h5:
+        del h5[CHECKPOINT]
+    _fault_point("swapping")
+    h5.move(STAGING, CHECKPOINT)
+    h5.flush()
+
+
+def _save_tracker(g, tracker):
     st = tracker.state()
-    g = h5["checkpoint"]
     for k in ("tracker_labels", "tracker_ids"):
         if k in g:
             del g[k]
@@ -63,8 +111,7 @@ def _save_tracker(h5, tracker):
     g.attrs["tracker_next_id"] = st["next_id"]
 
 
-def _load_tracker(h5):
-    g = h5["checkpoint"]
+def _load_tracker(g):
     t = IdentityTracker()
     t.restore(
         {
@@ -76,31 +123,74 @@ def _load_tracker(h5):
     return t
 
 
+def _changed_parameters(stored: dict, scenario) -> list[str]:
+    """'name: stored -> requested' for every scenario field that differs from the file's."""
+    wanted = json.loads(json.dumps(scenario.description()))
+    return [
+        f"{k}: {stored.get(k)!r} -> {wanted.get(k)!r}"
+        for k in sorted(set(stored) | set(wanted))
+        if stored.get(k) != wanted.get(k)
+    ]
+
+
 def simulate(
-    scenario, out_dir, arch="cpu", resume=False, save_phase=False, checkpoint_every=10, progress=True, max_frames=None
+    scenario,
+    out_dir,
+    arch="cpu",
+    resume=False,
+    save_phase=False,
+    checkpoint_every=10,
+    progress=True,
+    max_frames=None,
+    overwrite=False,
 ):
     """Simulate ``scenario`` into ``out_dir/frames.h5``; return a summary dict.
 
+    The folder is locked for the whole run (``lbm.framefile.folder_lock``):
+    a second simulation of it is refused before anything is touched. An
+    existing frames file is refused unless ``resume`` (continue it; the
+    scenario must be the one it was simulated with) or ``overwrite``.
     ``max_frames`` stops early after that many frames in this call (for tests
     of interruption and resume).
     """
+    scenario.params()  # refuse a scenario that cannot run before anything is written
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out_dir):
+        return _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, progress, max_frames, overwrite)
+
+
+def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, progress, max_frames, overwrite):
     path = out_dir / "frames.h5"
     solid = scenario.solid()
     spf = scenario.steps_per_frame
     chunk = scenario.inlet_switch_period()
+    if not resume and path.exists():
+        if not overwrite:
+            raise ValueError(f"{path} exists: resume it, or simulate into another folder")
+        path.unlink()
     if resume:
         if not path.exists():
             raise ValueError(f"{path}: nothing to resume")
-        with h5py.File(path, "r") as h5:
-            if "checkpoint" not in h5:
+        try:
+            h5 = h5py.File(path, "r")
+        except OSError:
+            raise ValueError(f"{path}: not a readable HDF5 file") from None
+        with h5:
+            group = checkpoint_group(h5)
+            if group is None:
                 raise ValueError(f"{path}: no checkpoint to resume from")
             if h5.attrs.get("scenario") != scenario.name:
                 raise ValueError(f"{path} holds scenario {h5.attrs.get('scenario')!r}, not {scenario.name!r}")
-            tracker = _load_tracker(h5)
-            n_done = int(h5["checkpoint"].attrs["frames_done"])
-        solver = load_checkpoint(path, arch=arch)
+            changed = _changed_parameters(json.loads(h5.attrs.get("scenario_config", "{}")), scenario)
+            if changed:
+                raise ValueError(
+                    f"{path} was simulated with other parameters ({'; '.join(changed)}): "
+                    "resume with the same ones, or simulate into another folder"
+                )
+            tracker = _load_tracker(h5[group])
+            n_done = int(h5[group].attrs["frames_done"])
+        solver = load_checkpoint(path, group=group, arch=arch)
         writer = FramesWriter(path, mode="a")
         writer.truncate(n_done)
     else:
@@ -141,10 +231,7 @@ def simulate(
         )
 
     def checkpoint():
-        save_checkpoint(solver, writer.h5)
-        writer.h5["checkpoint"].attrs["frames_done"] = writer.n_frames
-        _save_tracker(writer.h5, tracker)
-        writer.h5.flush()
+        _write_checkpoint(writer.h5, solver, tracker, writer.n_frames)
 
     total_steps = (scenario.frames - 1) * spf
     interrupted = False

@@ -126,7 +126,7 @@ def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
     """Frames file of this run and the simulation summary (run now, or read from simulation.json)."""
     from lbm.framefile import read_frames_file
     from lbm.scenarios import SCENARIOS
-    from lbm.simulate import simulate
+    from lbm.simulate import checkpoint_group, simulate
 
     if args.frames:
         path = pathlib.Path(args.frames)
@@ -145,7 +145,7 @@ def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
             stored = h5.attrs.get("scenario")
             config = json.loads(h5.attrs.get("scenario_config", "{}"))
             done = h5["frames"].shape[0]
-            has_checkpoint = "checkpoint" in h5
+            has_checkpoint = checkpoint_group(h5) is not None
         if stored != scenario.name:
             raise ValueError(f"{out} holds a {stored!r} simulation, not {scenario.name!r}: use another --out")
         if config != json.loads(json.dumps(scenario.description())):
@@ -159,9 +159,7 @@ def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
         if not has_checkpoint:
             raise ValueError(f"{path} is incomplete and has no checkpoint: use --resimulate")
         resume = True
-    elif path.exists():
-        path.unlink()
-    summary = simulate(scenario, out, arch=args.arch, resume=resume, progress=not args.no_progress)
+    summary = simulate(scenario, out, arch=args.arch, resume=resume, progress=not args.no_progress, overwrite=True)
     if summary["interrupted"]:
         raise KeyboardInterrupt
     info_path.write_text(json.dumps(summary, indent=1) + "\n")

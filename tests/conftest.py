@@ -9,6 +9,22 @@ import numpy as np
 from lbm.phase_field import interface_phi, tanh_ellipse  # noqa: F401  (shared with the test modules)
 
 
+def tiny_channel(frames=8):
+    """A small simple channel (160 x 64, a droplet every 400 steps, a frame every 100) for run tests."""
+    from lbm.scenarios import SimpleChannel
+
+    return SimpleChannel.quick(
+        nx=160,
+        ny=64,
+        nozzle_width=14,
+        nozzle_length=10,
+        pulse_on=200,
+        pulse_period=400,
+        steps_per_frame=100,
+        frames=frames,
+    )
+
+
 def disk_phi(shape, centres, radius, width=2.0):
     """Disks of one radius (lu) over the whole domain (no window), interface width ``width`` lu."""
     ny, nx = shape

@@ -3,19 +3,18 @@
 import h5py
 import numpy as np
 import pytest
+from conftest import tiny_channel
 
 from lbm.droplets import TRUTH_DTYPE
 from lbm.flowstats import summarize
 from lbm.framefile import FramesWriter, read_frames_file
 from lbm.identity import EVENT_DTYPE
-from lbm.scenarios import SimpleChannel, TaperedChannel
+from lbm.scenarios import TaperedChannel
 from lbm.simulate import simulate
 
 
 def tiny():
-    return SimpleChannel.quick(
-        nx=160, ny=64, nozzle_width=14, nozzle_length=10, pulse_on=200, pulse_period=400, steps_per_frame=100, frames=8
-    )
+    return tiny_channel()
 
 
 def test_frames_file_round_trip(tmp_path):

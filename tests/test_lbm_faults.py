@@ -1,0 +1,103 @@
+"""Nothing lost: kills inside checkpoint writes, two simulations of one folder, changed resumes, blow-ups."""
+
+import os
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+from conftest import tiny_channel
+
+from lbm.framefile import read_frames_file
+from lbm.parameters import validate_inlet_velocity
+from lbm.simulate import simulate
+
+TESTS = os.path.dirname(os.path.abspath(__file__))
+
+
+def _child(out, frames=8, kill_at=None):
+    """simulate() of the tiny channel in a child process (optionally killed by the fault hook)."""
+    code = (
+        f"import sys; sys.path.insert(0, {TESTS!r}); from conftest import tiny_channel; "
+        f"from lbm.simulate import simulate; "
+        f"simulate(tiny_channel({frames}), {str(out)!r}, progress=False, checkpoint_every=2)"
+    )
+    env = dict(os.environ, **({"LBTRACK_KILL_AT": kill_at} if kill_at else {}))
+    return subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = tmp_path_factory.mktemp("full")
+    simulate(tiny_channel(), out, progress=False, checkpoint_every=2)
+    with h5py.File(out / "frames.h5") as h:
+        return h["frames"][()], h["time"][()], h["truth"][()], h["events"][()]
+
+
+@pytest.mark.parametrize("kill_at", ["staged:1", "swapping:1", "staged:3", "swapping:3"])
+def test_a_kill_inside_a_checkpoint_write_resumes_to_the_uninterrupted_run(tmp_path, uninterrupted, kill_at):
+    proc = _child(tmp_path, kill_at=kill_at)
+    proc.communicate(timeout=300)
+    assert proc.returncode == -9  # really killed, mid-write
+    simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
+    with h5py.File(tmp_path / "frames.h5") as h:
+        for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
+            np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
+        assert "checkpoint" in h and "checkpoint.next" not in h
+
+
+def test_a_second_simulation_of_a_folder_is_refused_and_the_first_file_survives(tmp_path):
+    first = _child(tmp_path, frames=40)
+    deadline = time.time() + 120
+    while not (tmp_path / "frames.h5").exists() and time.time() < deadline:
+        time.sleep(0.1)
+    time.sleep(0.5)
+    with pytest.raises(ValueError, match="another simulation is writing this folder"):
+        simulate(tiny_channel(), tmp_path, progress=False, overwrite=True)
+    with pytest.raises(ValueError, match="another simulation is writing this folder"):
+        simulate(tiny_channel(), tmp_path, progress=False, resume=True)
+    _, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err.decode()
+    with read_frames_file(tmp_path / "frames.h5") as h:
+        assert h["frames"].shape[0] == 40
+
+
+def test_an_existing_frames_file_is_refused_unless_resumed_or_overwritten(tmp_path):
+    simulate(tiny_channel(), tmp_path, progress=False, max_frames=1)
+    before = (tmp_path / "frames.h5").read_bytes()
+    with pytest.raises(ValueError, match="exists"):
+        simulate(tiny_channel(), tmp_path, progress=False)
+    assert (tmp_path / "frames.h5").read_bytes() == before
+
+
+def test_resume_refuses_changed_parameters_and_names_them(tmp_path):
+    simulate(tiny_channel(), tmp_path, progress=False, max_frames=1)
+    before = (tmp_path / "frames.h5").read_bytes()
+    changed = tiny_channel()
+    changed.steps_per_frame, changed.A = 50, 0.03
+    with pytest.raises(ValueError, match=r"A: 0\.04 -> 0\.03; .*steps_per_frame: 100 -> 50"):
+        simulate(changed, tmp_path, progress=False, resume=True)
+    assert (tmp_path / "frames.h5").read_bytes() == before
+
+
+@pytest.mark.parametrize("field, value", [("steps_per_frame", 0), ("steps_per_frame", -10), ("frames", 1)])
+def test_a_scenario_that_cannot_run_is_refused_before_anything_is_written(tmp_path, field, value):
+    scenario = tiny_channel()
+    setattr(scenario, field, value)
+    with pytest.raises(ValueError, match=field):
+        simulate(scenario, tmp_path / "out", progress=False)
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_documented_inlet_limit_holds_in_float32():
+    validate_inlet_velocity(np.float32(0.1), 0.0)  # 0.1000000015 once stored in float32
+
+
+def test_a_blow_up_ends_in_instability_error_not_a_crash(tmp_path):
+    # A = 1e6 makes the normal non-finite within a step; the near-contact march used to index with it
+    cmd = [sys.executable, "-m", "lbm", "simulate", "simple", "--quick", "--frames", "3", "--A", "1e6"]
+    out = subprocess.run([*cmd, "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.strip().splitlines()[-1].startswith("error: unstable at step")
