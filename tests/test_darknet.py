@@ -4,13 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from vision.detect.darknet_weights import (
-    WeightsError,
-    load_darknet_weights,
-    save_darknet_weights,
-)
+from vision.detect.darknet_weights import load_darknet_weights, save_darknet_weights
 from vision.detect.detector import DEFAULT_CFG
 from vision.detect.yolo_model import DarknetModel, count_parameters
+from vision.weights import WeightsError
 
 CFG = DEFAULT_CFG
 

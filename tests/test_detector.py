@@ -5,10 +5,11 @@ import pytest
 import torch
 
 from vision.conventions import as_grey, pad_to_multiple
-from vision.detect.darknet_weights import WeightsError, save_darknet_weights
+from vision.detect.darknet_weights import save_darknet_weights
 from vision.detect.detector import DEFAULT_CFG, load_model
 from vision.detect.onnx_export import export_onnx
 from vision.detect.yolo_model import DarknetModel
+from vision.weights import WeightsError
 
 
 def test_onnx_export_matches_pytorch_within_1e4(tmp_path):

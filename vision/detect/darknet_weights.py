@@ -13,9 +13,7 @@ import pathlib
 import numpy as np
 import torch
 
-
-class WeightsError(ValueError):
-    """A missing, corrupt or mismatched weights file."""
+from ..weights import WeightsError
 
 
 def _tensors(model):

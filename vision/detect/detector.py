@@ -18,7 +18,8 @@ import torch
 from ..conventions import DARKNET_SHIFT, as_grey, nms, pad_to_multiple
 from ..models import model_file
 from ..options import BACKENDS
-from .darknet_weights import WeightsError, load_darknet_weights
+from ..weights import WeightsError, load_torch_file
+from .darknet_weights import load_darknet_weights
 from .decode import decode, to_input
 from .yolo_model import DarknetModel
 
@@ -37,10 +38,7 @@ def load_model(cfg=DEFAULT_CFG, weights=DEFAULT_WEIGHTS) -> DarknetModel:
     if weights.suffix == ".weights":
         load_darknet_weights(model, weights)
     else:
-        try:
-            state = torch.load(weights, map_location="cpu", weights_only=True)
-        except Exception as exc:
-            raise WeightsError(f"{weights}: not a readable weights file ({type(exc).__name__})") from None
+        state = load_torch_file(weights)
         state = state.get("model", state) if isinstance(state, dict) else state
         try:
             model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})

@@ -20,8 +20,8 @@ from tqdm import tqdm
 
 from ..conventions import from_yolo_labels
 from ..options import add_arch_option, add_backend_option, torch_device
+from ..weights import WeightsError
 from .average_precision import average_precision
-from .darknet_weights import WeightsError
 from .dataset import read_split
 from .detector import DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
 from .synthetic import make_image

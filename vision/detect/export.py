@@ -11,7 +11,8 @@ import pathlib
 import shutil
 import sys
 
-from .darknet_weights import WeightsError, save_darknet_weights
+from ..weights import WeightsError
+from .darknet_weights import save_darknet_weights
 from .detector import DEFAULT_CFG, DEFAULT_WEIGHTS, load_model
 from .onnx_export import export_onnx
 

@@ -16,6 +16,7 @@ import torch
 from torch import nn
 
 from ..models import model_file
+from ..weights import load_torch_file
 from .crops import CONTEXT, CROP
 
 FEATURE_DIM = 128
@@ -79,10 +80,7 @@ class Embedder:
         weights = pathlib.Path(weights)
         if not weights.exists():
             raise ValueError(f"{weights}: embedder weights not found (train with python -m vision.train_embedder)")
-        try:
-            state = torch.load(weights, map_location=device, weights_only=True)
-        except Exception as exc:  # torch raises several types for a corrupt file
-            raise ValueError(f"{weights}: not a readable embedder weights file ({type(exc).__name__})") from None
+        state = load_torch_file(weights, map_location=device)
         self.net = EmbedderNet()
         try:
             self.net.load_state_dict({k: v.float() for k, v in state.items()})

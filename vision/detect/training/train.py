@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+import sys
 import time
 
 import numpy as np
@@ -30,6 +31,7 @@ from tqdm import tqdm
 
 from ...conventions import DARKNET_SHIFT, from_yolo_labels, pad_to_multiple
 from ...options import add_arch_option, torch_device
+from ...weights import WeightsError, load_torch_file
 from ..average_precision import average_precision
 from ..dataset import read_split
 from ..decode import postprocess, to_input
@@ -118,7 +120,7 @@ def plot_history(history, path):
 
 def ship(checkpoint, out, data_desc: str, extra: dict | None = None) -> pathlib.Path:
     """Write a checkpoint's model as float16 weights ``out`` (.pt) plus a model card (.json)."""
-    state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    state = load_torch_file(checkpoint)
     out = pathlib.Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save({k: v.half() if v.is_floating_point() else v for k, v in state["model"].items()}, out)
@@ -163,6 +165,14 @@ def main(argv=None):
     args.device = torch_device(args.arch)
     if args.input % 32:
         ap.error("--input must be a multiple of 32")
+    try:
+        return _train(args)
+    except (ValueError, OSError, FloatingPointError) as exc:  # bad data, weights or checkpoint: one line
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _train(args) -> int:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(args.seed)
@@ -188,10 +198,13 @@ def main(argv=None):
     start, history = 0, {"loss": [], "ap": []}
     ck = out / "last.pt"
     if args.resume and ck.exists():
-        state = torch.load(ck, map_location=args.device, weights_only=False)
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["opt"])
-        start, history = state["iter"], state["history"]
+        state = load_torch_file(ck, map_location=args.device)
+        try:
+            model.load_state_dict(state["model"])
+            opt.load_state_dict(state["opt"])
+            start, history = state["iter"], state["history"]
+        except (KeyError, TypeError, RuntimeError, ValueError):
+            raise WeightsError(f"{ck}: not a training checkpoint of this cfg (model, opt, iter, history)") from None
     rng = np.random.default_rng([args.seed, start])
     net_wh = (args.input, args.input)
     t0 = time.perf_counter()
