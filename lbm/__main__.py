@@ -99,7 +99,7 @@ def main(argv=None) -> int:
             from .flowstats import format_summary, summarize
 
             print(format_summary(summarize(args.file)))
-    except (ValueError, OSError, ParameterError, InstabilityError) as exc:
+    except (ValueError, OSError, MemoryError, ParameterError, InstabilityError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

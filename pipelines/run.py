@@ -21,6 +21,7 @@ import sys
 import numpy as np
 
 from lbm.backend import ARCHES
+from lbm.errors import InstabilityError
 from vision.options import add_arch_option, add_backend_option, torch_device
 
 from . import figures
@@ -446,7 +447,7 @@ def main(name: str, argv=None) -> int:
             file=sys.stderr,
         )
         return 130
-    except ValueError as exc:  # bad input: one clear line
+    except (ValueError, OSError, MemoryError, InstabilityError) as exc:  # bad input, full disk, blow-up: one line
         print(f"error: {exc}", file=sys.stderr)
         return 2
     finally:

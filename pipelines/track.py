@@ -76,7 +76,7 @@ def main(argv=None) -> int:
             write_video(tmp, source, tr, fps=args.fps, progress=progress)
             tmp.replace(out / "video.mp4")
         source.close()
-    except ValueError as exc:
+    except (ValueError, OSError, MemoryError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

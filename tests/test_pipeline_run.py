@@ -141,3 +141,14 @@ def test_embedder_defaults_per_scenario_and_the_flag_overrides():
     assert parser(SPECS["simple_channel"]).parse_args([]).embedder == "on"
     assert parser(SPECS["tapered_channel"]).parse_args([]).embedder == "off"
     assert parser(SPECS["tapered_channel"]).parse_args(["--embedder", "on"]).embedder == "on"
+
+
+def test_an_output_that_cannot_be_a_folder_gives_one_line(tmp_path, run_dir, capsys):
+    taken = tmp_path / "a-file"
+    taken.write_text("keep me")
+    args = ["--frames", str(run_dir / "frames.h5"), "--no-progress", "--no-video", "--no-ablations"]
+    assert main("simple_channel", [*args, "--out", str(taken)]) == 2
+    assert main("simple_channel", [*args, "--out", str(taken / "below")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("error:") and "a-file" in line for line in err)
+    assert taken.read_text() == "keep me"
