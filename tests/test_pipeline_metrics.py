@@ -3,20 +3,13 @@
 import numpy as np
 import pytest
 
+from lbm.droplets import TRUTH_DTYPE
 from lbm.identity import EVENT_DTYPE
 from pipelines.mot_metrics import tracking_metrics
 from pipelines.physics_metrics import physics_metrics
 
-TRUTH_DTYPE = [
-    ("frame", "i4"),
-    ("droplet_id", "i4"),
-    ("cx", "f4"),
-    ("cy", "f4"),
-    ("x", "f4"),
-    ("y", "f4"),
-    ("w", "f4"),
-    ("h", "f4"),
-]
+# the fields a hand-worked truth row gives, in order; the rest of the solver's truth rows are zero
+ROW = ("frame", "droplet_id", "cx", "cy", "x", "y", "w", "h")
 
 
 def test_one_identity_switch_by_hand():
@@ -43,8 +36,12 @@ def test_misses_and_false_positives_by_hand():
     assert m["MT"] == 0 and m["PT"] == 1  # tracked 4 of 5 frames: mostly tracked needs more than 80 %
 
 
-def _truth(rows):
-    return np.array(rows, TRUTH_DTYPE)
+def _truth(rows, fields=ROW):
+    """Solver-layout truth table (lbm.droplets.TRUTH_DTYPE) from rows of ``fields``."""
+    table = np.zeros(len(rows), TRUTH_DTYPE)
+    for k, name in enumerate(fields):
+        table[name] = [r[k] for r in rows]
+    return table
 
 
 def test_centroid_and_velocity_errors_by_hand():
@@ -91,14 +88,13 @@ def test_breakup_children_with_new_tracks_are_counted():
 def test_recall_by_shape_counts_the_missed_elongated_droplet():
     from pipelines.detection_recall import recall_by_shape
 
-    dtype = TRUTH_DTYPE + [("area", "f4"), ("aspect", "f4")]
-    truth = np.array(
+    truth = _truth(
         [
             (0, 1, 15, 15, 10, 10, 10, 10, 80, 1.0),
             (0, 2, 60, 15, 40, 13, 40, 4, 120, 8.0),
             (1, 1, 17, 15, 12, 10, 10, 10, 80, 1.0),
         ],
-        dtype,
+        (*ROW, "area", "aspect"),
     )
     dets = [np.array([[10.0, 10, 10, 10, 0.9], [50, 10, 12, 12, 0.8]]), np.array([[12.0, 10, 10, 10, 0.9]])]
     r = recall_by_shape(truth, dets)
