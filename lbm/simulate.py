@@ -86,9 +86,7 @@ def checkpoint_group(h5) -> str | None:
 
 def _write_checkpoint(h5, solver, tracker, frames_done: int) -> None:
     """Stage the new checkpoint beside the old one, flush, then swap it in."""
-    if STAGING in h5:
-        del h5[STAGING]  # a partial one left by a kill
-    save_checkpoint(solver, h5, group=STAGING)
+    save_checkpoint(solver, h5, group=STAGING)  # replaces a partial one left by a kill
     h5[STAGING].attrs["frames_done"] = frames_done
     _save_tracker(h5[STAGING], tracker)
     h5.flush()
@@ -101,10 +99,8 @@ def _write_checkpoint(h5, solver, tracker, frames_done: int) -> None:
 
 
 def _save_tracker(g, tracker):
+    """The identity tracker's state into the (new) checkpoint group ``g``."""
     st = tracker.state()
-    for k in ("tracker_labels", "tracker_ids"):
-        if k in g:
-            del g[k]
     if st["labels"] is not None:
         g.create_dataset("tracker_labels", data=st["labels"], compression="gzip", compression_opts=1)
     g.create_dataset("tracker_ids", data=st["ids"])
