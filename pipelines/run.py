@@ -25,6 +25,7 @@ from lbm.errors import InstabilityError
 from vision.options import add_arch_option, add_backend_option, torch_device
 
 from . import figures
+from .atomic import replaced_atomically
 from .detection_recall import recall_by_shape
 from .detection_stage import detect_all, write_detections
 from .ground_truth import gt_rows, per_frame_boxes, read_truth, write_gt
@@ -255,7 +256,8 @@ def simulation_stage(run: Run) -> None:
 def detection_stage(run: Run) -> None:
     run.detector = detector_for(run.args)
     run.dets, run.t_det = detect_all(run.detector, run.source, run.progress)
-    write_detections(run.out / "detections.csv", run.dets)
+    with replaced_atomically(run.out / "detections.csv") as tmp:
+        write_detections(tmp, run.dets)
     print(
         f"[2/5] detections.csv: {sum(map(len, run.dets))} boxes, {run.n / run.t_det:.1f} fps "
         f"({run.args.backend}, {run.detector.device})"
@@ -273,8 +275,9 @@ def tracking_stage(run: Run) -> None:
     run.rows, run.t_emb, run.t_trk = track_all(
         run.source, run.dets, run.embedder if run.use_embedder else None, run.progress
     )
-    write_tracks(run.rows, run.out / "tracks.txt", run.out / "tracks.csv")
-    write_gt(run.out / "gt.txt", run.truth)
+    with replaced_atomically(run.out / "tracks.txt", run.out / "tracks.csv", run.out / "gt.txt") as (txt, csv, gt):
+        write_tracks(run.rows, txt, csv)
+        write_gt(gt, run.truth)
     print(
         f"[3/5] tracks.txt, tracks.csv: {len(np.unique(run.tracks[:, 1]))} tracks, "
         f"{run.n / (run.t_emb + run.t_trk):.1f} fps; gt.txt"
@@ -410,8 +413,9 @@ def report_stage(run: Run) -> None:
         write_video(tmp, run.source, run.tracks, progress=run.progress)
         tmp.replace(run.out / "video.mp4")
     metrics = _metrics(run)
-    write_metrics(run.out / "metrics.json", metrics)
-    write_report(run.out / "report.html", metrics, figs)
+    with replaced_atomically(run.out / "metrics.json", run.out / "report.html") as (metrics_tmp, report_tmp):
+        write_metrics(metrics_tmp, metrics)
+        write_report(report_tmp, metrics, figs)
     print(f"[5/5] {run.out / 'report.html'}, metrics.json{', video.mp4' if not run.args.no_video else ''}")
 
 

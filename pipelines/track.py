@@ -19,6 +19,7 @@ import numpy as np
 
 from vision.options import add_arch_option, add_backend_option, torch_device
 
+from .atomic import replaced_atomically
 from .detection_stage import detect_all, write_detections
 from .sources import open_source
 from .tracking_stage import rows_array, track_all
@@ -65,9 +66,11 @@ def main(argv=None) -> int:
         n = len(dets)
         if n == 0:
             raise ValueError(f"{args.input}: no frames")
-        write_detections(out / "detections.csv", dets)
+        with replaced_atomically(out / "detections.csv") as tmp:
+            write_detections(tmp, dets)
         rows, t_emb, t_trk = track_all(source, dets, embedder, progress)
-        write_tracks(rows, out / "tracks.txt", out / "tracks.csv")
+        with replaced_atomically(out / "tracks.txt", out / "tracks.csv") as (txt, csv):
+            write_tracks(rows, txt, csv)
         tr = rows_array(rows)
         if not args.no_video:
             from .video import write_video

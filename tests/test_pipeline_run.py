@@ -1,6 +1,7 @@
 """A miniature pipeline end to end (quick simple channel, 24 frames) and its bad-input paths."""
 
 import json
+import pathlib
 
 import h5py
 import numpy as np
@@ -152,3 +153,23 @@ def test_an_output_that_cannot_be_a_folder_gives_one_line(tmp_path, run_dir, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("error:") and "a-file" in line for line in err)
     assert taken.read_text() == "keep me"
+
+
+def test_a_failed_report_write_leaves_the_previous_results_whole(run_dir, monkeypatch, capsys):
+    import errno
+
+    import pipelines.run as run
+
+    before = {name: (run_dir / name).read_bytes() for name in ("report.html", "metrics.json", "tracks.txt")}
+
+    def disk_full(path, *args):
+        pathlib.Path(path).write_text("<html>half a rep")
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(run, "write_report", disk_full)
+    assert run.main("simple_channel", [*QUICK, "--out", str(run_dir), "--no-video", "--no-ablations"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("error:") and "No space left on device" in err[-1]
+    for name, content in before.items():  # the tracks are rewritten whole, with the same content
+        assert (run_dir / name).read_bytes() == content, name
+    assert not list(run_dir.glob(".*.partial"))
