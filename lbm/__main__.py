@@ -6,14 +6,14 @@ import argparse
 import pathlib
 import sys
 
+from lbtrack.cli_parser import CommandParser, finite_float, positive_int
+
 from .backend import ARCHES
 from .errors import InstabilityError, ParameterError
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m lbm", description="Colour-gradient lattice Boltzmann solver for emulsions."
-    )
+    p = CommandParser(prog="python -m lbm", description="Colour-gradient lattice Boltzmann solver for emulsions.")
     sub = p.add_subparsers(dest="command", required=True)
     d = sub.add_parser(
         "demo",
@@ -22,7 +22,7 @@ def _parser() -> argparse.ArgumentParser:
         "writes DIR/two_droplets.png.",
     )
     d.add_argument("--out", default="runs/demo", help="output folder (default: runs/demo)")
-    d.add_argument("--steps", type=int, default=5000, help="time steps per run (default: 5000)")
+    d.add_argument("--steps", type=positive_int, default=5000, help="time steps per run (default: 5000)")
     d.add_argument("--arch", default="cpu", choices=ARCHES, help="Taichi arch (default: cpu)")
     m = sub.add_parser(
         "simulate",
@@ -32,15 +32,15 @@ def _parser() -> argparse.ArgumentParser:
     )
     m.add_argument("scenario", choices=("simple", "tapered"))
     m.add_argument("--out", required=True, help="output folder")
-    m.add_argument("--frames", type=int, help="number of frames (default: the scenario's)")
-    m.add_argument("--steps-per-frame", type=int, help="time steps between frames (default: the scenario's)")
+    m.add_argument("--frames", type=positive_int, help="number of frames (default: the scenario's)")
+    m.add_argument("--steps-per-frame", type=positive_int, help="time steps between frames (default: the scenario's)")
     m.add_argument("--quick", action="store_true", help="small, fast variant (tests and demos)")
     m.add_argument("--resume", action="store_true", help="continue DIR/frames.h5 from its checkpoint")
     m.add_argument("--save-phase", action="store_true", help="also store the phase field (float16)")
     m.add_argument("--seed", type=int, default=0, help="seed of the initial packing jitter (default 0)")
-    m.add_argument("--u-inlet", type=float, help="inlet velocity, lu/ts")
-    m.add_argument("--A", type=float, help="surface-tension amplitude A (sigma = 2/9 A tau)")
-    m.add_argument("--A-h", type=float, help="near-contact repulsion strength")
+    m.add_argument("--u-inlet", type=finite_float, help="inlet velocity, lu/ts")
+    m.add_argument("--A", type=finite_float, help="surface-tension amplitude A (sigma = 2/9 A tau)")
+    m.add_argument("--A-h", type=finite_float, help="near-contact repulsion strength")
     m.add_argument("--arch", default="cpu", choices=ARCHES, help="Taichi arch (default: cpu)")
     i = sub.add_parser(
         "inspect",

@@ -9,7 +9,8 @@ import json
 
 import numpy as np
 
-from .framefile import read_frames_file
+from .framefile import read_frames_file, read_truth
+from .identity import EVENT_DTYPE
 
 
 def summarize(path, min_track_frames: int = 5, stuck_px: float = 2.0) -> dict:
@@ -25,8 +26,10 @@ def summarize(path, min_track_frames: int = 5, stuck_px: float = 2.0) -> dict:
       ``stuck_px`` px over their life.
     """
     with read_frames_file(path) as h5:
-        truth = h5["truth"][()]
-        events = h5["events"][()]
+        truth = read_truth(h5)
+        if "cut" not in (truth.dtype.names or ()) or "diameter" not in truth.dtype.names:
+            raise ValueError(f"{path}: /truth lacks the solver's cut and diameter fields (not a solver frames file)")
+        events = h5["events"][()] if "events" in h5 else np.zeros(0, EVENT_DTYPE)
         n_frames = int(h5["frames"].shape[0])
         attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in h5.attrs.items()}
     ok = ~truth["cut"]

@@ -170,4 +170,59 @@ def read_frames_file(path):
     if "frames" not in h5:
         h5.close()
         raise ValueError(f"{path}: HDF5 file without /frames (not a frames file)")
+    try:
+        _check_frames(path, h5["frames"])
+    except ValueError:
+        h5.close()
+        raise
     return h5
+
+
+#: the largest frame a frames file may hold (px): 8192 x 8192
+MAX_FRAME_PIXELS = 1 << 26
+#: the fields of /truth every reader needs
+TRUTH_FIELDS = ("frame", "droplet_id", "cx", "cy", "x", "y", "w", "h")
+
+
+def _check_frames(path, frames) -> None:
+    """Sizes declared by a file are checked against what it stores before anyone allocates them."""
+    if frames.ndim != 3:
+        raise ValueError(f"{path}: /frames has shape {frames.shape}, expected (T, ny, nx)")
+    t, ny, nx = frames.shape
+    if ny * nx > MAX_FRAME_PIXELS:
+        raise ValueError(f"{path}: frames of {nx} x {ny} px; at most {MAX_FRAME_PIXELS} px per frame are supported")
+    if t == 0:
+        return
+    if frames.chunks is None:
+        stored = frames.id.get_storage_size() >= frames.size * frames.dtype.itemsize
+    else:
+        expected = np.prod([-(-n // c) for n, c in zip(frames.shape, frames.chunks)])
+        stored = frames.id.get_num_chunks() >= expected
+    if not stored:
+        raise ValueError(f"{path}: /frames declares {t} frames of {nx} x {ny} px but does not store them")
+
+
+def read_truth(h5, n_frames: int | None = None) -> np.ndarray:
+    """The /truth table of an open frames file, checked: ValueError naming the first problem.
+
+    It must have the fields ``TRUTH_FIELDS``, frame numbers within the file's
+    frames and finite boxes and centroids.
+    """
+    name = h5.filename
+    if "truth" not in h5:
+        raise ValueError(f"{name}: no /truth table (no ground truth in this file)")
+    ds = h5["truth"]
+    missing = [f for f in TRUTH_FIELDS if f not in (ds.dtype.names or ())]
+    if missing:
+        raise ValueError(f"{name}: /truth lacks the field(s) {', '.join(missing)}")
+    truth = ds[()]
+    n = h5["frames"].shape[0] if n_frames is None else n_frames
+    frame = truth["frame"]
+    out = np.flatnonzero((frame < 0) | (frame >= n))
+    if len(out):
+        raise ValueError(f"{name}: /truth row {out[0]} is in frame {frame[out[0]]}, outside the file's 0..{n - 1}")
+    for f in TRUTH_FIELDS[2:]:
+        bad = np.flatnonzero(~np.isfinite(truth[f]))
+        if len(bad):
+            raise ValueError(f"{name}: /truth row {bad[0]} has {f} = {truth[f][bad[0]]}")
+    return truth

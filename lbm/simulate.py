@@ -34,6 +34,7 @@ from .droplets import label_droplets
 from .framefile import FramesWriter, folder_lock
 from .identity import IdentityTracker
 from .render import render_frame
+from .resources import CHECKPOINT_BYTES_PER_NODE, check_disk
 from .solver import ColorGradientSolver
 
 
@@ -158,6 +159,12 @@ def simulate(
 
 def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, progress, max_frames, overwrite):
     path = out_dir / "frames.h5"
+    # room for one more frame and two checkpoints (the new one is staged beside the old): checked
+    # before the run and before every write, so a full disk stops the run between writes, with the
+    # last complete checkpoint in place, instead of in the middle of one
+    ny, nx = scenario.shape
+    room = 2 * ny * nx * CHECKPOINT_BYTES_PER_NODE + ny * nx * (3 if save_phase else 1)
+    check_disk(out_dir, room, "the simulation")
     solid = scenario.solid()
     spf = scenario.steps_per_frame
     chunk = scenario.inlet_switch_period()
@@ -215,6 +222,7 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
         n_done = 0
 
     def write_frame():
+        check_disk(out_dir, room, f"the simulation (stopped at frame {writer.n_frames}; free space, then resume)")
         phi = solver.phi
         labels, table = label_droplets(phi, solid)
         events = tracker.update(writer.n_frames, labels, table)

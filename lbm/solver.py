@@ -14,6 +14,7 @@ from .errors import InstabilityError, ParameterError
 from .kernels import INLET, OUTLET, SOLID, Lattice
 from .lattice import CX, CY, OPPOSITE, Q
 from .parameters import FluidParameters, validate_inlet_velocity
+from .resources import SOLVER_BYTES_PER_NODE, check_memory
 
 
 def wall_links(solid: np.ndarray) -> np.ndarray:
@@ -79,6 +80,7 @@ class ColorGradientSolver:
             raise ParameterError(f"domain {shape} too small: need at least 3x3 nodes")
         if not isinstance(params, FluidParameters):
             raise TypeError("params must be a FluidParameters")
+        check_memory(ny * nx * SOLVER_BYTES_PER_NODE, f"a {nx} x {ny} lattice")
         self.shape = (ny, nx)
         self.params = params
         self.arch = backend.init(arch, precision)

@@ -49,14 +49,14 @@ def main(argv=None) -> int:
         return 0
     command, rest = argv[0], argv[1:]
     if command not in COMMANDS:
-        print(f"error: unknown command {command!r}\n\n{_usage()}", file=sys.stderr, end="")
+        print(f"error: unknown command {command!r}; one of {', '.join(COMMANDS)} (lbtrack --help)", file=sys.stderr)
         return 2
     module = importlib.import_module(COMMANDS[command][0])
     if module.__name__ == "lbm.__main__":
         return module.main([command, *rest]) or 0
     if command == "run":
         if not rest or rest[0] not in PIPELINES:
-            print("usage: lbtrack run {simple,tapered} [options]   (lbtrack run simple --help)", file=sys.stderr)
+            print("error: lbtrack run needs simple or tapered (lbtrack run simple --help)", file=sys.stderr)
             return 2
         return module.main(PIPELINES[rest[0]], rest[1:]) or 0
     return module.main(rest) or 0

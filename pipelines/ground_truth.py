@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lbm.framefile import read_truth as read_truth_table
 from lbm.identity import EVENT_DTYPE
 
 
@@ -19,7 +20,7 @@ def read_truth(h5) -> tuple[np.ndarray, np.ndarray]:
             f"{h5.filename}: no /truth table, nothing to validate against "
             "(python -m pipelines.track detects and tracks frames without ground truth)"
         )
-    truth = h5["truth"][()]
+    truth = read_truth_table(h5)
     events = h5["events"][()] if "events" in h5 else np.zeros(0, EVENT_DTYPE)
     return truth, events
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from lbm.backend import ARCHES
 from lbm.errors import InstabilityError
+from lbtrack.cli_parser import CommandParser, positive_int, probability
 from vision.options import add_arch_option, add_backend_option, torch_device
 
 from . import figures
@@ -93,7 +94,7 @@ def machine_name() -> str:
 
 
 def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = CommandParser(
         prog=f"python -m pipelines.{spec.name}",
         description=f"The {spec.name.replace('_', ' ')} end to end: simulate (or reuse frames) -> detect "
         "(YOLOv3-tiny) -> track (DeepSORT) -> validate against the solver's ground truth -> "
@@ -103,12 +104,12 @@ def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
     p.add_argument("--frames", metavar="FILE", help="use this frames file instead of simulating")
     p.add_argument("--resimulate", action="store_true", help="simulate again even if the run folder has frames")
     p.add_argument("--quick", action="store_true", help="small domain, few frames (about a minute)")
-    p.add_argument("--n-frames", type=int, help="frames to simulate (default: the scenario's)")
+    p.add_argument("--n-frames", type=positive_int, help="frames to simulate (default: the scenario's)")
     add_arch_option(p, choices=ARCHES, what="the solver (Taichi) and the networks (torch: cuda or the CPU)")
     add_backend_option(p)
     p.add_argument("--weights", help="detector weights (.pt or Darknet .weights; default the shipped model)")
     p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
-    p.add_argument("--conf", type=float, default=0.25, help="detector confidence threshold (default 0.25)")
+    p.add_argument("--conf", type=probability, default=0.25, help="detector confidence threshold (default 0.25)")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation's initial state (default 0)")
     p.add_argument(
         "--embedder",

@@ -17,6 +17,7 @@ import sys
 
 import numpy as np
 
+from lbtrack.cli_parser import CommandParser, positive_float, probability
 from vision.options import add_arch_option, add_backend_option, torch_device
 
 from .atomic import replaced_atomically
@@ -26,7 +27,7 @@ from .tracking_stage import rows_array, track_all
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(
+    p = CommandParser(
         prog="python -m pipelines.track",
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -38,9 +39,9 @@ def main(argv=None) -> int:
     add_arch_option(p, what="the detector and the embedder (torch)")
     p.add_argument("--weights", help="detector weights (.pt or Darknet .weights; default the shipped model)")
     p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
-    p.add_argument("--conf", type=float, default=0.25, help="confidence threshold (default 0.25)")
+    p.add_argument("--conf", type=probability, default=0.25, help="confidence threshold (default 0.25)")
     p.add_argument("--no-embedder", action="store_true", help="motion-only tracking (no appearance features)")
-    p.add_argument("--fps", type=float, default=20, help="frame rate of video.mp4 (default 20)")
+    p.add_argument("--fps", type=positive_float, default=20, help="frame rate of video.mp4 (default 20)")
     p.add_argument("--no-video", action="store_true", help="skip video.mp4")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)

@@ -101,3 +101,55 @@ def test_a_blow_up_ends_in_instability_error_not_a_crash(tmp_path):
     out = subprocess.run([*cmd, "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert out.returncode == 2, out.stderr
     assert out.stderr.strip().splitlines()[-1].startswith("error: unstable at step")
+
+
+def _mount_tmpfs(path, size: str) -> bool:
+    """A small tmpfs at ``path`` where this process may mount one (root in a sandbox), else False."""
+    return (
+        subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True
+        ).returncode
+        == 0
+    )
+
+
+@pytest.mark.parametrize("disk_kind", ["tmpfs", "injected"])
+def test_a_full_disk_stops_the_run_between_writes_and_resume_completes_it(
+    tmp_path, uninterrupted, monkeypatch, disk_kind
+):
+    import collections
+
+    import lbm.resources
+
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    # a real small file system: room for a few frames of the tiny channel, not for all
+    mounted = disk_kind == "tmpfs" and _mount_tmpfs(disk, "2500k")
+    if disk_kind == "tmpfs" and not mounted:
+        pytest.skip("no tmpfs can be mounted here (the injected case covers the logic)")
+    try:
+        if not mounted:  # the disk reports itself full after a few writes
+            calls = collections.Counter()
+            real = lbm.resources.shutil.disk_usage
+
+            def filling(path):
+                calls["n"] += 1
+                usage = real(path)
+                return usage._replace(free=usage.free if calls["n"] < 5 else 0)
+
+            monkeypatch.setattr(lbm.resources.shutil, "disk_usage", filling)
+        with pytest.raises(ValueError, match=r"stopped at frame \d+; free space, then resume\) needs about"):
+            simulate(tiny_channel(), disk / "run", progress=False, checkpoint_every=2)
+        with read_frames_file(disk / "run" / "frames.h5") as h:  # readable, with its checkpoint
+            assert 1 <= h["frames"].shape[0] < 8 and "checkpoint" in h
+        if mounted:
+            subprocess.run(["mount", "-o", "remount,size=64m", str(disk)], check=True)
+        else:
+            monkeypatch.undo()
+        simulate(tiny_channel(), disk / "run", progress=False, checkpoint_every=2, resume=True)
+        with h5py.File(disk / "run" / "frames.h5") as h:
+            for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
+                np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
+    finally:
+        if mounted:
+            subprocess.run(["umount", str(disk)], capture_output=True)

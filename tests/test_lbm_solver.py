@@ -111,3 +111,8 @@ def test_arch_auto_falls_back_to_the_cpu_without_crashing():
     )
     assert out.returncode == 0, out.stderr[-500:]
     assert out.stdout.split("ARCH")[-1].strip() in ("cpu", "cuda", "vulkan", "metal")
+
+
+def test_a_lattice_this_machine_cannot_hold_is_refused_with_the_numbers():
+    with pytest.raises(ValueError, match=r"a 200000 x 100000 lattice needs about \d+\.\d GB of memory"):
+        ColorGradientSolver((100000, 200000), FluidParameters())

@@ -55,7 +55,7 @@ def test_lbtrack_command_lists_and_dispatches(capsys):
     assert all(name in listed for name in COMMANDS)
     assert main(["--version"]) == 0 and capsys.readouterr().out.strip() == f"lbtrack {__version__}"
     assert main(["nonsense"]) == 2 and "unknown command" in capsys.readouterr().err
-    assert main(["run", "sideways"]) == 2 and "simple,tapered" in capsys.readouterr().err
+    assert main(["run", "sideways"]) == 2 and "simple or tapered" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exc:  # the command's own parser answers --help
         main(["track", "--help"])
     assert exc.value.code == 0 and "--arch" in capsys.readouterr().out

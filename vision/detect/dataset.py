@@ -10,12 +10,13 @@ trains with Darknet itself (``darknet detector train obj.data cfg``).
 
 from __future__ import annotations
 
-import argparse
 import pathlib
 
 import numpy as np
 from PIL import Image
 from tqdm import tqdm
+
+from lbtrack.cli_parser import CommandParser, positive_int
 
 from ..conventions import yolo_labels
 from .synthetic import RECIPES, make_image
@@ -60,9 +61,9 @@ def read_split(data_dir, split="train"):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m vision.dataset", description=__doc__.split("\n\n")[0])
+    ap = CommandParser(prog="python -m vision.dataset", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True)
-    ap.add_argument("--n", type=int, default=3000)
+    ap.add_argument("--n", type=positive_int, default=3000)
     ap.add_argument("--recipe", default="emulsion", choices=RECIPES)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)

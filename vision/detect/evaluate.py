@@ -11,12 +11,13 @@ file with that layout works, not only the solver's.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 
 import numpy as np
 from tqdm import tqdm
+
+from lbtrack.cli_parser import CommandParser, positive_int
 
 from ..conventions import from_yolo_labels
 from ..options import add_arch_option, add_backend_option, torch_device
@@ -62,11 +63,11 @@ def evaluate(detector, images, truths, progress=True) -> float:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m vision.evaluate", description=__doc__.split("\n\n")[0])
+    ap = CommandParser(prog="python -m vision.evaluate", description=__doc__.split("\n\n")[0])
     src = ap.add_mutually_exclusive_group()
     src.add_argument("--data", help="Darknet-layout dataset folder (uses valid.txt)")
     src.add_argument("--frames", help="frames.h5 with /truth")
-    ap.add_argument("--n", type=int, default=200, help="synthetic images when neither --data nor --frames")
+    ap.add_argument("--n", type=positive_int, default=200, help="synthetic images when neither --data nor --frames")
     ap.add_argument("--cfg", default=str(DEFAULT_CFG))
     ap.add_argument("--weights", default=str(DEFAULT_WEIGHTS))
     add_backend_option(ap, default="torch")

@@ -6,10 +6,11 @@ ONNX: the graph of ``vision.detect.onnx_export`` (opset 17, dynamic batch and si
 
 from __future__ import annotations
 
-import argparse
 import pathlib
 import shutil
 import sys
+
+from lbtrack.cli_parser import CommandParser
 
 from ..weights import WeightsError
 from .darknet_weights import save_darknet_weights
@@ -18,7 +19,7 @@ from .onnx_export import export_onnx
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m vision.export", description=__doc__.split("\n\n")[0])
+    ap = CommandParser(prog="python -m vision.export", description=__doc__.split("\n\n")[0])
     ap.add_argument("--format", required=True, choices=("darknet", "onnx"))
     ap.add_argument("--out", required=True)
     ap.add_argument("--cfg", default=str(DEFAULT_CFG))

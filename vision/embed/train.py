@@ -11,7 +11,6 @@ end and written to the model card next to the weights.
 
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
 import time
@@ -19,6 +18,8 @@ import time
 import numpy as np
 import torch
 from tqdm import tqdm
+
+from lbtrack.cli_parser import CommandParser, positive_float, positive_int
 
 from .crops import triplet_batch
 from .embedder import DEFAULT_WEIGHTS, EmbedderNet
@@ -58,10 +59,10 @@ def rank1_retrieval(net, seed=12345, n_ids=400):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m vision.train_embedder", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--steps", type=int, default=1500)
-    ap.add_argument("--ids", type=int, default=32, help="identities per batch (2 views each)")
-    ap.add_argument("--lr", type=float, default=3e-3)
+    ap = CommandParser(prog="python -m vision.train_embedder", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=positive_int, default=1500)
+    ap.add_argument("--ids", type=positive_int, default=32, help="identities per batch (2 views each)")
+    ap.add_argument("--lr", type=positive_float, default=3e-3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(DEFAULT_WEIGHTS))
     args = ap.parse_args(argv)

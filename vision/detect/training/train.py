@@ -19,7 +19,6 @@ Checkpoints (``last.pt``: model, optimiser, iteration, history) every
 
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
 import sys
@@ -28,6 +27,8 @@ import time
 import numpy as np
 import torch
 from tqdm import tqdm
+
+from lbtrack.cli_parser import CommandParser, positive_float, positive_int
 
 from ...conventions import DARKNET_SHIFT, from_yolo_labels, pad_to_multiple
 from ...options import add_arch_option, torch_device
@@ -141,19 +142,19 @@ def ship(checkpoint, out, data_desc: str, extra: dict | None = None) -> pathlib.
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m vision.train", description=__doc__.split("\n\n")[0])
+    ap = CommandParser(prog="python -m vision.train", description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", required=True, help="Darknet-layout dataset folder (python -m vision.dataset)")
     ap.add_argument("--cfg", default=str(DEFAULT_CFG))
     ap.add_argument("--out", default="runs/yolo")
-    ap.add_argument("--iters", type=int, default=2000)
-    ap.add_argument("--batch", type=int, default=16)
-    ap.add_argument("--lr", type=float, default=1e-3)
-    ap.add_argument("--burn-in", type=int, default=200)
-    ap.add_argument("--eval-every", type=int, default=200)
-    ap.add_argument("--checkpoint-every", type=int, default=50)
+    ap.add_argument("--iters", type=positive_int, default=2000)
+    ap.add_argument("--batch", type=positive_int, default=16)
+    ap.add_argument("--lr", type=positive_float, default=1e-3)
+    ap.add_argument("--burn-in", type=positive_int, default=200)
+    ap.add_argument("--eval-every", type=positive_int, default=200)
+    ap.add_argument("--checkpoint-every", type=positive_int, default=50)
     ap.add_argument(
         "--input",
-        type=int,
+        type=positive_int,
         default=256,
         help="square training input (px, multiple of 32); larger images are randomly cropped to it",
     )

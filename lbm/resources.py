@@ -1,0 +1,48 @@
+"""What a run needs of this machine (memory, disk) and what it has: refuse up front, with the numbers.
+
+The estimates are upper bounds of the arrays a run holds, not measurements;
+they exist so that a domain or a file too big for the machine ends in one
+clear line instead of a swap storm or an out-of-memory kill.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+#: bytes per node the solver holds: 2 buffers x 2 colours x 9 populations + 9 moment, force and
+#: inlet fields (float32), flags, and the labelling's temporaries (phi, labels, distances)
+SOLVER_BYTES_PER_NODE = 2 * 2 * 9 * 4 + 9 * 4 + 1 + 64
+#: uncompressed bytes per node of a checkpoint (populations, velocity, flags, inlet values)
+CHECKPOINT_BYTES_PER_NODE = 2 * 9 * 4 + 5 * 4 + 1
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation (MemAvailable on Linux; physical memory elsewhere)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return 1 << 62  # unknown: do not refuse
+
+
+def check_memory(need: int, what: str) -> None:
+    """ValueError naming ``what``, the estimate and what is available, if ``need`` bytes do not fit."""
+    have = available_memory()
+    if need > have:
+        raise ValueError(
+            f"{what} needs about {need / 1e9:.1f} GB of memory; this machine has {have / 1e9:.1f} GB available"
+        )
+
+
+def check_disk(folder, need: int, what: str) -> None:
+    """ValueError with the numbers if ``folder``'s file system has fewer than ``need`` bytes free."""
+    free = shutil.disk_usage(folder).free
+    if need > free:
+        raise ValueError(f"{what} needs about {need / 1e6:.0f} MB free in {folder}; {free / 1e6:.0f} MB are free")

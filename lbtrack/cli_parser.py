@@ -1,0 +1,57 @@
+"""Command-line parsing shared by every lbtrack command: one-line errors and checked numbers.
+
+Every bad option ends in one line ``error: ...`` on stderr and exit code 2
+(argparse's own format adds a usage block); the number types refuse NaN,
+infinities and values outside their range by name.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+class CommandParser(argparse.ArgumentParser):
+    """argparse.ArgumentParser whose errors are one line: ``error: MESSAGE (PROG --help)``."""
+
+    def error(self, message):
+        self.exit(2, f"error: {message} ({self.prog} --help)\n")
+
+
+def _number(text: str, kind):
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if kind is float and not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1 (frames, steps, counts)."""
+    value = _number(text, int)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not >= 1")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0 (rates, sizes)."""
+    value = _number(text, float)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{value} is not > 0")
+    return value
+
+
+def finite_float(text: str) -> float:
+    """A finite number (physical parameters; their ranges are checked by the model)."""
+    return _number(text, float)
+
+
+def probability(text: str) -> float:
+    """A number in (0, 1] (confidence thresholds)."""
+    value = _number(text, float)
+    if not 0 < value <= 1:
+        raise argparse.ArgumentTypeError(f"{value} is not in (0, 1]")
+    return value
