@@ -74,6 +74,11 @@ def _fault_point(name: str) -> None:
         os.kill(os.getpid(), signal.SIGKILL)
 
 
+def _partial(path: pathlib.Path) -> pathlib.Path:
+    """Where a new frames file is written until its first checkpoint (Windows cannot rename an open file)."""
+    return path if os.name == "nt" else path.with_name(path.name + ".partial")
+
+
 def checkpoint_group(h5) -> str | None:
     """Name of the complete checkpoint in an open frames file, or None.
 
@@ -174,7 +179,8 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
         path.unlink()
     if resume:
         if not path.exists():
-            raise ValueError(f"{path}: nothing to resume")
+            before = " (it was stopped before its first checkpoint: simulate again)" if _partial(path).exists() else ""
+            raise ValueError(f"{path}: nothing to resume{before}")
         try:
             h5 = h5py.File(path, "r")
         except OSError:
@@ -218,7 +224,9 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
             "surface_tension": solver.params.surface_tension,
             "pixel_mapping": "continuous 20, dispersed 230, linear in phi; walls 110",
         }
-        writer = FramesWriter(path, scenario.shape, solid, attrs, save_phase=save_phase)
+        # born under a temporary name, renamed once its first checkpoint is in: a frames.h5
+        # always has a checkpoint to resume from
+        writer = FramesWriter(_partial(path), scenario.shape, solid, attrs, save_phase=save_phase)
         n_done = 0
 
     def write_frame():
@@ -255,6 +263,8 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
             if writer.n_frames == 0:
                 write_frame()
                 checkpoint()
+                if _partial(path) != path:
+                    os.replace(_partial(path), path)  # the open file keeps working under its new name
             frames_this_call = 0
             last_inlet = None
             while writer.n_frames < scenario.frames:

@@ -41,7 +41,13 @@ def test_a_kill_inside_a_checkpoint_write_resumes_to_the_uninterrupted_run(tmp_p
     proc = _child(tmp_path, kill_at=kill_at)
     proc.communicate(timeout=300)
     assert proc.returncode == -9  # really killed, mid-write
-    simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
+    if kill_at.endswith(":1"):  # inside the first checkpoint: the file is still frames.h5.partial
+        assert not (tmp_path / "frames.h5").exists() and (tmp_path / "frames.h5.partial").exists()
+        with pytest.raises(ValueError, match="stopped before its first checkpoint"):
+            simulate(tiny_channel(), tmp_path, progress=False, resume=True)
+        simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2)  # starts again
+    else:
+        simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
     with h5py.File(tmp_path / "frames.h5") as h:
         for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
             np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
@@ -153,3 +159,20 @@ def test_a_full_disk_stops_the_run_between_writes_and_resume_completes_it(
     finally:
         if mounted:
             subprocess.run(["umount", str(disk)], capture_output=True)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_kill_at_a_random_instant_resumes_to_the_uninterrupted_run(tmp_path, uninterrupted, seed):
+    rng = np.random.default_rng(seed)
+    proc = _child(tmp_path)
+    deadline = time.time() + 120
+    while not (tmp_path / "frames.h5").exists() and time.time() < deadline:  # it exists once checkpointed
+        time.sleep(0.02)
+    time.sleep(rng.uniform(0.0, 1.5))  # somewhere in the run: stepping, labelling, appending, checkpointing
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert proc.returncode == -9, "the run ended before the kill: the test killed nothing"
+    simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
+    with h5py.File(tmp_path / "frames.h5") as h:
+        for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
+            np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
