@@ -108,7 +108,11 @@ def _tiny_frames(path, n=3, truth_rows=None, truth_dtype=TRUTH_DTYPE, attrs=None
 
 @pytest.fixture(scope="module")
 def fixtures(tmp_path_factory):
-    d = tmp_path_factory.mktemp("bad")
+    return make_fixture_files(tmp_path_factory.mktemp("bad"))
+
+
+def make_fixture_files(d: pathlib.Path) -> pathlib.Path:
+    """The bad (and a few good) files the cases name, in folder ``d``."""
     (d / "junk.h5").write_text("not hdf5")
     (d / "junk.pt").write_bytes(b"not a torch file")
     (d / "junk.cfg").write_text("[net]\nwidth=32\n[convolutional]\nactivation=mish\n")
