@@ -16,6 +16,8 @@ from .parameters import FluidParameters
 from .solver import ColorGradientSolver
 
 FORMAT_VERSION = 1
+#: uncompressed bytes per node of a checkpoint (populations, velocity, flags, inlet values)
+CHECKPOINT_BYTES_PER_NODE = 2 * 9 * 4 + 5 * 4 + 1
 
 
 def save_checkpoint(solver: ColorGradientSolver, target, group: str = "checkpoint") -> None:

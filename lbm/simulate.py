@@ -29,12 +29,13 @@ import h5py
 import numpy as np
 from tqdm import tqdm
 
-from .checkpoint import load_checkpoint, save_checkpoint
+from lbtrack.resources import check_disk
+
+from .checkpoint import CHECKPOINT_BYTES_PER_NODE, load_checkpoint, save_checkpoint
 from .droplets import label_droplets
 from .framefile import FramesWriter, folder_lock
 from .identity import IdentityTracker
 from .render import render_frame
-from .resources import CHECKPOINT_BYTES_PER_NODE, check_disk
 from .solver import ColorGradientSolver
 
 

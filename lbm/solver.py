@@ -9,12 +9,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from lbtrack.resources import check_memory
+
 from . import backend
 from .errors import InstabilityError, ParameterError
 from .kernels import INLET, OUTLET, SOLID, Lattice
 from .lattice import CX, CY, OPPOSITE, Q
 from .parameters import FluidParameters, validate_inlet_velocity
-from .resources import SOLVER_BYTES_PER_NODE, check_memory
+
+#: bytes per node the solver holds: 2 buffers x 2 colours x 9 populations + 9 moment, force and
+#: inlet fields (float32), flags, and the labelling's temporaries (phi, labels, distances)
+SOLVER_BYTES_PER_NODE = 2 * 2 * 9 * 4 + 9 * 4 + 1 + 64
 
 
 def wall_links(solid: np.ndarray) -> np.ndarray:

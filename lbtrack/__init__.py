@@ -2,7 +2,9 @@
 
 The code lives in three packages with one-way imports (``lbm`` -> frames
 file -> ``vision`` -> ``pipelines``); this one holds the ``lbtrack``
-command and the version. ``docs/ARCHITECTURE.md`` is the map.
+command, the version and what all of them share: command-line parsing
+(``cli_parser``) and the machine's resources (``resources``).
+``docs/ARCHITECTURE.md`` is the map.
 """
 
 from importlib.metadata import PackageNotFoundError, version

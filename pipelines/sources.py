@@ -7,6 +7,7 @@ ValueError with one clear line when it cannot be read.
 from __future__ import annotations
 
 import pathlib
+import sys
 
 import numpy as np
 
@@ -98,6 +99,7 @@ class VideoSource:
         self.shape = first.shape[:2]
         self.n = int(self.cap.get(cv2.CAP_PROP_FRAME_COUNT)) or 0
         self.cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+        self._warned = False
 
     def __len__(self):
         return self.n
@@ -106,11 +108,20 @@ class VideoSource:
         import cv2
 
         self.cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+        decoded = 0
         while True:
             ok, frame = self.cap.read()
             if not ok:
-                return
+                break
+            decoded += 1
             yield as_grey(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+        if decoded < self.n and not self._warned:  # a truncated or damaged file: say so, once
+            self._warned = True
+            print(
+                f"warning: {self.path}: the video declares {self.n} frames, {decoded} could be decoded "
+                "(it ends early or is damaged); the results cover those",
+                file=sys.stderr,
+            )
 
     def close(self):
         self.cap.release()

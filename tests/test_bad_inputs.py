@@ -71,6 +71,7 @@ CASES = [
     ("evaluate-data-not-a-dataset", "vision.evaluate", "--data {d}/emptydir"),
     ("evaluate-weights-junk", "vision.evaluate", "--weights {d}/junk.pt --n 2"),
     ("evaluate-n-0", "vision.evaluate", "--n 0"),
+    ("evaluate-huge-declared-frames", "vision.evaluate", "--frames {d}/huge.h5"),
     ("train-data-missing", "vision.train", "--data {d}/nodata --out {d}/new"),
     ("train-batch-0", "vision.train", "--data {d}/emptydir --batch 0 --out {d}/new"),
     ("train-input-not-32", "vision.train", "--data {d}/emptydir --input 100 --out {d}/new"),

@@ -125,7 +125,7 @@ def test_a_full_disk_stops_the_run_between_writes_and_resume_completes_it(
 ):
     import collections
 
-    import lbm.resources
+    import lbtrack.resources
 
     disk = tmp_path / "disk"
     disk.mkdir()
@@ -136,14 +136,14 @@ def test_a_full_disk_stops_the_run_between_writes_and_resume_completes_it(
     try:
         if not mounted:  # the disk reports itself full after a few writes
             calls = collections.Counter()
-            real = lbm.resources.shutil.disk_usage
+            real = lbtrack.resources.shutil.disk_usage
 
             def filling(path):
                 calls["n"] += 1
                 usage = real(path)
                 return usage._replace(free=usage.free if calls["n"] < 5 else 0)
 
-            monkeypatch.setattr(lbm.resources.shutil, "disk_usage", filling)
+            monkeypatch.setattr(lbtrack.resources.shutil, "disk_usage", filling)
         with pytest.raises(ValueError, match=r"stopped at frame \d+; free space, then resume\) needs about"):
             simulate(tiny_channel(), disk / "run", progress=False, checkpoint_every=2)
         with read_frames_file(disk / "run" / "frames.h5") as h:  # readable, with its checkpoint

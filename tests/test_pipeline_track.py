@@ -48,3 +48,26 @@ def test_undecodable_video_and_missing_input(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"error: {bad}: video cannot be decoded", f"error: {tmp_path / 'nothing'}: no such file or folder"]
     assert not (tmp_path / "o").exists()
+
+
+def test_a_video_that_ends_early_is_tracked_with_a_warning(tmp_path, capsys):
+    import imageio_ffmpeg
+
+    writer = imageio_ffmpeg.write_frames(
+        str(tmp_path / "clip.mp4"),
+        (288, 128),
+        pix_fmt_in="gray",
+        codec="libx264",
+        quality=9,
+        macro_block_size=16,
+        output_params=["-movflags", "+faststart"],  # the index first: a cut file still declares 40 frames
+    )
+    writer.send(None)
+    for img in _frames(40):
+        writer.send(np.ascontiguousarray(img))
+    writer.close()
+    data = (tmp_path / "clip.mp4").read_bytes()
+    (tmp_path / "cut.mp4").write_bytes(data[: len(data) // 2])  # a download that stopped half-way
+    assert main([str(tmp_path / "cut.mp4"), "--out", str(tmp_path / "o"), "--no-progress", "--no-video"]) == 0
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning:")]
+    assert len(err) == 1 and "declares 40 frames" in err[0] and "could be decoded" in err[0]

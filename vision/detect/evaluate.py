@@ -18,6 +18,7 @@ import numpy as np
 from tqdm import tqdm
 
 from lbtrack.cli_parser import CommandParser, positive_int
+from lbtrack.resources import check_memory
 
 from ..conventions import from_yolo_labels
 from ..options import add_arch_option, add_backend_option, torch_device
@@ -48,6 +49,11 @@ def frames_set(path, max_frames=None):
         if "frames" not in h5 or "truth" not in h5:
             raise ValueError(f"{path}: needs /frames and /truth (a frames file with ground truth)")
         n = h5["frames"].shape[0] if max_frames is None else min(max_frames, h5["frames"].shape[0])
+        if h5["frames"].ndim != 3:
+            raise ValueError(f"{path}: /frames has shape {h5['frames'].shape}, expected (T, ny, nx)")
+        _, ny, nx = h5["frames"].shape
+        # every frame is held in memory, with the detector's padded float copy of a batch
+        check_memory(n * ny * nx + 8 * 3 * 4 * ny * nx * 2, f"{n} frames of {nx} x {ny} px")
         frames = [h5["frames"][k] for k in range(n)]
         truth = h5["truth"][()]
     boxes = [np.stack([truth["x"], truth["y"], truth["w"], truth["h"]], 1)[truth["frame"] == k] for k in range(n)]

@@ -1,4 +1,7 @@
-"""What a run needs of this machine (memory, disk) and what it has: refuse up front, with the numbers.
+"""What this machine has (memory, disk), checked against what a run needs: refuse up front, with the numbers.
+
+Shared by the solver (lattice memory, disk room for frames and
+checkpoints) and vision (frames read into memory).
 
 The estimates are upper bounds of the arrays a run holds, not measurements;
 they exist so that a domain or a file too big for the machine ends in one
@@ -9,12 +12,6 @@ from __future__ import annotations
 
 import os
 import shutil
-
-#: bytes per node the solver holds: 2 buffers x 2 colours x 9 populations + 9 moment, force and
-#: inlet fields (float32), flags, and the labelling's temporaries (phi, labels, distances)
-SOLVER_BYTES_PER_NODE = 2 * 2 * 9 * 4 + 9 * 4 + 1 + 64
-#: uncompressed bytes per node of a checkpoint (populations, velocity, flags, inlet values)
-CHECKPOINT_BYTES_PER_NODE = 2 * 9 * 4 + 5 * 4 + 1
 
 
 def available_memory() -> int:
