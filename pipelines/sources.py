@@ -64,6 +64,8 @@ class ImageFolderSource:
 
         try:
             return as_grey(np.asarray(Image.open(p)))
+        except Image.DecompressionBombError:  # PIL refuses images over ~179 Mpx before decoding them
+            raise ValueError(f"{p}: image too large to read (a decompression bomb or a mosaic)") from None
         except (UnidentifiedImageError, OSError):
             raise ValueError(f"{p}: not a readable image") from None
         except ValueError as exc:

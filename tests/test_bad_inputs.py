@@ -7,8 +7,10 @@ table is ``CASES``; ``RELIABILITY.md`` lists it with what each case tests.
 import concurrent.futures
 import hashlib
 import pathlib
+import struct
 import subprocess
 import sys
+import zlib
 
 import h5py
 import numpy as np
@@ -65,6 +67,7 @@ CASES = [
     ("track-conf-negative", "pipelines.track", "{d}/good.h5 --conf -1 --out {d}/new"),
     ("track-out-is-a-file", "pipelines.track", "{d}/good.h5 --out {d}/junk.h5"),
     ("track-huge-declared-frames", "pipelines.track", "{d}/huge.h5 --out {d}/new"),
+    ("track-huge-image", "pipelines.track", "{d}/bombdir --out {d}/new"),
     # the detector's commands
     ("evaluate-frames-missing", "vision.evaluate", "--frames {d}/missing.h5"),
     ("evaluate-frames-no-truth", "vision.evaluate", "--frames {d}/notruth.h5"),
@@ -87,6 +90,16 @@ CASES = [
 ]
 # lines other programs print that are not ours: Taichi's banner and warnings
 FOREIGN = ("[Taichi]", "[W ", "[I ")
+
+
+def _png_header(width, height) -> bytes:
+    """The bytes of a PNG that declares width x height px and holds no image data."""
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"")) + chunk(b"IEND", b"")
 
 
 def _tiny_frames(path, n=3, truth_rows=None, truth_dtype=TRUTH_DTYPE, attrs=None):
@@ -131,6 +144,8 @@ def make_fixture_files(d: pathlib.Path) -> pathlib.Path:
     with h5py.File(d / "huge.h5", "w") as h:  # a few kB on disk, 10^14 bytes declared
         h.create_dataset("frames", (10**6, 10**4, 10**4), np.uint8, chunks=(1, 64, 64))
         h["truth"] = np.zeros(0, TRUTH_DTYPE)
+    (d / "bombdir").mkdir()  # a PNG whose header declares 30000 x 30000 px (a few bytes on disk)
+    (d / "bombdir" / "frame000.png").write_bytes(_png_header(30000, 30000))
     (d / "emptydir").mkdir()
     (d / "textdir").mkdir()
     (d / "textdir" / "notes.txt").write_text("no images here")
