@@ -27,6 +27,7 @@ import h5py
 import numpy as np
 
 from lbtrack import __version__
+from lbtrack.resources import check_memory
 
 from .droplets import TRUTH_DTYPE
 from .identity import EVENT_DTYPE
@@ -202,7 +203,7 @@ def _check_frames(path, frames) -> None:
         raise ValueError(f"{path}: /frames declares {t} frames of {nx} x {ny} px but does not store them")
 
 
-def read_truth(h5, n_frames: int | None = None) -> np.ndarray:
+def read_truth(h5) -> np.ndarray:
     """The /truth table of an open frames file, checked: ValueError naming the first problem.
 
     It must have the fields ``TRUTH_FIELDS``, frame numbers within the file's
@@ -215,8 +216,9 @@ def read_truth(h5, n_frames: int | None = None) -> np.ndarray:
     missing = [f for f in TRUTH_FIELDS if f not in (ds.dtype.names or ())]
     if missing:
         raise ValueError(f"{name}: /truth lacks the field(s) {', '.join(missing)}")
+    check_memory(ds.shape[0] * ds.dtype.itemsize, f"{name}'s /truth table of {ds.shape[0]} rows")
     truth = ds[()]
-    n = h5["frames"].shape[0] if n_frames is None else n_frames
+    n = h5["frames"].shape[0]
     frame = truth["frame"]
     out = np.flatnonzero((frame < 0) | (frame >= n))
     if len(out):
