@@ -25,7 +25,6 @@ import pathlib
 import signal
 import time
 
-import h5py
 import numpy as np
 from tqdm import tqdm
 
@@ -33,7 +32,7 @@ from lbtrack.resources import check_disk
 
 from .checkpoint import CHECKPOINT_BYTES_PER_NODE, load_checkpoint, save_checkpoint
 from .droplets import label_droplets
-from .framefile import FramesWriter, folder_lock
+from .framefile import FramesWriter, folder_lock, read_frames_file
 from .identity import IdentityTracker
 from .render import render_frame
 from .solver import ColorGradientSolver
@@ -182,11 +181,7 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
         if not path.exists():
             before = " (it was stopped before its first checkpoint: simulate again)" if _partial(path).exists() else ""
             raise ValueError(f"{path}: nothing to resume{before}")
-        try:
-            h5 = h5py.File(path, "r")
-        except OSError:
-            raise ValueError(f"{path}: not a readable HDF5 file") from None
-        with h5:
+        with read_frames_file(path) as h5:
             group = checkpoint_group(h5)
             if group is None:
                 raise ValueError(f"{path}: no checkpoint to resume from")
