@@ -48,10 +48,10 @@ def frames_set(path, max_frames=None):
     with h5:
         if "frames" not in h5 or "truth" not in h5:
             raise ValueError(f"{path}: needs /frames and /truth (a frames file with ground truth)")
-        n = h5["frames"].shape[0] if max_frames is None else min(max_frames, h5["frames"].shape[0])
         if h5["frames"].ndim != 3:
             raise ValueError(f"{path}: /frames has shape {h5['frames'].shape}, expected (T, ny, nx)")
-        _, ny, nx = h5["frames"].shape
+        t, ny, nx = h5["frames"].shape
+        n = t if max_frames is None else min(max_frames, t)
         # every frame is held in memory, with the detector's padded float copy of a batch
         check_memory(n * ny * nx + 8 * 3 * 4 * ny * nx * 2, f"{n} frames of {nx} x {ny} px")
         frames = [h5["frames"][k] for k in range(n)]
