@@ -69,8 +69,6 @@ def _simulate(args):
             knobs[field] = getattr(args, flag)
     if knobs.get("frames", 2) < 2:
         raise ValueError("--frames must be at least 2")
-    if knobs.get("steps_per_frame", 1) < 1:
-        raise ValueError("--steps-per-frame must be at least 1")
     scenario = cls.quick(**knobs) if args.quick else cls(**knobs)
     scenario.params()  # validate before anything is written
     if not args.resume and (pathlib.Path(args.out) / "frames.h5").exists():

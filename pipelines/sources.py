@@ -28,7 +28,7 @@ class FramesFileSource:
         self.path = pathlib.Path(path)
         self.h5 = read_frames_file(self.path)
         self.frames = self.h5["frames"]
-        if self.frames.ndim != 3 or self.frames.shape[0] == 0:
+        if self.frames.shape[0] == 0:  # its shape is checked by read_frames_file
             self.h5.close()
             raise ValueError(f"{path}: /frames must be a non-empty (T, ny, nx) array")
 
