@@ -10,6 +10,8 @@ from __future__ import annotations
 import os
 import sys
 
+from lbtrack.resources import cpu_threads
+
 ARCHES = ("auto", "cpu", "cuda", "vulkan", "metal")
 _state: dict = {"arch": None, "precision": None}
 
@@ -43,8 +45,8 @@ def init(arch: str = "cpu", precision: str = "f32") -> str:
         "vulkan": [ti.vulkan],
         "metal": [ti.metal],
     }[arch]
-    threads = os.environ.get("LBTRACK_CPU_THREADS")
-    kwargs = {"cpu_max_num_threads": int(threads)} if threads else {}
+    threads = cpu_threads()
+    kwargs = {"cpu_max_num_threads": threads} if threads else {}
     if os.environ.get("LBTRACK_PROFILE"):
         kwargs["kernel_profiler"] = True  # ti.profiler.print_kernel_profiler_info()
     for requested in candidates:

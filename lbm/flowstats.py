@@ -23,7 +23,9 @@ def summarize(path, min_track_frames: int = 5, stuck_px: float = 2.0) -> dict:
     * max_aspect_in_nozzle (tapered channel): largest aspect ratio downstream
       of the wide section;
     * stuck: droplets seen for >= 20 frames whose centroid moved less than
-      ``stuck_px`` px over their life.
+      ``stuck_px`` px over their life;
+    * mean_velocity: mean streamwise (x) velocity of the droplets' centroids
+      (lu/ts), over consecutive frames of one droplet cut by no domain edge.
     """
     with read_frames_file(path) as h5:
         truth = read_truth(h5)
@@ -48,6 +50,10 @@ def summarize(path, min_track_frames: int = 5, stuck_px: float = 2.0) -> dict:
     kinds = events["kind"].astype(str) if len(events) else np.array([], str)
     per_frame = np.bincount(truth["frame"], minlength=n_frames) if len(truth) else np.zeros(n_frames, int)
     config = json.loads(attrs.get("scenario_config", "{}"))
+    order = np.lexsort((truth["frame"], truth["droplet_id"]))
+    t = truth[order]
+    step = (t["droplet_id"][1:] == t["droplet_id"][:-1]) & (np.diff(t["frame"]) == 1) & ~t["cut"][1:] & ~t["cut"][:-1]
+    dx = np.diff(t["cx"])[step] / config.get("steps_per_frame", 1)
     nozzle = {}
     if "wide_length" in config and ok.any():
         # the convergent nozzle and thin channel: downstream of the wide section
@@ -68,6 +74,7 @@ def summarize(path, min_track_frames: int = 5, stuck_px: float = 2.0) -> dict:
         "merges": int((kinds == "merge").sum()),
         "exits": int((kinds == "exit").sum()),
         "stuck": stuck,
+        "mean_velocity": float(dx.mean()) if len(dx) else float("nan"),
         **nozzle,
     }
 

@@ -94,6 +94,12 @@ class SimpleChannel(_Scenario):
     flows around it. Each pulse makes one plug that rounds up into a droplet
     past the nozzle: a pulsed co-flow generator. (A steady planar thread does
     not pinch off in 2D: there is no Rayleigh-Plateau instability.)
+
+    ``pulse_jitter`` (ts) makes the pulses unequal, as a real pump's are: each
+    pulse's on-time is ``pulse_on`` plus a uniform draw in
+    [-pulse_jitter, pulse_jitter] seeded by ``seed`` and the pulse number,
+    rounded to the inlet's switching period. 0 (the default): equal pulses,
+    and ``seed`` changes nothing in this channel.
     """
 
     nx: int = 850
@@ -104,6 +110,7 @@ class SimpleChannel(_Scenario):
     wall_thickness: int = 2
     pulse_on: int = 1250
     pulse_period: int = 2500
+    pulse_jitter: int = 0
     steps_per_frame: int = 250
     frames: int = 160
 
@@ -124,9 +131,26 @@ class SimpleChannel(_Scenario):
         half = self.nozzle_width // 2
         return slice(yc - half, yc + half)
 
+    def params(self) -> FluidParameters:
+        for name in ("pulse_on", "pulse_period"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{name} = {value!r}: must be an integer >= 1 ts")
+        if not isinstance(self.pulse_jitter, (int, np.integer)) or self.pulse_jitter < 0:
+            raise ValueError(f"pulse_jitter = {self.pulse_jitter!r}: must be an integer >= 0 ts")
+        return super().params()
+
+    def pulse_on_time(self, pulse: int) -> int:
+        """Steps (ts) that pulse number ``pulse`` injects the dispersed phase for."""
+        if not self.pulse_jitter:
+            return self.pulse_on
+        g = self.inlet_switch_period()
+        draw = np.random.default_rng([self.seed, pulse]).uniform(-self.pulse_jitter, self.pulse_jitter)
+        return int(np.clip(self.pulse_on + g * round(draw / g), g, max(g, self.pulse_period - g)))
+
     def inlet_phi(self, step: int) -> np.ndarray:
         phi = -np.ones(self.shape)
-        if step % self.pulse_period < self.pulse_on:
+        if step % self.pulse_period < self.pulse_on_time(step // self.pulse_period):
             phi[self._nozzle_rows(), 0] = 1.0
         return phi
 

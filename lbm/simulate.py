@@ -19,6 +19,7 @@ either name (:func:`checkpoint_group`).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import pathlib
@@ -125,9 +126,15 @@ def _load_tracker(g):
     return t
 
 
-def _changed_parameters(stored: dict, scenario) -> list[str]:
-    """'name: stored -> requested' for every scenario field that differs from the file's."""
+def changed_parameters(stored: dict, scenario) -> list[str]:
+    """'name: stored -> requested' for every scenario field that differs from the file's.
+
+    A field the file does not name (added to the scenario after the file was
+    written) counts as its default value.
+    """
     wanted = json.loads(json.dumps(scenario.description()))
+    defaults = {f.name: f.default for f in dataclasses.fields(scenario) if f.default is not dataclasses.MISSING}
+    stored = json.loads(json.dumps({k: v for k, v in defaults.items() if k in wanted})) | stored
     return [
         f"{k}: {stored.get(k)!r} -> {wanted.get(k)!r}"
         for k in sorted(set(stored) | set(wanted))
@@ -187,7 +194,7 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
                 raise ValueError(f"{path}: no checkpoint to resume from")
             if h5.attrs.get("scenario") != scenario.name:
                 raise ValueError(f"{path} holds scenario {h5.attrs.get('scenario')!r}, not {scenario.name!r}")
-            changed = _changed_parameters(json.loads(h5.attrs.get("scenario_config", "{}")), scenario)
+            changed = changed_parameters(json.loads(h5.attrs.get("scenario_config", "{}")), scenario)
             if changed:
                 raise ValueError(
                     f"{path} was simulated with other parameters ({'; '.join(changed)}): "
@@ -224,6 +231,7 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
         # always has a checkpoint to resume from
         writer = FramesWriter(_partial(path), scenario.shape, solid, attrs, save_phase=save_phase)
         n_done = 0
+    n_resumed = n_done
 
     def write_frame():
         check_disk(out_dir, room, f"the simulation (stopped at frame {writer.n_frames}; free space, then resume)")
@@ -293,6 +301,7 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
         "frames": n_frames,
         "truth_rows": n_truth,
         "interrupted": interrupted,
+        "resumed_at_frame": n_resumed,
         "arch": solver.arch,
         "wall_s": wall,
         "steps": solver.step_count,

@@ -5,6 +5,7 @@
     lbtrack demo                                   python -m lbm demo
     lbtrack run simple|tapered [options]           python -m pipelines.simple_channel / tapered_channel
     lbtrack track INPUT --out DIR                  python -m pipelines.track
+    lbtrack sweep SWEEP.toml --out DIR             python -m pipelines.sweep
     lbtrack dataset | train | evaluate | export    python -m vision.dataset / train / evaluate / export
     lbtrack train-embedder                         python -m vision.train_embedder
 
@@ -25,6 +26,7 @@ COMMANDS = {
     "demo": ("lbm.__main__", "two droplets pressed together, with and without repulsion"),
     "run": ("pipelines.run", "a whole pipeline: simulate, detect, track, validate, report"),
     "track": ("pipelines.track", "detect and track droplets in a frames file, image folder or video"),
+    "sweep": ("pipelines.sweep.cli", "a parameter sweep of whole pipeline runs on Dask (SWEEP.toml)"),
     "dataset": ("vision.detect.dataset", "write a synthetic Darknet dataset"),
     "train": ("vision.detect.training.train", "train the YOLOv3-tiny detector"),
     "evaluate": ("vision.detect.evaluate", "AP@0.5 of the detector"),

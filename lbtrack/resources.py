@@ -13,6 +13,24 @@ from __future__ import annotations
 import os
 import shutil
 
+# Threads one process may use for its compute (Taichi, torch, ONNX Runtime); unset: all cores.
+# A sweep sets it per point so that workers x threads never oversubscribe the cores.
+CPU_THREADS_ENV = "LBTRACK_CPU_THREADS"
+
+
+def cpu_threads() -> int | None:
+    """The thread budget of this process from ``LBTRACK_CPU_THREADS`` (None: not limited)."""
+    text = os.environ.get(CPU_THREADS_ENV, "").strip()
+    if not text:
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        raise ValueError(f"{CPU_THREADS_ENV}={text!r}: must be an integer >= 1") from None
+    if value < 1:
+        raise ValueError(f"{CPU_THREADS_ENV}={text!r}: must be an integer >= 1")
+    return value
+
 
 def available_memory() -> int:
     """Bytes of memory available to a new allocation (MemAvailable on Linux; physical memory elsewhere)."""

@@ -23,6 +23,7 @@ import numpy as np
 from lbm.backend import ARCHES
 from lbm.errors import InstabilityError
 from lbtrack.cli_parser import CommandParser, positive_int, probability
+from lbtrack.resources import CPU_THREADS_ENV, cpu_threads
 from vision.options import add_arch_option, add_backend_option, torch_device
 
 from . import figures
@@ -112,6 +113,19 @@ def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
     p.add_argument("--conf", type=probability, default=0.25, help="detector confidence threshold (default 0.25)")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation's initial state (default 0)")
     p.add_argument(
+        "--set",
+        metavar="FIELD=VALUE",
+        action="append",
+        default=[],
+        help=f"change a field of the {spec.scenario} scenario (lbm.scenarios), repeatable: "
+        "--set u_inlet=0.05 --set A=0.03 (units of the field's docstring: lu, lu/ts, ts)",
+    )
+    p.add_argument(
+        "--threads",
+        type=positive_int,
+        help="CPU threads for the solver, torch and ONNX Runtime (default all cores; a sweep sets it per point)",
+    )
+    p.add_argument(
         "--embedder",
         choices=("on", "off"),
         default="on" if spec.embedder else "off",
@@ -129,7 +143,7 @@ def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
     """Frames file of this run and the simulation summary (run now, or read from simulation.json)."""
     from lbm.framefile import read_frames_file
     from lbm.scenarios import SCENARIOS
-    from lbm.simulate import checkpoint_group, simulate
+    from lbm.simulate import changed_parameters, checkpoint_group, simulate
 
     if args.frames:
         path = pathlib.Path(args.frames)
@@ -137,6 +151,7 @@ def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
         return path, {"reused": str(path)}
     cls = SCENARIOS[spec.scenario]
     knobs = {"seed": args.seed} | ({"frames": args.n_frames} if args.n_frames else {})
+    knobs |= scenario_overrides(cls, args.set)
     scenario = cls.quick(**knobs) if args.quick else cls(**knobs)
     scenario.params()  # validate before anything is written
     path = out / "frames.h5"
@@ -151,9 +166,10 @@ def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
             has_checkpoint = checkpoint_group(h5) is not None
         if stored != scenario.name:
             raise ValueError(f"{out} holds a {stored!r} simulation, not {scenario.name!r}: use another --out")
-        if config != json.loads(json.dumps(scenario.description())):
+        changed = changed_parameters(config, scenario)
+        if changed:
             raise ValueError(
-                f"{path} was simulated with other parameters (quick or not, seed, frames): "
+                f"{path} was simulated with other parameters ({'; '.join(changed)}): "
                 "use --resimulate or another --out"
             )
         if done >= scenario.frames:
@@ -167,6 +183,43 @@ def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
         raise KeyboardInterrupt
     info_path.write_text(json.dumps(summary, indent=1) + "\n")
     return path, summary
+
+
+def scenario_overrides(cls, settings: list[str]) -> dict:
+    """``["u_inlet=0.05", ...]`` -> {field: value} typed as the scenario dataclass declares; ValueError naming
+    the field for an unknown field or a value of the wrong type."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    out = {}
+    for text in settings:
+        key, sep, value = text.partition("=")
+        key = key.strip()
+        if not sep:
+            raise ValueError(f"--set {text!r}: expected FIELD=VALUE")
+        if key not in fields:
+            raise ValueError(
+                f"--set {key}: {cls.__name__} has no field {key!r} (fields: {', '.join(sorted(fields))})"
+            )
+        out[key] = scenario_value(cls, key, value.strip())
+    return out
+
+
+def scenario_value(cls, key: str, value):
+    """``value`` (text or number) as the type of scenario field ``key``; ValueError naming the field."""
+    kind = {f.name: f for f in dataclasses.fields(cls)}[key].type
+    kind = {"int": int, "float": float}.get(kind if isinstance(kind, str) else kind.__name__, float)
+    if isinstance(value, bool):
+        raise ValueError(f"{key} = {value!r}: must be a number")
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{key} = {value!r}: must be a number") from None
+    if not np.isfinite(number):
+        raise ValueError(f"{key} = {value!r}: must be a finite number")
+    if kind is int:
+        if number != int(number):
+            raise ValueError(f"{key} = {value!r}: must be an integer")
+        return int(number)
+    return number
 
 
 def detector_for(args, weights=None):
@@ -249,9 +302,15 @@ def simulation_stage(run: Run) -> None:
     run.truth, run.events = read_truth(run.source.h5)
     run.sim.setdefault("arch", run.source.h5.attrs.get("arch", "unknown"))
     print(
-        f"[1/5] frames: {run.frames_path} ({'reused' if 'reused' in run.sim else 'simulated'}, {run.n} frames, "
+        f"[1/5] frames: {run.frames_path} ({_how_simulated(run.sim)}, {run.n} frames, "
         f"lbm arch {run.sim['arch']})"
     )
+
+
+def _how_simulated(sim: dict) -> str:
+    if "reused" in sim:
+        return "reused"
+    return f"resumed at frame {sim['resumed_at_frame']}" if sim.get("resumed_at_frame") else "simulated"
 
 
 def detection_stage(run: Run) -> None:
@@ -437,7 +496,13 @@ def main(name: str, argv=None) -> int:
     out = pathlib.Path(args.out or f"runs/{spec.name}{'_quick' if args.quick else ''}")
     run = Run(spec, args, out, progress=not args.no_progress)
     stage = "set-up"
+    if args.threads:
+        os.environ[CPU_THREADS_ENV] = str(args.threads)  # read by the solver's and the detector's set-up
     try:
+        if cpu_threads():
+            import torch
+
+            torch.set_num_threads(cpu_threads())
         metric_classes()  # before hours of simulation, not after
         out.mkdir(parents=True, exist_ok=True)
         for stage_name, work in STAGES:

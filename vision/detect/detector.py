@@ -15,6 +15,8 @@ import pathlib
 import numpy as np
 import torch
 
+from lbtrack.resources import cpu_threads
+
 from ..conventions import DARKNET_SHIFT, as_grey, nms, pad_to_multiple
 from ..models import model_file
 from ..options import BACKENDS
@@ -95,7 +97,12 @@ class Detector:
             providers = [
                 p for p in ("CUDAExecutionProvider", "CPUExecutionProvider") if p in ort.get_available_providers()
             ]
-            self._ort = ort.InferenceSession(onnx_bytes, providers=providers)
+            options = ort.SessionOptions()
+            threads = cpu_threads()
+            if threads:  # a sweep's point: its share of the cores, not all of them
+                options.intra_op_num_threads = threads
+                options.inter_op_num_threads = 1
+            self._ort = ort.InferenceSession(onnx_bytes, sess_options=options, providers=providers)
 
     def _heads(self, x: np.ndarray):
         if self._ort is not None:
