@@ -169,8 +169,7 @@ def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
         changed = changed_parameters(config, scenario)
         if changed:
             raise ValueError(
-                f"{path} was simulated with other parameters ({'; '.join(changed)}): "
-                "use --resimulate or another --out"
+                f"{path} was simulated with other parameters ({'; '.join(changed)}): use --resimulate or another --out"
             )
         if done >= scenario.frames:
             info = json.loads(info_path.read_text()) if info_path.exists() else {}
@@ -196,9 +195,7 @@ def scenario_overrides(cls, settings: list[str]) -> dict:
         if not sep:
             raise ValueError(f"--set {text!r}: expected FIELD=VALUE")
         if key not in fields:
-            raise ValueError(
-                f"--set {key}: {cls.__name__} has no field {key!r} (fields: {', '.join(sorted(fields))})"
-            )
+            raise ValueError(f"--set {key}: {cls.__name__} has no field {key!r} (fields: {', '.join(sorted(fields))})")
         out[key] = scenario_value(cls, key, value.strip())
     return out
 
@@ -301,10 +298,7 @@ def simulation_stage(run: Run) -> None:
     run.n = len(run.source)
     run.truth, run.events = read_truth(run.source.h5)
     run.sim.setdefault("arch", run.source.h5.attrs.get("arch", "unknown"))
-    print(
-        f"[1/5] frames: {run.frames_path} ({_how_simulated(run.sim)}, {run.n} frames, "
-        f"lbm arch {run.sim['arch']})"
-    )
+    print(f"[1/5] frames: {run.frames_path} ({_how_simulated(run.sim)}, {run.n} frames, lbm arch {run.sim['arch']})")
 
 
 def _how_simulated(sim: dict) -> str:

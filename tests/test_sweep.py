@@ -162,7 +162,7 @@ def test_local_cluster_sweep_equals_the_points_run_one_by_one(tmp_path, one_by_o
     out = tmp_path / "sweep"
     result = run_sweep(EXAMPLE, out, "--workers", "2")
     assert result.returncode == 0, result.stderr
-    assert "dashboard http" in result.stdout and "2 workers x 1 threads" in result.stdout
+    assert "dashboard http" in result.stdout and "2 workers x 1 thread per point" in result.stdout
     rows = read_rows(out)
     assert sorted(rows) == sorted(one_by_one) and len(rows) == 4
     assert all(r["status"] == "done" and r["error"] == "" for r in rows.values())

@@ -45,7 +45,8 @@ def plan_local(workers: int | None, threads: int | None, quick: bool, cores: int
         if workers > fit:
             why += f", memory for {fit} points at once"
             workers = fit
-    return Plan(workers, threads, f"{workers} workers x {threads} threads per point ({why})")
+    plural = lambda n, word: f"{n} {word}{'s' if n > 1 else ''}"  # noqa: E731
+    return Plan(workers, threads, f"{plural(workers, 'worker')} x {plural(threads, 'thread')} per point ({why})")
 
 
 def start_client(scheduler: str | None, plan: Plan | None):

@@ -27,6 +27,10 @@ def _png(fig) -> str:
     return f'<img src="data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}">'
 
 
+def _tick(v) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
 def _numeric(values) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
@@ -53,8 +57,8 @@ def plot_against(rows: list[dict], key: str, varied_keys: list[str]) -> str:
                 ax.plot(*zip(*pts), "o-", ms=4, label=text)
         ax.set_title(OUTPUTS[name], fontsize=9)
         ax.set_xlabel(key, fontsize=8)
-        if not numeric:
-            ax.set_xticks(range(len(xs)), [str(v) for v in xs])
+        if len(xs) <= 8:  # the values the sweep ran, not a generic scale
+            ax.set_xticks([position(v) for v in xs], [_tick(v) for v in xs])
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(names) :]:
@@ -63,6 +67,11 @@ def plot_against(rows: list[dict], key: str, varied_keys: list[str]) -> str:
         axes.flat[0].legend(fontsize=7)
     fig.tight_layout()
     return _png(fig)
+
+
+def _point_link(row) -> str:
+    name = html.escape(row["point"])
+    return f'<a href="points/{name}/report.html">{name}</a>' if row["status"] == "done" else name
 
 
 def write_report(path, title: str, rows: list[dict], varied_keys: list[str], notes: list[str]) -> None:
@@ -90,15 +99,14 @@ def write_report(path, title: str, rows: list[dict], varied_keys: list[str], not
         if len({str(r.get(key)) for r in done}) > 1:
             s.append(f"<h2>Outputs against {html.escape(key)}</h2>")
             s.append(plot_against(rows, key, varied_keys))
-    s.append("<h2>All points</h2>")
+    s.append("<h2>All points</h2><p>Every column, with the errors, is in sweep.csv and sweep.parquet.</p>")
     columns = ["point", *varied_keys, "status", *OUTPUTS, "wall_s", "cpu_s"]
-    body = [
-        [f'<a href="points/{html.escape(r["point"])}/report.html">{html.escape(r["point"])}</a>']
-        + [_fmt(r.get(c)) for c in columns[1:]]
-        for r in rows
-    ]
-    s.append(_table(columns, body))
+    body = [[_point_link(r)] + [_fmt(r.get(c)) for c in columns[1:]] for r in rows]
+    s.append(f"<div style='overflow-x:auto'>{_table(columns, body)}</div>")
     s.append("<h2>Columns</h2><table>")
-    s += [f"<tr><td>{html.escape(k)}</td><td>{html.escape(v)}</td></tr>" for k, v in {**OUTPUTS, **TIMINGS}.items()]
+    s += [
+        f"<tr><td>{html.escape(k)}</td><td style='text-align:left'>{html.escape(v)}</td></tr>"
+        for k, v in {**OUTPUTS, **TIMINGS}.items()
+    ]
     s.append("</table></body></html>")
     path.write_text("\n".join(s))
