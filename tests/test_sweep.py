@@ -274,32 +274,28 @@ def test_a_killed_client_rerun_finishes_without_redoing_finished_points(tmp_path
 
 
 def test_failing_points_are_recorded_retried_once_and_resumed(tmp_path):
+    """A point with a bad parameter fails at once (not retried); a point whose process is killed at its 2nd
+    checkpoint every time is retried once, recorded, and finished by a rerun from its checkpoint."""
     toml = write(
         tmp_path,
-        HEAD + "[fixed]\nframes = 24\nvideo = false\nablations = false\nembedder = false\n"
-        "[[point]]\nu_inlet = -0.01\n[[point]]\nu_inlet = 0.04\n",
+        HEAD + "[fixed]\nframes = 24\nvideo = false\nablations = false\n[[point]]\nu_inlet = -0.01\n"
+        "[[point]]\nseed = 5\n",
     )
     out = tmp_path / "sweep"
-    result = run_sweep(toml, out, "--workers", "2")
-    assert result.returncode == 1  # a failed point: the sweep says so, the others are done
+    result = run_sweep(toml, out, "--workers", "2", env=dict(os.environ, LBTRACK_KILL_AT="staged:2"))
+    assert result.returncode == 1  # failed points: the sweep says so
     rows = read_rows(out)
-    bad, good = rows["u_inlet--0.01"], rows["u_inlet-0.04"]
+    bad, crash = rows["u_inlet--0.01"], rows["seed-5"]
     assert bad["status"] == "failed" and "u_inlet" in bad["error"] and bad["attempts"] == "1"  # not retried
-    assert good["status"] == "done" and float(good["MOTA"]) > 0
-    assert "failed" in (out / "report.html").read_text()
-
-    # a crash (the process killed at its 2nd checkpoint, every time): retried once, then recorded
-    crash = write(tmp_path, HEAD + "[fixed]\nframes = 24\nvideo = false\nablations = false\n[[point]]\nseed = 5\n")
-    env = dict(os.environ, LBTRACK_KILL_AT="staged:2")
-    result = run_sweep(crash, tmp_path / "crash", "--workers", "1", env=env)
-    row = read_rows(tmp_path / "crash")["seed-5"]
-    assert result.returncode == 1 and row["status"] == "failed" and row["attempts"] == "2"
-    assert "SIGKILL" in row["error"]
-    # rerun without the fault: the simulation resumes from its checkpoint and the point finishes
-    result = run_sweep(crash, tmp_path / "crash", "--workers", "1")
-    assert result.returncode == 0, result.stderr
-    assert "resumed at frame" in (tmp_path / "crash" / "points" / "seed-5" / "log.txt").read_text()
-    assert read_rows(tmp_path / "crash")["seed-5"]["status"] == "done"
+    assert crash["status"] == "failed" and crash["attempts"] == "2" and "SIGKILL" in crash["error"]
+    assert "Failed points" in (out / "report.html").read_text()
+    # rerun without the fault: the bad point fails again, the other resumes from its checkpoint and finishes
+    result = run_sweep(toml, out, "--workers", "2")
+    assert result.returncode == 1
+    rows = read_rows(out)
+    assert rows["u_inlet--0.01"]["status"] == "failed" and rows["seed-5"]["status"] == "done"
+    assert float(rows["seed-5"]["MOTA"]) > 0
+    assert "resumed at frame" in (out / "points" / "seed-5" / "log.txt").read_text()
 
 
 def test_another_sweep_in_the_same_folder_is_refused(tmp_path):
@@ -310,3 +306,32 @@ def test_another_sweep_in_the_same_folder_is_refused(tmp_path):
     result = run_sweep(toml, out, timeout=60)
     assert result.returncode == 2 and "other settings" in result.stderr
     assert json.loads((out / "points" / "seed-1" / "point.json").read_text()) == {"config": {"other": 1}}
+
+
+@pytest.mark.parametrize("system, gpus, expect", [("slurm", 0, "--nworkers 8"), ("pbs", 1, "ngpus=1")])
+def test_jobqueue_recipe_writes_a_job_script(system, gpus, expect):
+    """examples/jobqueue_cluster.py with dask-jobqueue (a dev dependency): the job script it would submit."""
+    r = subprocess.run(
+        [
+            sys.executable,
+            "examples/jobqueue_cluster.py",
+            system,
+            "--cores",
+            "8",
+            "--memory",
+            "32GB",
+            "--gpus-per-job",
+            str(gpus),
+            "--prologue",
+            "source /opt/lbtrack/.venv/bin/activate",
+            "--dry-run",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    script = r.stdout
+    assert expect in script and "source /opt/lbtrack/.venv/bin/activate" in script
+    assert f"export LBTRACK_CPU_THREADS={8 if gpus else 1}" in script and "--nthreads 1" in script
