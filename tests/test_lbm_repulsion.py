@@ -44,3 +44,43 @@ def test_near_contact_repulsion_keeps_a_film_between_pressed_droplets():
     counts, films = _press_together(A_h=0.02)
     assert all(c == 2 for c in counts)
     assert min(films) >= 1
+
+
+def _axis_hits(row, h_min):
+    """Nodes of a row across two droplets side by side that the near-contact search must mark (float64,
+    the normal exactly along the axis): an interface node whose march away from its droplet first dips 0.1
+    below its phi and then climbs back above it within h_min nodes."""
+    hits = np.zeros(row.size, bool)
+    grad = np.gradient(row)
+    for x in range(1, row.size - 1):
+        p0 = row[x]
+        if abs(p0) >= 0.9 or grad[x] == 0:
+            continue
+        step = -int(np.sign(grad[x]))  # away from the droplet this node belongs to
+        pmin = p0
+        for k in range(1, h_min + 1):
+            p = row[x + k * step]
+            pmin = min(pmin, p)
+            if pmin < p0 - 0.1 and p > p0:
+                hits[x] = True
+                break
+    return hits
+
+
+def test_repulsion_acts_on_every_interface_node_in_contact_on_the_line_of_centres():
+    """The first step's velocity is 0.5 F / rho from equilibrium at rest: the repulsion force itself. On the
+    line of centres the normals lie exactly along x, and the nodes pushed there are those the same search
+    finds in float64 (centres off the lattice nodes, so that no phi ties another exactly)."""
+    a_h, h_min = 0.05, 4
+    s = ColorGradientSolver(SHAPE, FluidParameters(A=0.0, beta=0.7, A_h=a_h, h_min=h_min))
+    phi0 = disk_phi(SHAPE, [(62.3, 40), (97.6, 40)], 16)  # a 3.3 lu film near x = 80, symmetric about y = 40
+    s.set_state(phi0)
+    s.step(1)
+    ux, uy = s.velocity
+    axis = SHAPE[0] // 2
+    expected = _axis_hits(phi0[axis], h_min)
+    hits = np.flatnonzero(expected)
+    assert hits.min() < 80 < hits.max()  # nodes of both interfaces facing the film
+    pushed = np.abs(ux[axis]) > 1e-6
+    np.testing.assert_array_equal(pushed, expected)
+    assert np.abs(uy[axis]).max() < 1e-7  # the symmetric row: no force across it
