@@ -16,9 +16,9 @@ import os
 
 from lbtrack.resources import available_memory
 
-# Peak resident memory of one point's child process (torch, ONNX Runtime, Taichi, the frames):
-# measured 0.9 GB for the quick simple channel, 1.4 GB for the default tapered channel
-# (result.json's peak_rss_mb); the plan leaves headroom above it.
+# Peak resident memory of one point's child process (torch, ONNX Runtime, Taichi, the frames),
+# measured (result.json's peak_rss_mb, BENCHMARKS.md): 0.76 GB for a quick simple point, 0.79 GB
+# for a default simple point, 1.09 GB for a default tapered point; the plan leaves about 2x headroom.
 POINT_MEMORY = {True: 1.5e9, False: 2.5e9}  # quick or not -> bytes
 
 
