@@ -49,9 +49,7 @@ def make_cluster(args):
     if gpu:  # one worker, one Dask thread: one point at a time on the job's GPU
         common |= dict(cores=1, processes=1)
         if args.system == "slurm":
-            return SLURMCluster(
-                **common, job_cpu=args.cores, job_extra_directives=[f"--gres=gpu:{args.gpus_per_job}"]
-            )
+            return SLURMCluster(**common, job_cpu=args.cores, job_extra_directives=[f"--gres=gpu:{args.gpus_per_job}"])
         return PBSCluster(
             **common, resource_spec=f"select=1:ncpus={args.cores}:ngpus={args.gpus_per_job}:mem={args.memory}"
         )
