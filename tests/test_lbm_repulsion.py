@@ -10,9 +10,9 @@ from lbm.solver import ColorGradientSolver
 SHAPE = (80, 160)
 
 
-def _press_together(A_h, steps=5000, G=2e-5):
+def _press_together(A_h, steps=5000, G=2e-5, h_min=3):
     """Two R = 16 droplets, 8 lu apart, each pushed toward the other by a force G on its dispersed phase."""
-    s = ColorGradientSolver(SHAPE, FluidParameters(A=0.01, beta=0.7, A_h=A_h, h_min=3))
+    s = ColorGradientSolver(SHAPE, FluidParameters(A=0.01, beta=0.7, A_h=A_h, h_min=h_min))
     s.set_state(disk_phi(SHAPE, [(60, 40), (100, 40)], 16))
     x = np.arange(SHAPE[1])[None, :]
     counts, films = [], []
@@ -84,3 +84,17 @@ def test_repulsion_acts_on_every_interface_node_in_contact_on_the_line_of_centre
     pushed = np.abs(ux[axis]) > 1e-6
     np.testing.assert_array_equal(pushed, expected)
     assert np.abs(uy[axis]).max() < 1e-7  # the symmetric row: no force across it
+
+
+def _merges_under(G, A_h, h_min):
+    counts, _ = _press_together(A_h, G=G, h_min=h_min)
+    return counts[-1] == 1
+
+
+def test_the_documented_limit_of_the_repulsion():
+    """README's table: at A_h 0.02 two R = 16 droplets hold against G = 1.25e-4 per node with h_min 3 and merge
+    at 1.5e-4; with h_min 5 they hold at 5.5e-4. Checked just inside each side of the limit."""
+    assert not _merges_under(1.1e-4, 0.02, 3)
+    assert _merges_under(1.8e-4, 0.02, 3)
+    assert not _merges_under(5.0e-4, 0.02, 5)
+    assert _merges_under(6.5e-4, 0.02, 5)
