@@ -185,6 +185,32 @@ class Lattice:
             self.rho[y, x] = r + b
             self.phi[y, x] = (r - b) / (r + b)
 
+    @ti.func
+    def velocity_node(self, src: ti.template(), y, x, periodic: ti.template(), force_field: ti.template()):
+        """u = (sum_i c_i f_i + F/2) / rho of the pulled populations (fluid), the imposed u (inlets)."""
+        kind = self.flag[y, x]
+        if kind == FLUID:
+            jx = 0.0
+            jy = 0.0
+            for i in ti.static(range(Q)):
+                a, b = self.pull(src, i, y, x, periodic)
+                if ti.static(CX[i] != 0):
+                    jx += CX[i] * (a + b)
+                if ti.static(CY[i] != 0):
+                    jy += CY[i] * (a + b)
+            gx, gy = self.colour_gradient(y, x, periodic)
+            g2 = gx * gx + gy * gy
+            inv_g = 0.0
+            if g2 > 1e-12:
+                inv_g = 1.0 / ti.sqrt(g2)
+            Fx, Fy = self.body_force(y, x, self.phi[y, x], gx, gy, g2, inv_g, force_field)
+            inv_r = 1.0 / self.rho[y, x]
+            self.ux[y, x] = (jx + 0.5 * Fx) * inv_r
+            self.uy[y, x] = (jy + 0.5 * Fy) * inv_r
+        elif kind == INLET:
+            self.ux[y, x] = self.inlet_ux[y, x]
+            self.uy[y, x] = self.inlet_uy[y, x]
+
     # ------------------------------------------------------------------------------------------ forces
     @ti.func
     def in_near_contact(self, y, x, p0, nxu, nyu):
@@ -453,9 +479,26 @@ class Lattice:
         self.bounce_back(ti.static(1 - src))
 
     @ti.kernel
-    def update_moments(self, src: ti.template()):
-        """phi and rho of the populations in buffer ``src`` (for read-out)."""
+    def update_moments(self, src: ti.template(), force_field: ti.template()):
+        """phi, rho and u of the populations in buffer ``src`` (for read-out): the state at one time.
+
+        The step writes u in its collision, from the populations it collides;
+        after the step the stored populations are one step further on, so u is
+        recomputed here from them (with the half force of the Guo scheme), as
+        phi and rho are. The step itself never reads a u from before its own
+        collision, so this changes no population.
+        """
         self.moments(src)
+        ny, nx = ti.static(self.shape)
+        for y, x in ti.ndrange((1, ny - 1), (1, nx - 1)):
+            self.velocity_node(src, y, x, False, force_field)
+        for k in range(2 * nx + 2 * (ny - 2)):
+            y, x = border_node(k, ny, nx)
+            self.velocity_node(src, y, x, True, force_field)
+        for y, x in ti.ndrange(ny, nx):  # outlets copy their upstream neighbour, computed above
+            if self.flag[y, x] == OUTLET:
+                self.ux[y, x] = self.ux[y, x - 1]
+                self.uy[y, x] = self.uy[y, x - 1]
 
     @ti.kernel
     def apply_bounce_back(self, buf: ti.template()):

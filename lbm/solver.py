@@ -209,7 +209,7 @@ class ColorGradientSolver:
         validate_inlet_velocity(a[inlet], b[inlet])
 
     def _moments(self):
-        self._lat.update_moments(self._cur)
+        self._lat.update_moments(self._cur, self._has_force_field)
 
     def step(self, n: int = 1) -> None:
         """Advance n time steps. Raises InstabilityError on NaN or |u| too large."""
@@ -249,7 +249,8 @@ class ColorGradientSolver:
 
     @property
     def velocity(self) -> tuple[np.ndarray, np.ndarray]:
-        """(ux, uy), each (ny, nx), lu/ts; y points down the rows. Zero in walls."""
+        """(ux, uy), each (ny, nx), lu/ts, at the same time as :attr:`phi` and :attr:`rho`
+        (u = (sum_i c_i f_i + F/2)/rho of the current populations); y points down the rows. Zero in walls."""
         ux, uy = self._lat.ux.to_numpy(), self._lat.uy.to_numpy()
         ux[self.solid] = 0.0
         uy[self.solid] = 0.0

@@ -98,3 +98,22 @@ def test_spurious_currents_of_a_static_droplet_stay_small():
     s, _ = _static_droplet(15, FluidParameters(A=0.01, beta=0.7), 2000)
     ux, uy = s.velocity
     assert np.hypot(ux, uy).max() < 1e-4
+
+
+@pytest.mark.parametrize("tau, n", [(0.6, 1), (1.0, 7), (1.7, 40)])
+def test_velocity_is_read_at_the_same_time_as_rho_and_phi(tau, n):
+    """A periodic box at rest pushed by a uniform force F: Guo's scheme adds F to the momentum every step, so
+    after n steps the fluid's velocity is (n + 1/2) F / rho (the half force of the read-out), rho stays 1 and
+    the momentum is exact; a velocity kept from the last collision would read (n - 1/2) F / rho."""
+    F = 1e-4
+    s = ColorGradientSolver(
+        (16, 24), FluidParameters(tau_continuous=tau, tau_dispersed=tau, A=0.0, body_force=(F, 0.0))
+    )
+    s.set_state(-np.ones((16, 24)))
+    ux, uy = s.velocity
+    np.testing.assert_allclose(ux, 0.5 * F, rtol=1e-4, atol=2e-9)  # at rest: the half force alone
+    s.step(n)
+    ux, uy = s.velocity
+    np.testing.assert_allclose(s.rho, 1.0, rtol=1e-6)
+    np.testing.assert_allclose(ux, (n + 0.5) * F, rtol=1e-4, atol=2e-9)
+    assert np.abs(uy).max() < 1e-9

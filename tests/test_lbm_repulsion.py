@@ -68,14 +68,14 @@ def _axis_hits(row, h_min):
 
 
 def test_repulsion_acts_on_every_interface_node_in_contact_on_the_line_of_centres():
-    """The first step's velocity is 0.5 F / rho from equilibrium at rest: the repulsion force itself. On the
+    """The velocity of equilibrium at rest is 0.5 F / rho: the repulsion force itself. On the
     line of centres the normals lie exactly along x, and the nodes pushed there are those the same search
     finds in float64 (centres off the lattice nodes, so that no phi ties another exactly)."""
     a_h, h_min = 0.05, 4
     s = ColorGradientSolver(SHAPE, FluidParameters(A=0.0, beta=0.7, A_h=a_h, h_min=h_min))
     phi0 = disk_phi(SHAPE, [(62.3, 40), (97.6, 40)], 16)  # a 3.3 lu film near x = 80, symmetric about y = 40
     s.set_state(phi0)
-    s.step(1)
+    s.step(0)  # the read-out alone: u of the initial state, with its half force
     ux, uy = s.velocity
     axis = SHAPE[0] // 2
     expected = _axis_hits(phi0[axis], h_min)
