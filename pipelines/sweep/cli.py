@@ -112,7 +112,7 @@ def _run(sweep, args, out: pathlib.Path) -> int:
         client, cluster = start_client(args.scheduler, plan)
         try:
             where = args.scheduler or f"a LocalCluster of {plan.why}"
-            workers = len(client.scheduler_info(n_workers=-1)["workers"])
+            workers = len(client.nthreads())
             print(f"dask: {where}; {workers} workers; dashboard {client.dashboard_link}")
             notes.append(f"ran on {where} ({workers} workers at the start)")
             token = uuid.uuid4().hex[:8]
