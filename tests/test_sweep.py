@@ -137,6 +137,12 @@ HEAD = '[sweep]\npipeline = "simple_channel"\nquick = true\n'
 def test_bad_sweep_files_are_refused_naming_the_key(tmp_path, text, key):
     with pytest.raises(SweepError, match=key):
         load_sweep(write(tmp_path, text))
+
+
+@pytest.mark.parametrize(
+    "text, key", [("[sweep]\npipeline = 3\n", "pipeline"), (HEAD + "[grid]\nu_inlt = [0.1]\n", "u_inlt")]
+)
+def test_the_command_refuses_a_bad_file_in_one_line_and_runs_nothing(tmp_path, text, key):
     result = run_sweep(write(tmp_path, text), tmp_path / "out", timeout=60)
     assert result.returncode == 2 and key in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out" / "points").exists()
@@ -226,8 +232,10 @@ def test_sweep_on_an_external_scheduler_survives_a_killed_worker(tmp_path, one_b
             text=True,
         )
         victim = procs[1]
-        wait_for(lambda: len(children_running(victim.pid)) >= 1, 120, "a point on the first worker")
-        time.sleep(4)  # the point is simulating
+        done = lambda: len(list((out / "points").glob("*/result.json"))) if (out / "points").exists() else 0  # noqa: E731
+        # late in the sweep, so that the survivor has little left to do alone
+        wait_for(lambda: done() >= 1 and len(children_running(victim.pid)) >= 1, 300, "a later point on a worker")
+        time.sleep(3)  # the point is simulating
         child = children_running(victim.pid)[0]
         folder = pathlib.Path(child.cmdline()[-1])
         victim.kill()  # the worker, without a nanny to restart it: gone for good
