@@ -135,7 +135,7 @@ def folder_lock(out_dir):
     path = pathlib.Path(out_dir) / "frames.h5.lock"
     fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
     try:
-        _lock(fd)
+        lock_exclusive(fd)
     except OSError:
         os.close(fd)
         raise ValueError(f"{out_dir}: another simulation is writing this folder ({path.name} is held)") from None
@@ -145,7 +145,7 @@ def folder_lock(out_dir):
         os.close(fd)  # closing the descriptor releases the lock
 
 
-def _lock(fd: int) -> None:
+def lock_exclusive(fd: int) -> None:
     """Non-blocking exclusive lock of an open file; OSError if another process holds it."""
     try:
         import fcntl

@@ -26,7 +26,7 @@ import threading
 import time
 
 from ..atomic import replaced_atomically
-from .point import REQUEST, RESULT, read_json
+from .point import REQUEST, RESULT, finished, read_json
 
 WATCH_S = 0.5  # how often the watchdog looks at the parent
 
@@ -81,8 +81,7 @@ def main(folder: str) -> int:
     if request is None:
         print(f"error: {folder / REQUEST} is missing or torn", file=sys.stderr)
         return 2
-    done = read_json(folder / RESULT)
-    if done and done.get("status") == "done" and done.get("config") == request["config"]:
+    if finished(request["config"], folder):
         return 0  # finished by an earlier attempt that outlived its worker for a moment
     from lbm.flowstats import summarize
 

@@ -96,7 +96,7 @@ def _run(sweep, args, out: pathlib.Path) -> int:
     from tqdm import tqdm
 
     folders = {p.name: out / "points" / p.name for p in sweep.points}
-    records = {p.name: finished(p, folders[p.name]) for p in sweep.points}
+    records = {p.name: finished(p.config(), folders[p.name]) for p in sweep.points}
     todo = [p for p in sweep.points if records[p.name] is None]
     plan = None if args.scheduler else plan_local(args.workers, args.threads, sweep.quick)
     threads = args.threads or (plan.threads if plan else None)
@@ -185,13 +185,11 @@ def _write_tables(sweep, out, records):
 
 def _hold_sweep_lock(out: pathlib.Path) -> int:
     """Hold DIR/sweep.lock (an advisory OS lock, gone with the process); ValueError if a sweep holds it."""
+    from lbm.framefile import lock_exclusive  # the frames file's non-blocking advisory lock, on every OS
+
     fd = os.open(out / "sweep.lock", os.O_CREAT | os.O_RDWR, 0o644)
     try:
-        import fcntl
-
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except ImportError:
-        pass
+        lock_exclusive(fd)
     except OSError:
         os.close(fd)
         raise ValueError(f"{out}: another sweep is running in this folder (sweep.lock is held)") from None

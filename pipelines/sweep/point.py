@@ -22,6 +22,8 @@ import subprocess
 import sys
 import time
 
+from lbtrack.resources import CPU_THREADS_ENV, cpu_threads
+
 from ..atomic import replaced_atomically
 from .config import Point
 
@@ -30,7 +32,7 @@ RESULT = "result.json"
 LOG = "log.txt"
 # the pipeline's exit code for a refusal it would repeat (bad parameters, instability, disk full)
 DETERMINISTIC_EXIT = 2
-THREAD_VARIABLES = ("LBTRACK_CPU_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+THREAD_VARIABLES = (CPU_THREADS_ENV, "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
 def read_json(path: pathlib.Path) -> dict | None:
@@ -42,10 +44,10 @@ def read_json(path: pathlib.Path) -> dict | None:
     return value if isinstance(value, dict) else None
 
 
-def finished(point: Point, folder: pathlib.Path) -> dict | None:
-    """The point's ``done`` record if ``folder`` holds this very point finished, else None."""
+def finished(config: dict, folder: pathlib.Path) -> dict | None:
+    """The ``done`` record in ``folder`` if it finished the point of ``config`` (Point.config()), else None."""
     record = read_json(folder / RESULT)
-    if record and record.get("status") == "done" and record.get("config") == jsonable(point.config()):
+    if record and record.get("status") == "done" and record.get("config") == jsonable(config):
         return record
     return None
 
@@ -77,10 +79,10 @@ def run_point(point: Point, folder: str, arch: str = "auto", threads: int | None
     """
     folder = pathlib.Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    done = finished(point, folder)
+    done = finished(point.config(), folder)
     if done:
         return done
-    threads = threads or _env_threads()
+    threads = threads or cpu_threads()
     write_request(point, folder, arch, threads)
     env = dict(os.environ)
     if threads:
@@ -96,7 +98,7 @@ def run_point(point: Point, folder: str, arch: str = "auto", threads: int | None
             stderr=subprocess.STDOUT,
             env=env,
         ).returncode
-    record = finished(point, folder)
+    record = finished(point.config(), folder)
     if record is not None:
         return record | {"attempt": attempt}
     error = _error_line(folder / LOG, rc)
@@ -131,11 +133,6 @@ def failed_record(point: Point, error: str, attempt: int, retryable: bool = True
         "outputs": {},
         "timings": {},
     }
-
-
-def _env_threads() -> int | None:
-    text = os.environ.get("LBTRACK_CPU_THREADS", "")
-    return int(text) if text.isdigit() and int(text) > 0 else None
 
 
 def _error_line(log: pathlib.Path, rc: int) -> str:
