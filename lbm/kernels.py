@@ -6,12 +6,15 @@ parameters in one struct; its kernels read them from ``self``, so a new
 field or parameter is one edit here. One step is three fused passes over
 the lattice, pull scheme, two swapped population buffers:
 
-1. moments: stream (pull) f^R, f^B and store phi and rho;
+1. moments: stream (pull) f^R, f^B and store phi and rho (inlet nodes
+   read the imposed phi, outlet nodes their own populations: nothing is
+   wrapped from the opposite edge);
 2. collision: pull again, then the body force (uniform, per node, near-
    contact repulsion), BGK + Guo forcing + perturbation + recolouring,
-   writing the post-collision populations to the other buffer; inlet and
-   outlet nodes get their equilibrium populations here too;
-3. bounce-back: fill the wall nodes' bounced-back populations.
+   writing the post-collision populations to the other buffer; outlet
+   nodes get their equilibrium populations here too;
+3. bounce-back: fill the wall nodes' bounced-back populations, and the
+   inlet nodes' (bounce-back with the momentum of the imposed velocity).
 
 The node update is composed of small functions named after the terms of
 the model, all inlined by Taichi into one loop body.
@@ -28,6 +31,15 @@ near-contact force after Montessori et al., PRF 4 072202 (2019)):
 Walls are half-way bounce-back. To keep the pull loop free of wall tests,
 the bounce-back pass writes into each solid node, for every direction j a
 fluid node pulls from it, the value that bounces back: f_j(s) = f*_opp(j)(s + c_j).
+
+Velocity inlets are half-way bounce-back with the momentum of the imposed
+velocity u_in (Ladd; Krüger et al. 2017, section 5.3.3), in each colour:
+f^k_j(s) = f^k*_opp(j)(s + c_j) + c^k_in k_j rho_in (c_j . u_in), with
+c^R_in = (1 + phi_in)/2, rho_in the density of the node to the inlet
+node's right and k_j = 6 w_j / sum of 6 w over the links the inlet node
+has into fluid (1 away from walls). The bounced part carries no net mass
+or colour across the inlet face, so each inlet node delivers exactly
+rho_in u_in of mass per step, (1 + phi_in)/2 of it dispersed.
 """
 
 import numpy as np
@@ -106,11 +118,23 @@ class Lattice:
     force_x, force_y : (ny, nx), the per-node body force (used when ``force_field`` is on)
     inlet_ux, inlet_uy, inlet_phi : (ny, nx), what the inlet nodes impose
     links : (n_links, 6) int32 wall links (ys, xs, j, yf, xf, opp(j)), see ``solver.wall_links``
+    inlet_links : (n_inlet_links, 8) int32 inlet links (ys, xs, j, yf, xf, opp(j), cx_j, cy_j),
+        see ``solver.inlet_links`` (None: no inlet)
+    inlet_share : (n_inlet_links,) k_j of each inlet link (see above)
     params : 0-d struct field of ``STEP_PARAMETERS``
     repulsion : bool, whether the near-contact search is compiled in (A_h > 0)
     """
 
-    def __init__(self, shape, real, flags: np.ndarray, links: np.ndarray, repulsion: bool):
+    def __init__(
+        self,
+        shape,
+        real,
+        flags: np.ndarray,
+        links: np.ndarray,
+        repulsion: bool,
+        inlet_links: np.ndarray | None = None,
+        inlet_share: np.ndarray | None = None,
+    ):
         ny, nx = shape
         self.shape, self.real, self.repulsion = (ny, nx), real, bool(repulsion)
         self.fR = [ti.field(real, shape=(Q, ny, nx)) for _ in range(2)]
@@ -132,6 +156,12 @@ class Lattice:
         self.links = ti.field(ti.i32, shape=(max(1, len(links)), 6))  # n_links = 0: the loop is skipped
         if len(links):
             self.links.from_numpy(links)
+        self.n_inlet_links = 0 if inlet_links is None else len(inlet_links)
+        self.inlet_links = ti.field(ti.i32, shape=(max(1, self.n_inlet_links), 8))
+        self.inlet_share = ti.field(real, shape=max(1, self.n_inlet_links))
+        if self.n_inlet_links:
+            self.inlet_links.from_numpy(inlet_links.astype(np.int32))
+            self.inlet_share.from_numpy(np.asarray(inlet_share, dtype=np.float32 if real == ti.f32 else np.float64))
         members = {k: (ti.i32 if k == "h_min" else real) for k in STEP_PARAMETERS}
         self.params = ti.types.struct(**members).field(shape=())
 
@@ -172,9 +202,20 @@ class Lattice:
 
     @ti.func
     def moments_node(self, src: ti.template(), y, x, periodic: ti.template()):
-        if self.flag[y, x] == SOLID:
+        kind = self.flag[y, x]
+        if kind == SOLID:
             self.phi[y, x] = self.params[None].wall_phi
             self.rho[y, x] = 1.0
+        elif kind == INLET:  # rho: the right neighbour's, set after this pass (see ``moments``)
+            self.phi[y, x] = self.inlet_phi[y, x]
+        elif kind == OUTLET:  # its own equilibrium populations (pulling would wrap from the inlet)
+            r = 0.0
+            b = 0.0
+            for i in ti.static(range(Q)):
+                r += self.fR[src][i, y, x]
+                b += self.fB[src][i, y, x]
+            self.rho[y, x] = r + b
+            self.phi[y, x] = (r - b) / (r + b)
         else:
             r = 0.0
             b = 0.0
@@ -391,35 +432,17 @@ class Lattice:
             self.split_colours(dst, y, x, f, cR)
 
     @ti.func
-    def open_boundary_node(self, dst: ti.template(), kind, y, x):
-        """Equilibrium populations at an inlet or outlet node.
-
-        Velocity inlet (first column): imposed u and phi, density of the
-        downstream neighbour, so the inflow keeps its flux against any
-        pressure the flow builds up (the inlet node's own moments mix in
-        populations wrapped from the outlet). Pressure outlet (last column):
-        imposed density, velocity and colour of the upstream neighbour
-        (outlets sit on the edge column, collided after the interior, so this
-        is the current step's velocity).
-        """
-        r = 0.0
-        ux = 0.0
-        uy = 0.0
-        p = 0.0
-        if kind == INLET:
-            r = self.rho[y, x + 1]
-            ux = self.inlet_ux[y, x]
-            uy = self.inlet_uy[y, x]
-            p = self.inlet_phi[y, x]
-        else:
-            r = self.params[None].outlet_rho
-            ux = self.ux[y, x - 1]
-            uy = self.uy[y, x - 1]
-            p = self.phi[y, x - 1]
+    def outlet_node(self, dst: ti.template(), y, x):
+        """Pressure outlet (last column): equilibrium populations at the imposed density with the
+        velocity and colour of the upstream neighbour (outlets sit on the edge column, collided
+        after the interior, so this is the current step's velocity)."""
+        r = self.params[None].outlet_rho
+        ux = self.ux[y, x - 1]
+        uy = self.uy[y, x - 1]
+        cR = 0.5 * (1.0 + self.phi[y, x - 1])
         self.ux[y, x] = ux
         self.uy[y, x] = uy
         usq = 1.5 * (ux * ux + uy * uy)
-        cR = 0.5 * (1.0 + p)
         for i in ti.static(range(Q)):
             cu = CX[i] * ux + CY[i] * uy
             feq = W[i] * r * (1.0 + 3.0 * cu + 4.5 * cu * cu - usq)
@@ -433,19 +456,23 @@ class Lattice:
         kind = self.flag[y, x]
         if kind == FLUID:
             self.fluid_node(src, dst, y, x, periodic, force_field)
-        elif kind == INLET or kind == OUTLET:
-            self.open_boundary_node(dst, kind, y, x)
+        elif kind == OUTLET:
+            self.outlet_node(dst, y, x)
 
     # ------------------------------------------------------------------------------------------ passes
     @ti.func
     def moments(self, src: ti.template()):
-        """Stream (pull) both colours and store phi and rho; interior without wrapping, then the edges."""
+        """Stream (pull) both colours and store phi and rho; interior without wrapping, then the edges,
+        then the inlets' density (that of their right neighbour, computed by the loops before)."""
         ny, nx = ti.static(self.shape)
         for y, x in ti.ndrange((1, ny - 1), (1, nx - 1)):
             self.moments_node(src, y, x, False)
         for k in range(2 * nx + 2 * (ny - 2)):
             y, x = border_node(k, ny, nx)
             self.moments_node(src, y, x, True)
+        for y in range(ny):
+            if self.flag[y, 0] == INLET:
+                self.rho[y, 0] = self.rho[y, 1]
 
     @ti.func
     def collide_stream(self, src: ti.template(), dst: ti.template(), force_field: ti.template()):
@@ -470,6 +497,22 @@ class Lattice:
             self.fR[buf][j, ys, xs] = self.fR[buf][jo, yf, xf]
             self.fB[buf][j, ys, xs] = self.fB[buf][jo, yf, xf]
 
+    @ti.func
+    def inlet_bounce_back(self, buf: ti.template()):
+        """Velocity inlets: bounce-back plus the imposed momentum k_j rho_in (c_j . u_in), split by colour."""
+        for k in range(self.n_inlet_links):
+            ys = self.inlet_links[k, 0]
+            xs = self.inlet_links[k, 1]
+            j = self.inlet_links[k, 2]
+            yf = self.inlet_links[k, 3]
+            xf = self.inlet_links[k, 4]
+            jo = self.inlet_links[k, 5]
+            cu = self.inlet_links[k, 6] * self.inlet_ux[ys, xs] + self.inlet_links[k, 7] * self.inlet_uy[ys, xs]
+            m = self.inlet_share[k] * cu  # rho0 = 1
+            mR = 0.5 * (1.0 + self.inlet_phi[ys, xs]) * m
+            self.fR[buf][j, ys, xs] = self.fR[buf][jo, yf, xf] + mR
+            self.fB[buf][j, ys, xs] = self.fB[buf][jo, yf, xf] + (m - mR)
+
     # ----------------------------------------------------------------------------------------- kernels
     @ti.kernel
     def step(self, src: ti.template(), force_field: ti.template()):
@@ -477,6 +520,7 @@ class Lattice:
         self.moments(src)
         self.collide_stream(src, ti.static(1 - src), force_field)
         self.bounce_back(ti.static(1 - src))
+        self.inlet_bounce_back(ti.static(1 - src))
 
     @ti.kernel
     def update_moments(self, src: ti.template(), force_field: ti.template()):
@@ -503,6 +547,11 @@ class Lattice:
     @ti.kernel
     def apply_bounce_back(self, buf: ti.template()):
         self.bounce_back(buf)
+
+    @ti.kernel
+    def apply_inlet_bounce_back(self, buf: ti.template()):
+        """The inlets' populations for the first step (a restored state holds its own)."""
+        self.inlet_bounce_back(buf)
 
     @ti.kernel
     def initialise(

@@ -13,8 +13,8 @@ from lbtrack.resources import check_memory
 
 from . import backend
 from .errors import InstabilityError, ParameterError
-from .kernels import INLET, OUTLET, SOLID, Lattice
-from .lattice import CX, CY, OPPOSITE, Q
+from .kernels import FLUID, INLET, OUTLET, SOLID, Lattice
+from .lattice import CX, CY, OPPOSITE, Q, W
 from .parameters import FluidParameters, validate_inlet_velocity
 
 #: bytes per node the solver holds: 2 buffers x 2 colours x 9 populations + 9 moment, force and
@@ -38,6 +38,33 @@ def wall_links(solid: np.ndarray) -> np.ndarray:
         n = int(keep.sum())
         rows.append(np.stack([ys[keep], xs[keep], np.full(n, j), yf[keep], xf[keep], np.full(n, OPPOSITE[j])], axis=1))
     return np.concatenate(rows).astype(np.int32) if rows else np.zeros((0, 6), np.int32)
+
+
+def inlet_links(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Links (ys, xs, j, yf, xf, opp(j), cx_j, cy_j) from each inlet node s into fluid f = s + c_j
+    (c_jx = +1), and each link's share k_j = 6 w_j / sum of 6 w over its node's links.
+
+    The shares of one inlet node sum to 1 in x-momentum, so the node
+    delivers its whole rho u_in even where a wall takes one of its diagonals.
+    """
+    ny, nx = flags.shape
+    ys, xs = np.nonzero(flags == INLET)
+    rows, weight = [], []
+    for j in range(1, Q):
+        if CX[j] != 1:
+            continue
+        yf = (ys + CY[j]) % ny
+        xf = xs + 1
+        keep = flags[yf, xf] == FLUID
+        n = int(keep.sum())
+        cols = (ys[keep], xs[keep], np.full(n, j), yf[keep], xf[keep], np.full(n, OPPOSITE[j]))
+        rows.append(np.stack([*cols, np.full(n, CX[j]), np.full(n, CY[j])], axis=1))
+        weight.append(np.full(n, W[j]))
+    links = np.concatenate(rows).astype(np.int32)
+    w = np.concatenate(weight)
+    node_total = np.zeros(flags.shape)
+    np.add.at(node_total, (links[:, 0], links[:, 1]), w)
+    return links, w / node_total[links[:, 0], links[:, 1]]
 
 
 class ColorGradientSolver:
@@ -119,7 +146,10 @@ class ColorGradientSolver:
             flags[m & ~self.solid & (flags != INLET)] = OUTLET
         self.flags = flags
 
-        self._lat = Lattice((ny, nx), real, flags, wall_links(self.solid), repulsion=params.A_h > 0.0)
+        links, shares = inlet_links(flags) if np.any(flags == INLET) else (None, None)
+        self._lat = Lattice(
+            (ny, nx), real, flags, wall_links(self.solid), params.A_h > 0.0, inlet_links=links, inlet_share=shares
+        )
         self._lat.set_parameters(
             omega0=1.0 / params.tau_continuous,
             a_nu=0.5 * (1.0 / params.nu_dispersed + 1.0 / params.nu_continuous),
@@ -169,6 +199,9 @@ class ColorGradientSolver:
         self._lat.uy.from_numpy(arrays[2])
         self.step_count = 0
         self._moments()
+        if self._lat.n_inlet_links:  # the inlets' first populations need the density just computed
+            self._lat.apply_inlet_bounce_back(0)
+            self._moments()
 
     def set_force_field(self, fx, fy) -> None:
         """Add a per-node body force density (fx, fy), shape (ny, nx), lattice units.
@@ -257,10 +290,14 @@ class ColorGradientSolver:
         return ux, uy
 
     def colour_masses(self) -> tuple[float, float]:
-        """Total mass of the dispersed (R) and continuous (B) fluid, summed in float64."""
+        """Total mass of the dispersed (R) and continuous (B) fluid in the fluid nodes, summed in float64.
+
+        Inlet and outlet nodes are boundary conditions and hold none: what an
+        inlet node stores is on its way in.
+        """
         fR = self._lat.fR[self._cur].to_numpy().astype(np.float64)
         fB = self._lat.fB[self._cur].to_numpy().astype(np.float64)
-        fluid = ~self.solid
+        fluid = self.flags == FLUID
         return float(fR[:, fluid].sum()), float(fB[:, fluid].sum())
 
     def populations(self) -> tuple[np.ndarray, np.ndarray]:
