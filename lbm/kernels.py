@@ -24,7 +24,8 @@ near-contact force after Montessori et al., PRF 4 072202 (2019)):
 
 * phi = (rho_R - rho_B)/(rho_R + rho_B); grad phi = 3 sum_i w_i c_i phi(x+c_i)
 * 1/nu = (1+phi)/(2 nu_R) + (1-phi)/(2 nu_B), tau = 3 nu + 1/2
-* f_i* = f_i - omega (f_i - f_i^eq) + S_i(Guo) + (A/2)|g| [w_i (c_i.g)^2/|g|^2 - B_i]
+* f_i* = f_i - omega (f_i - f_i^eq) + S_i(Guo) + (A'/2)|g| [w_i (c_i.g)^2/|g|^2 - B_i],
+  A' = A tau_interface / tau(phi) (sigma = (2/9) A tau_interface at any viscosity ratio)
 * f^R_i = (rho_R/rho) f_i* + beta (rho_R rho_B/rho^2) cos(theta_i) w_i rho,
   f^B_i = f_i* - f^R_i
 
@@ -56,6 +57,7 @@ STEP_PARAMETERS = {
     "a_nu": "harmonic viscosity interpolation 1/nu = a_nu + b_nu phi",
     "b_nu": "(0 for equal viscosities: omega = omega0 everywhere)",
     "A": "perturbation strength (surface tension)",
+    "tau_interface": "tau at phi = 0: the perturbation is scaled by tau_interface/tau(phi)",
     "beta": "recolouring (interface sharpness) in (0, 1]",
     "bfx": "uniform body force density, x",
     "bfy": "uniform body force density, y",
@@ -354,50 +356,84 @@ class Lattice:
         f[0] -= sum_s
 
     @ti.func
-    def perturb_and_recolour(self, dst: ti.template(), y, x, f: ti.template(), r, p, cR, gx, gy, g2, inv_g):
-        """Perturbation (A/2)|g| [w_i (c_i.g)^2/|g|^2 - B_i], then recolouring
-        beta (rho_R rho_B/rho^2) cos(theta_i) w_i rho; writes both colours to ``dst``."""
+    def perturb_and_recolour(
+        self, dst: ti.template(), y, x, f: ti.template(), r, p, cR, mass_R, mass_B, gx, gy, g2, inv_g, omega
+    ):
+        """Perturbation (A'/2)|g| [w_i (c_i.g)^2/|g|^2 - B_i], then recolouring
+        beta (rho_R rho_B/rho^2) cos(theta_i) w_i rho; writes both colours to ``dst``.
+
+        The perturbation makes a capillary stress proportional to A' tau(phi)
+        where it acts (Liu et al. 2012: sigma = (2/9) A tau), so across an
+        interface between fluids of unequal viscosity sigma would follow
+        tau averaged over the interface. A' = A tau_interface / tau(phi)
+        holds A' tau at A tau_interface everywhere: sigma = (2/9) A
+        tau_interface at any viscosity ratio.
+        """
         prm = self.params[None]
         g = g2 * inv_g
         half_A = 0.5 * prm.A
+        if prm.b_nu != 0.0:
+            half_A *= prm.tau_interface * omega
         seg = prm.beta * 0.25 * r * (1.0 - p * p) * inv_g
-        sum_pert = 0.0
+        sum_R = ti.f64(0.0)
+        sum_B = ti.f64(0.0)
         for k in ti.static(range(4)):
             i, o = ti.static(PAIRS[k])
             cg = CX[i] * gx + CY[i] * gy
             pert = half_A * (W[i] * cg * cg * inv_g - B[i] * g)
-            sum_pert += 2.0 * pert
             rec = seg * W[i] * INV_NORM[i] * cg
             fi = f[i] + pert
             fo = f[o] + pert
             fri = cR * fi + rec
             fro = cR * fo - rec
+            fbi = fi - fri
+            fbo = fo - fro
             self.fR[dst][i, y, x] = fri
-            self.fB[dst][i, y, x] = fi - fri
+            self.fB[dst][i, y, x] = fbi
             self.fR[dst][o, y, x] = fro
-            self.fB[dst][o, y, x] = fo - fro
-        f0 = f[0] - sum_pert  # sum_i [w_i (c_i.n)^2 - B_i] = 0
-        fr0 = cR * f0
-        self.fR[dst][0, y, x] = fr0
-        self.fB[dst][0, y, x] = f0 - fr0
+            self.fB[dst][o, y, x] = fbo
+            sum_R += ti.cast(fri, ti.f64) + ti.cast(fro, ti.f64)
+            sum_B += ti.cast(fbi, ti.f64) + ti.cast(fbo, ti.f64)
+        self.rest_populations(dst, y, x, mass_R, mass_B, sum_R, sum_B)
 
     @ti.func
-    def split_colours(self, dst: ti.template(), y, x, f: ti.template(), cR):
+    def rest_populations(self, dst: ti.template(), y, x, mass_R, mass_B, sum_R, sum_B):
+        """Each colour's rest population is what its moving ones leave of the colour's mass.
+
+        The collision and the recolouring conserve each colour exactly in real
+        arithmetic (sum_i [w_i (c_i.n)^2 - B_i] = 0, the recolouring terms
+        cancel in pairs, sum_i S_i = 0); taking f^k_0 as the remainder keeps
+        their float32 rounding (the colour fraction, the pair sums) from
+        drifting the masses, node by node and step by step.
+        """
+        self.fR[dst][0, y, x] = ti.cast(mass_R - sum_R, self.real)
+        self.fB[dst][0, y, x] = ti.cast(mass_B - sum_B, self.real)
+
+    @ti.func
+    def split_colours(self, dst: ti.template(), y, x, f: ti.template(), cR, mass_R, mass_B):
         """Away from interfaces: each colour takes its share cR = rho_R/rho of every population."""
-        for i in ti.static(range(Q)):
+        sum_R = ti.f64(0.0)
+        sum_B = ti.f64(0.0)
+        for i in ti.static(range(1, Q)):
             fr = cR * f[i]
+            fb = f[i] - fr
             self.fR[dst][i, y, x] = fr
-            self.fB[dst][i, y, x] = f[i] - fr
+            self.fB[dst][i, y, x] = fb
+            sum_R += ti.cast(fr, ti.f64)
+            sum_B += ti.cast(fb, ti.f64)
+        self.rest_populations(dst, y, x, mass_R, mass_B, sum_R, sum_B)
 
     @ti.func
     def fluid_node(
         self, src: ti.template(), dst: ti.template(), y, x, periodic: ti.template(), force_field: ti.template()
     ):
         f = ti.Vector([0.0] * Q)
-        r_red = 0.0
+        mass_R = ti.f64(0.0)
+        mass_B = ti.f64(0.0)
         for i in ti.static(range(Q)):
             a, b = self.pull(src, i, y, x, periodic)
-            r_red += a
+            mass_R += ti.cast(a, ti.f64)
+            mass_B += ti.cast(b, ti.f64)
             f[i] = a + b
         r = self.rho[y, x]
         p = self.phi[y, x]
@@ -425,11 +461,11 @@ class Lattice:
             self.guo_source(f, ux, uy, Fx, Fy, omega)
         # colour fraction rho_R/rho from the red mass itself: 0.5 (1 + phi)
         # cancels catastrophically where phi ~ -1
-        cR = r_red * inv_r
+        cR = ti.cast(mass_R, self.real) * inv_r
         if g2 > 1e-12:
-            self.perturb_and_recolour(dst, y, x, f, r, p, cR, gx, gy, g2, inv_g)
+            self.perturb_and_recolour(dst, y, x, f, r, p, cR, mass_R, mass_B, gx, gy, g2, inv_g, omega)
         else:
-            self.split_colours(dst, y, x, f, cR)
+            self.split_colours(dst, y, x, f, cR, mass_R, mass_B)
 
     @ti.func
     def outlet_node(self, dst: ti.template(), y, x):

@@ -105,9 +105,14 @@ class FluidParameters:
     def surface_tension(self) -> float:
         """Surface tension sigma (lattice units, mass/ts^2).
 
-        sigma = (2/9) A tau (Liu, Valocchi & Kang 2012), with tau taken at
-        the interface. The Laplace-law fit in ``tests/test_lbm_physics.py``
-        agrees within 3 % for tau 0.8-1.5 and beta 0.7-0.9.
+        sigma = (2/9) A tau (Liu, Valocchi & Kang 2012) with tau = tau_interface,
+        at any viscosity ratio: the solver scales the perturbation by
+        tau_interface/tau(phi), so that A tau is the same across the interface
+        (unscaled, sigma followed tau averaged over the interface: +13 % at
+        nu_d/nu_c = 4, beta 0.5). Laplace fits (R 12 and 24, 4000 steps,
+        ``tests/test_lbm_physics.py``) give +1 to +3 % for nu_d/nu_c 0.25-4,
+        beta 0.5-0.99, tau 0.6-1.3; at tau_dispersed 2.5 (tau_continuous 1)
+        +3.5 % (beta 0.5) and +7.6 % (beta 0.99).
         """
         return (2.0 / 9.0) * self.A * self.tau_interface
 

@@ -155,6 +155,7 @@ class ColorGradientSolver:
             a_nu=0.5 * (1.0 / params.nu_dispersed + 1.0 / params.nu_continuous),
             b_nu=0.5 * (1.0 / params.nu_dispersed - 1.0 / params.nu_continuous),
             A=params.A,
+            tau_interface=params.tau_interface,
             beta=params.beta,
             bfx=params.body_force[0],
             bfy=params.body_force[1],

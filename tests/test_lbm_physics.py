@@ -16,24 +16,49 @@ def _static_droplet(R, params, steps):
     return s, n
 
 
-def test_laplace_law_pressure_jump_scales_as_one_over_R():
-    params = FluidParameters(A=0.01, beta=0.7)
+def _laplace_sigma(params, radii=(12, 24), steps=4000):
+    """sigma from a Laplace fit through the origin, dp = sigma / R, over static droplets of the radii."""
     inv_R, jumps = [], []
-    for R in (8, 12, 18, 26):
-        s, n = _static_droplet(R, params, 1500)
+    for R in radii:
+        s, n = _static_droplet(R, params, steps)
         phi, rho = s.phi, s.rho
-        R_eq = np.sqrt(((1 + phi) / 2).sum() / np.pi)  # radius from the droplet's area
+        R_eq = np.sqrt(((1 + phi) / 2).sum() / np.pi)
         y, x = np.mgrid[0:n, 0:n]
         r = np.hypot(x - n / 2, y - n / 2)
-        # p = rho c_s^2 in the bulk on either side, away from the interface
-        dp = (rho[r < R_eq - 4].mean() - rho[r > R_eq + 6].mean()) / 3.0
         inv_R.append(1 / R_eq)
-        jumps.append(dp)
-    slope, intercept = np.polyfit(inv_R, jumps, 1)
-    fit = np.polyval([slope, intercept], inv_R)
-    r2 = 1 - np.sum((np.array(jumps) - fit) ** 2) / np.sum((np.array(jumps) - np.mean(jumps)) ** 2)
-    assert r2 >= 0.99
-    assert slope == pytest.approx(params.surface_tension, rel=0.10)
+        jumps.append((rho[r < R_eq - 4].mean() - rho[r > R_eq + 6].mean()) / 3.0)
+    inv_R, jumps = np.array(inv_R), np.array(jumps)
+    return float(inv_R @ jumps / (inv_R @ inv_R)), jumps * (1 / inv_R)
+
+
+# equal viscosities, then nu_d/nu_c = 4 and 1/4 with the thickest and the thinnest interface. Before
+# the perturbation was scaled by tau_interface/tau(phi), (1.3, 0.7, 0.5) measured +13 %
+@pytest.mark.parametrize(
+    "tau_d, tau_c, A, beta",
+    [
+        (1.0, 1.0, 0.01, 0.7),
+        (1.3, 0.7, 0.02, 0.5),
+        (1.3, 0.7, 0.02, 0.99),
+        (0.7, 1.3, 0.02, 0.5),
+        (0.7, 1.3, 0.02, 0.99),
+    ],
+)
+def test_laplace_law_gives_the_stated_surface_tension(tau_d, tau_c, A, beta):
+    params = FluidParameters(tau_dispersed=tau_d, tau_continuous=tau_c, A=A, beta=beta)
+    sigma, per_radius = _laplace_sigma(params)
+    assert sigma == pytest.approx(params.surface_tension, rel=0.05)
+    assert np.all(np.abs(per_radius / params.surface_tension - 1) < 0.05)
+
+
+def test_float32_colour_masses_drift_less_than_1e_6_over_10000_steps():
+    # a static droplet in a periodic box: the rounding repeats at every step, so any bias adds up
+    # linearly (1.1e-5 in 3000 steps before the rest populations took each colour's remainder)
+    shape = (64, 64)
+    s = ColorGradientSolver(shape, FluidParameters(A=0.01, beta=0.7, tau_dispersed=1.6))
+    s.set_state(disk_phi(shape, [(32, 32)], 12))
+    m0 = np.array(s.colour_masses())
+    s.step(10000)
+    assert np.all(np.abs(np.array(s.colour_masses()) / m0 - 1) < 1e-6)
 
 
 def test_mass_of_each_colour_is_conserved_over_2000_steps():
