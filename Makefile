@@ -11,7 +11,7 @@ TORCH  ?= torch==2.13.0
 # TrackEval's metric classes; its metadata asks for opencv-python (libGL), which they never use
 TRACKEVAL ?= trackeval==1.3.0
 
-.PHONY: run test lint format bench venv clean
+.PHONY: run test lint format bench bench-peer peer-venv venv clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -30,7 +30,7 @@ venv: $(VENV)/.installed
 run: venv
 	$(PY) -m pipelines.simple_channel
 
-test: venv
+test: venv peer-venv
 	$(PY) -m pytest -q
 
 lint: venv
@@ -43,6 +43,18 @@ format: venv
 
 bench: venv
 	$(PY) -m benchmarks.lbm
+
+# lbmpy, the speed peer, in its own venv: lbmpy 1.3.7 pins sympy <= 1.12.1, older than torch needs
+PEER_VENV := .peer-venv
+$(PEER_VENV)/.installed: benchmarks/peer-requirements.txt
+	$(PYTHON) -m venv $(PEER_VENV)
+	$(PEER_VENV)/bin/python -m pip install --quiet -r benchmarks/peer-requirements.txt
+	touch $@
+
+peer-venv: $(PEER_VENV)/.installed
+
+bench-peer: venv peer-venv
+	$(PY) -m benchmarks.lbm --peer lbmpy --workloads simple tapered
 
 clean:
 	rm -rf $(VENV) runs

@@ -26,12 +26,21 @@ single-phase kernel, 44 MLUPS on the 2-core development machine when it
 was first measured); ``ratio_to_peer`` is the median of the back-to-back
 ratios. The solver's 30 MLUPS target against that 44 MLUPS peer is a
 ratio of 0.68.
+
+``--peer lbmpy`` times lbmpy's conservative Allen-Cahn two-phase model
+instead (``benchmarks/lbmpy_peer.py``, its fastest sane CPU build, the same
+shape and thread count, run in its own venv made by ``make peer-venv``)
+alternately with this solver: each JSON result carries ``peer``,
+``peer_build``, ``peer_mlups`` and ``ratio_to_peer`` (median of the
+back-to-back ratios of this solver's MLUPS to the peer's).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import pathlib
 import platform
 import statistics
 import time
@@ -121,10 +130,54 @@ def build(workload, arch):
     return s, phi
 
 
-def time_step(workload, arch, steps, repeats):
-    """(solver, MLUPS per repeat, peer MLUPS per repeat): each repeat times the
-    two-phase step, then the single-phase BGK peer on the same shape."""
+class LbmpyPeer:
+    """``benchmarks/lbmpy_peer.py --serve`` in lbmpy's venv: ``mlups(steps)`` times its steps."""
+
+    def __init__(self, shape, phi, python, threads):
+        import subprocess
+        import tempfile
+
+        ny, nx = shape
+        self.nodes = nx * ny
+        self._phi = tempfile.NamedTemporaryFile(suffix=".npy", delete=False)
+        np.save(self._phi, np.asarray(phi, np.float64))
+        self._phi.close()
+        script = pathlib.Path(__file__).with_name("lbmpy_peer.py")
+        cmd = [str(python), str(script), "--serve", "--shape", str(nx), str(ny), "--threads", str(threads)]
+        self.proc = subprocess.Popen(
+            [*cmd, "--phi", self._phi.name], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+        )
+        ready = self.proc.stdout.readline()
+        if not ready:
+            raise SystemExit(f"lbmpy peer: {' '.join(cmd)} ended before it was ready (see above)")
+        info = json.loads(ready)
+        self.build, self.tried = info["build"], info["tried"]
+
+    def mlups(self, steps) -> float:
+        self.proc.stdin.write(f"{steps}\n")
+        self.proc.stdin.flush()
+        return self.nodes * steps / float(self.proc.stdout.readline()) / 1e6
+
+    def close(self):
+        self.proc.stdin.close()
+        self.proc.wait(timeout=60)
+        pathlib.Path(self._phi.name).unlink(missing_ok=True)
+
+
+def peer_python(path=None) -> pathlib.Path:
+    """The python of lbmpy's venv: ``path``, else ``.peer-venv`` at the repository root."""
+    py = pathlib.Path(path) if path else pathlib.Path(__file__).resolve().parent.parent / ".peer-venv/bin/python"
+    if not py.exists():
+        raise SystemExit(f"no lbmpy venv at {py}: run `make peer-venv` (or pass --peer-python)")
+    return py
+
+
+def time_step(workload, arch, steps, repeats, peer_kind="bgk", python=None):
+    """(solver, MLUPS per repeat, peer MLUPS per repeat, peer): each repeat times the
+    two-phase step, then the peer (single-phase BGK or lbmpy) on the same shape."""
     import taichi as ti
+
+    from lbtrack.resources import cpu_threads
 
     from .bgk_peer import BGKPeer
 
@@ -132,16 +185,21 @@ def time_step(workload, arch, steps, repeats):
     s.set_state(phi)
     s.step(20)  # compile and warm up
     ti.sync()
-    peer = BGKPeer(s.shape)
+    threads = cpu_threads() or os.cpu_count()  # Taichi's: the budget, else every core
+    peer = BGKPeer(s.shape) if peer_kind == "bgk" else LbmpyPeer(s.shape, phi, peer_python(python), threads)
     rates, peer_rates = [], []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        s.step(steps)
-        ti.sync()
-        rates.append(s.shape[0] * s.shape[1] * steps / (time.perf_counter() - t) / 1e6)
-        peer_rates.append(peer.mlups(steps))
+    try:
+        for _ in range(repeats):
+            t = time.perf_counter()
+            s.step(steps)
+            ti.sync()
+            rates.append(s.shape[0] * s.shape[1] * steps / (time.perf_counter() - t) / 1e6)
+            peer_rates.append(peer.mlups(steps))
+    finally:
+        if peer_kind == "lbmpy":
+            peer.close()
     s.check_stability()
-    return s, rates, peer_rates
+    return s, rates, peer_rates, peer
 
 
 def main(argv=None):
@@ -150,15 +208,28 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=200, help="steps per repeat (default 200)")
     p.add_argument("--repeats", type=int, default=7, help="repeats per shape (default 7)")
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+    p.add_argument(
+        "--peer",
+        choices=("bgk", "lbmpy"),
+        default="bgk",
+        help="timed alternately: our single-phase BGK kernel "
+        "(default) or lbmpy's conservative Allen-Cahn two-phase model (needs `make peer-venv`)",
+    )
+    p.add_argument("--peer-python", help="python of the venv with lbmpy (default .peer-venv/bin/python)")
+    p.add_argument("--workloads", nargs="+", choices=WORKLOADS, default=list(WORKLOADS))
     args = p.parse_args(argv)
+    if args.peer == "lbmpy":
+        peer_python(args.peer_python)  # refuse before anything is built or timed
 
     from lbm import backend
 
     arch = backend.init(args.arch)
     bandwidth = memory_bandwidth_gbs(backend.real_type())
     results = []
-    for workload in WORKLOADS:
-        s, rates, peer_rates = time_step(workload, args.arch, args.steps, args.repeats)
+    for workload in args.workloads:
+        s, rates, peer_rates, peer = time_step(
+            workload, args.arch, args.steps, args.repeats, args.peer, args.peer_python
+        )
         arch, shape = s.arch, s.shape
         med = statistics.median(rates)
         fluid = float((~s.solid).mean())
@@ -172,17 +243,22 @@ def main(argv=None):
             "bytes_per_update": BYTES_PER_UPDATE,
             "bandwidth_gbs": round(bandwidth, 2),
             "roofline_fraction": round(med * 1e6 * BYTES_PER_UPDATE / (bandwidth * 1e9), 3),
-            "peer_bgk_mlups": round(statistics.median(peer_rates), 2),
+            "peer": "bgk" if args.peer == "bgk" else "lbmpy-allen-cahn",
+            "peer_mlups": round(statistics.median(peer_rates), 2),
             # median over repeats of (two-phase / peer), each pair timed back to back
             "ratio_to_peer": round(statistics.median(r / q for r, q in zip(rates, peer_rates)), 3),
             "machine": f"{platform.processor() or platform.machine()}",
         }
+        if args.peer == "bgk":
+            r["peer_bgk_mlups"] = r["peer_mlups"]
+        else:
+            r["peer_build"], r["peer_builds_tried"] = peer.build, peer.tried
         results.append(r)
         print(
             f"{workload:8s} {arch} {shape[1]}x{shape[0]}: {med:.1f} MLUPS median ({max(rates):.1f} best, "
             f"{med * fluid:.1f} MFLUPS), "
             f"bandwidth {bandwidth:.1f} GB/s, roofline fraction {r['roofline_fraction']:.2f}; "
-            f"single-phase BGK peer {r['peer_bgk_mlups']:.1f} MLUPS, ratio {r['ratio_to_peer']:.2f}"
+            f"{r['peer']} peer {r['peer_mlups']:.1f} MLUPS, ratio {r['ratio_to_peer']:.2f}"
         )
     if args.json:
         print(json.dumps({"results": results}))
