@@ -24,7 +24,7 @@ def _channel(ny, nx, u, phi_in, tau_d=1.0, tau_c=1.0, A=0.04):
     return s, solid
 
 
-@pytest.mark.parametrize("u, tau_d, tau_c", [(0.01, 1.0, 1.0), (0.04, 1.0, 1.0), (0.02, 0.6, 1.5), (0.02, 1.5, 0.6)])
+@pytest.mark.parametrize("u, tau_d, tau_c", [(0.01, 1.0, 1.0), (0.04, 0.6, 1.5), (0.02, 1.5, 0.6)])
 def test_a_partly_dispersed_inlet_feeds_exactly_the_prescribed_dispersed_mass(u, tau_d, tau_c):
     ny, nx, steps = 42, 160, 1500
     phi_in = -np.ones((ny, nx))

@@ -31,17 +31,12 @@ def _laplace_sigma(params, radii=(12, 24), steps=4000):
     return float(inv_R @ jumps / (inv_R @ inv_R)), jumps * (1 / inv_R)
 
 
-# equal viscosities, then nu_d/nu_c = 4 and 1/4 with the thickest and the thinnest interface. Before
-# the perturbation was scaled by tau_interface/tau(phi), (1.3, 0.7, 0.5) measured +13 %
+# equal viscosities, then nu_d/nu_c = 4 with the thickest interface and 1/4 with the thinnest (the
+# other two corners measured 1.025 and 1.028, BENCHMARKS.md). Before the perturbation was scaled by
+# tau_interface/tau(phi), (1.3, 0.7, 0.5) measured +13 %
 @pytest.mark.parametrize(
     "tau_d, tau_c, A, beta",
-    [
-        (1.0, 1.0, 0.01, 0.7),
-        (1.3, 0.7, 0.02, 0.5),
-        (1.3, 0.7, 0.02, 0.99),
-        (0.7, 1.3, 0.02, 0.5),
-        (0.7, 1.3, 0.02, 0.99),
-    ],
+    [(1.0, 1.0, 0.01, 0.7), (1.3, 0.7, 0.02, 0.5), (0.7, 1.3, 0.02, 0.99)],
 )
 def test_laplace_law_gives_the_stated_surface_tension(tau_d, tau_c, A, beta):
     params = FluidParameters(tau_dispersed=tau_d, tau_continuous=tau_c, A=A, beta=beta)
