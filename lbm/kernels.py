@@ -35,12 +35,13 @@ fluid node pulls from it, the value that bounces back: f_j(s) = f*_opp(j)(s + c_
 
 Velocity inlets are half-way bounce-back with the momentum of the imposed
 velocity u_in (Ladd; Krüger et al. 2017, section 5.3.3), in each colour:
-f^k_j(s) = f^k*_opp(j)(s + c_j) + c^k_in k_j rho_in (c_j . u_in), with
-c^R_in = (1 + phi_in)/2, rho_in the density of the node to the inlet
-node's right and k_j = 6 w_j / sum of 6 w over the links the inlet node
-has into fluid (1 away from walls). The bounced part carries no net mass
-or colour across the inlet face, so each inlet node delivers exactly
-rho_in u_in of mass per step, (1 + phi_in)/2 of it dispersed.
+f^k_j(s) = f^k*_opp(j)(s + c_j) + c^k_in k_j rho0 (c_j . u_in), with
+c^R_in = (1 + phi_in)/2, rho0 = 1 and k_j = 6 w_j / sum of 6 w over the
+links the inlet node has into fluid (1 away from walls). The bounced part
+carries no net mass or colour across the inlet face, so each inlet node
+delivers exactly rho0 u_in of mass per step, (1 + phi_in)/2 of it
+dispersed, whatever the pressure in front of it (a density taken from the
+fluid would let the pressure raise the inflow, by up to 3 % in a channel).
 """
 
 import numpy as np
@@ -208,7 +209,7 @@ class Lattice:
         if kind == SOLID:
             self.phi[y, x] = self.params[None].wall_phi
             self.rho[y, x] = 1.0
-        elif kind == INLET:  # rho: the right neighbour's, set after this pass (see ``moments``)
+        elif kind == INLET:  # rho (read-out only): the right neighbour's, set after this pass
             self.phi[y, x] = self.inlet_phi[y, x]
         elif kind == OUTLET:  # its own equilibrium populations (pulling would wrap from the inlet)
             r = 0.0
@@ -535,7 +536,7 @@ class Lattice:
 
     @ti.func
     def inlet_bounce_back(self, buf: ti.template()):
-        """Velocity inlets: bounce-back plus the imposed momentum k_j rho_in (c_j . u_in), split by colour."""
+        """Velocity inlets: bounce-back plus the imposed momentum k_j rho0 (c_j . u_in), split by colour."""
         for k in range(self.n_inlet_links):
             ys = self.inlet_links[k, 0]
             xs = self.inlet_links[k, 1]
@@ -586,7 +587,7 @@ class Lattice:
 
     @ti.kernel
     def apply_inlet_bounce_back(self, buf: ti.template()):
-        """The inlets' populations for the first step (a restored state holds its own)."""
+        """The inlets' populations for the first step from an initial state (a restored one holds its own)."""
         self.inlet_bounce_back(buf)
 
     @ti.kernel

@@ -81,8 +81,9 @@ class ColorGradientSolver:
     inlet : dict, optional
         Velocity inlet in the first column: ``{"mask": bool (ny, nx), "ux":
         ..., "uy": ..., "phi": ...}`` with arrays (or scalars) giving the
-        velocity (lu/ts) and phase imposed at the masked nodes (equilibrium
-        populations with the density of the node to their right).
+        velocity (lu/ts) and phase imposed at the masked nodes: bounce-back
+        with the imposed momentum, so each inlet node delivers exactly
+        rho0 u_x of mass per step (rho0 = 1), (1 + phi)/2 of it dispersed.
     outlet : bool array (ny, nx), optional
         Pressure-outlet nodes (density ``params.outlet_rho``, velocity and
         colour of the node to their left), in the last column.
@@ -196,13 +197,12 @@ class ColorGradientSolver:
         self._cur = 0
         if self._lat.n_links:
             self._lat.apply_bounce_back(0)
+        if self._lat.n_inlet_links:
+            self._lat.apply_inlet_bounce_back(0)
         self._lat.ux.from_numpy(arrays[1])
         self._lat.uy.from_numpy(arrays[2])
         self.step_count = 0
         self._moments()
-        if self._lat.n_inlet_links:  # the inlets' first populations need the density just computed
-            self._lat.apply_inlet_bounce_back(0)
-            self._moments()
 
     def set_force_field(self, fx, fy) -> None:
         """Add a per-node body force density (fx, fy), shape (ny, nx), lattice units.
