@@ -405,7 +405,11 @@ class Lattice:
         arithmetic (sum_i [w_i (c_i.n)^2 - B_i] = 0, the recolouring terms
         cancel in pairs, sum_i S_i = 0); taking f^k_0 as the remainder keeps
         their float32 rounding (the colour fraction, the pair sums) from
-        drifting the masses, node by node and step by step.
+        drifting the masses, node by node and step by step. The node's mass
+        and the moving populations are summed in float64 and the remainder
+        rounded once: in float32 sums the same rounding repeats every step
+        of a steady flow and adds up (1.1e-6 of a droplet's mass in 10^4
+        steps, against 2e-7; BENCHMARKS.md).
         """
         self.fR[dst][0, y, x] = ti.cast(mass_R - sum_R, self.real)
         self.fB[dst][0, y, x] = ti.cast(mass_B - sum_B, self.real)
