@@ -174,7 +174,8 @@ def peer_python(path=None) -> pathlib.Path:
 
 def time_step(workload, arch, steps, repeats, peer_kind="bgk", python=None):
     """(solver, MLUPS per repeat, peer MLUPS per repeat, peer): each repeat times the
-    two-phase step, then the peer (single-phase BGK or lbmpy) on the same shape."""
+    two-phase step, then the peer (single-phase BGK or lbmpy) on the same shape.
+    ``python``: lbmpy's venv python (``peer_python``), for ``peer_kind`` "lbmpy"."""
     import taichi as ti
 
     from lbtrack.resources import cpu_threads
@@ -186,7 +187,7 @@ def time_step(workload, arch, steps, repeats, peer_kind="bgk", python=None):
     s.step(20)  # compile and warm up
     ti.sync()
     threads = cpu_threads() or os.cpu_count()  # Taichi's: the budget, else every core
-    peer = BGKPeer(s.shape) if peer_kind == "bgk" else LbmpyPeer(s.shape, phi, peer_python(python), threads)
+    peer = BGKPeer(s.shape) if peer_kind == "bgk" else LbmpyPeer(s.shape, phi, python, threads)
     rates, peer_rates = [], []
     try:
         for _ in range(repeats):
@@ -218,8 +219,7 @@ def main(argv=None):
     p.add_argument("--peer-python", help="python of the venv with lbmpy (default .peer-venv/bin/python)")
     p.add_argument("--workloads", nargs="+", choices=WORKLOADS, default=list(WORKLOADS))
     args = p.parse_args(argv)
-    if args.peer == "lbmpy":
-        peer_python(args.peer_python)  # refuse before anything is built or timed
+    python = peer_python(args.peer_python) if args.peer == "lbmpy" else None  # refused before anything is timed
 
     from lbm import backend
 
@@ -227,9 +227,7 @@ def main(argv=None):
     bandwidth = memory_bandwidth_gbs(backend.real_type())
     results = []
     for workload in args.workloads:
-        s, rates, peer_rates, peer = time_step(
-            workload, args.arch, args.steps, args.repeats, args.peer, args.peer_python
-        )
+        s, rates, peer_rates, peer = time_step(workload, args.arch, args.steps, args.repeats, args.peer, python)
         arch, shape = s.arch, s.shape
         med = statistics.median(rates)
         fluid = float((~s.solid).mean())

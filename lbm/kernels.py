@@ -209,7 +209,7 @@ class Lattice:
         if kind == SOLID:
             self.phi[y, x] = self.params[None].wall_phi
             self.rho[y, x] = 1.0
-        elif kind == INLET:  # rho (read-out only): the right neighbour's, set after this pass
+        elif kind == INLET:  # rho is read out only: see ``update_moments``
             self.phi[y, x] = self.inlet_phi[y, x]
         elif kind == OUTLET:  # its own equilibrium populations (pulling would wrap from the inlet)
             r = 0.0
@@ -503,17 +503,13 @@ class Lattice:
     # ------------------------------------------------------------------------------------------ passes
     @ti.func
     def moments(self, src: ti.template()):
-        """Stream (pull) both colours and store phi and rho; interior without wrapping, then the edges,
-        then the inlets' density (that of their right neighbour, computed by the loops before)."""
+        """Stream (pull) both colours and store phi and rho; interior without wrapping, then the edges."""
         ny, nx = ti.static(self.shape)
         for y, x in ti.ndrange((1, ny - 1), (1, nx - 1)):
             self.moments_node(src, y, x, False)
         for k in range(2 * nx + 2 * (ny - 2)):
             y, x = border_node(k, ny, nx)
             self.moments_node(src, y, x, True)
-        for y in range(ny):
-            if self.flag[y, 0] == INLET:
-                self.rho[y, 0] = self.rho[y, 1]
 
     @ti.func
     def collide_stream(self, src: ti.template(), dst: ti.template(), force_field: ti.template()):
@@ -526,15 +522,15 @@ class Lattice:
             self.collide_node(src, dst, y, x, True, force_field)
 
     @ti.func
+    def link(self, table: ti.template(), k):
+        """Row k of a link table: (ys, xs, j, yf, xf, opp(j)), boundary node s, fluid f = s + c_j."""
+        return table[k, 0], table[k, 1], table[k, 2], table[k, 3], table[k, 4], table[k, 5]
+
+    @ti.func
     def bounce_back(self, buf: ti.template()):
-        """Half-way bounce-back: links[k] = (ys, xs, j, yf, xf, opp(j)), solid s, fluid f = s + c_j."""
+        """Half-way bounce-back at the walls: solid s gets f_j(s) = f*_opp(j)(s + c_j)."""
         for k in range(self.n_links):
-            ys = self.links[k, 0]
-            xs = self.links[k, 1]
-            j = self.links[k, 2]
-            yf = self.links[k, 3]
-            xf = self.links[k, 4]
-            jo = self.links[k, 5]
+            ys, xs, j, yf, xf, jo = self.link(self.links, k)
             self.fR[buf][j, ys, xs] = self.fR[buf][jo, yf, xf]
             self.fB[buf][j, ys, xs] = self.fB[buf][jo, yf, xf]
 
@@ -542,12 +538,7 @@ class Lattice:
     def inlet_bounce_back(self, buf: ti.template()):
         """Velocity inlets: bounce-back plus the imposed momentum k_j rho0 (c_j . u_in), split by colour."""
         for k in range(self.n_inlet_links):
-            ys = self.inlet_links[k, 0]
-            xs = self.inlet_links[k, 1]
-            j = self.inlet_links[k, 2]
-            yf = self.inlet_links[k, 3]
-            xf = self.inlet_links[k, 4]
-            jo = self.inlet_links[k, 5]
+            ys, xs, j, yf, xf, jo = self.link(self.inlet_links, k)
             cu = self.inlet_links[k, 6] * self.inlet_ux[ys, xs] + self.inlet_links[k, 7] * self.inlet_uy[ys, xs]
             m = self.inlet_share[k] * cu  # rho0 = 1
             mR = 0.5 * (1.0 + self.inlet_phi[ys, xs]) * m
@@ -580,10 +571,12 @@ class Lattice:
         for k in range(2 * nx + 2 * (ny - 2)):
             y, x = border_node(k, ny, nx)
             self.velocity_node(src, y, x, True, force_field)
-        for y, x in ti.ndrange(ny, nx):  # outlets copy their upstream neighbour, computed above
-            if self.flag[y, x] == OUTLET:
+        for y, x in ti.ndrange(ny, nx):  # outlets copy their upstream neighbour's u, computed above,
+            if self.flag[y, x] == OUTLET:  # inlets show their right neighbour's density (the step needs none)
                 self.ux[y, x] = self.ux[y, x - 1]
                 self.uy[y, x] = self.uy[y, x - 1]
+            elif self.flag[y, x] == INLET:
+                self.rho[y, x] = self.rho[y, x + 1]
 
     @ti.kernel
     def apply_bounce_back(self, buf: ti.template()):

@@ -45,7 +45,7 @@ def inlet_links(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     (c_jx = +1), and each link's share k_j = 6 w_j / sum of 6 w over its node's links.
 
     The shares of one inlet node sum to 1 in x-momentum, so the node
-    delivers its whole rho u_in even where a wall takes one of its diagonals.
+    delivers its whole rho0 u_in even where a wall takes one of its diagonals.
     """
     ny, nx = flags.shape
     ys, xs = np.nonzero(flags == INLET)
