@@ -183,6 +183,32 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
                 ],
             )
         )
+    if m.get("robustness"):
+        s.append(
+            "<h2>Robustness (the same frames as other cameras show them)</h2><p>Each variant goes through "
+            "<code>pipelines.track</code>'s stages: the droplet size estimated from the first frames, detection "
+            "at the detector's scale, tracking, scored against the ground truth mapped to the variant. "
+            "Target: MOTA within 0.03 of the native frames'.</p>"
+        )
+        s.append(
+            _table(
+                ["variant", "frame (px)", "droplets (px)", "scale", "MOTA", "drop", "IDF1", "HOTA", "within 0.03"],
+                [
+                    (
+                        html.escape(r["variant"]),
+                        f"{r['frame_size'][0]}x{r['frame_size'][1]}",
+                        _fmt(r.get("droplet_size_px")),
+                        _fmt(r.get("scale")),
+                        _fmt(r["MOTA"]),
+                        _fmt(r["mota_drop"]),
+                        _fmt(r["IDF1"]),
+                        _fmt(r["HOTA"]),
+                        "yes" if r["within_tolerance"] else "no",
+                    )
+                    for r in m["robustness"]
+                ],
+            )
+        )
     sp = m["speed"]
     s.append(
         "<h2>Speed</h2><p>Detection and tracking measured on this run's frames read from disk "

@@ -283,6 +283,7 @@ class Run:
     physics: dict = dataclasses.field(default_factory=dict)
     centroid_errors: np.ndarray | None = None
     ablations: dict = dataclasses.field(default_factory=dict)
+    robustness: list = dataclasses.field(default_factory=list)
     target_table: list = dataclasses.field(default_factory=list)  # (metric, value, target, sense)
     verdict: dict = dataclasses.field(default_factory=dict)  # metric -> met (None: not measured)
 
@@ -373,6 +374,15 @@ def _ablations(run: Run) -> dict:
     }
 
 
+def _robustness(run: Run) -> list[dict]:
+    """The frames inverted, at low contrast with noise and rescaled, through pipelines.track's stages, scored."""
+    from .robustness import robustness_table
+
+    embedder = run.embedder if run.use_embedder else None
+    frames = np.asarray(run.source.frames[: run.n])
+    return robustness_table(frames, gt_rows(run.truth), run.spec.scenario, run.detector, embedder, run.progress)
+
+
 def validation_stage(run: Run) -> None:
     scores = validate(run.truth, run.events, run.dets, run.rows, run.n)
     run.centroid_errors = scores.pop("_errors")
@@ -380,6 +390,7 @@ def validation_stage(run: Run) -> None:
     run.scores = scores
     if not run.args.no_ablations:
         run.ablations = _ablations(run)
+        run.robustness = _robustness(run)
     run.target_table, run.verdict = _target_table(run.spec, {**run.scores, **run.physics})
     print(
         "[4/5] "
@@ -443,6 +454,7 @@ def _metrics(run: Run) -> dict:
         "tracking": {k: v for k, v in run.scores.items() if k != "ap50"},
         "physics": run.physics,
         "ablations": run.ablations,
+        "robustness": run.robustness,
         "speed": {
             "detect_fps": run.n / run.t_det,
             "track_fps": run.n / (run.t_emb + run.t_trk),

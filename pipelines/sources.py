@@ -6,6 +6,7 @@ ValueError with one clear line when it cannot be read.
 
 from __future__ import annotations
 
+import itertools
 import pathlib
 import sys
 
@@ -127,6 +128,38 @@ class VideoSource:
 
     def close(self):
         self.cap.release()
+
+
+class ArraySource:
+    """Frames held in memory: a (T, ny, nx) uint8 array (robustness variants, tests)."""
+
+    kind = "frames in memory"
+
+    def __init__(self, frames, name="frames"):
+        self.frames = np.asarray(frames)
+        if self.frames.ndim != 3 or not len(self.frames):
+            raise ValueError(f"{name}: frames must be a non-empty (T, ny, nx) array")
+        self.path = name
+
+    def __len__(self):
+        return len(self.frames)
+
+    @property
+    def shape(self):
+        return tuple(self.frames.shape[1:])
+
+    def __iter__(self):
+        yield from (as_grey(f) for f in self.frames)
+
+    def close(self):
+        pass
+
+
+def probe_frames(source, n=4, within=100) -> list[np.ndarray]:
+    """``n`` frames evenly spaced over the first ``within`` frames of a source (all of them if fewer)."""
+    first = list(itertools.islice(iter(source), within))
+    step = max(1, len(first) // n)
+    return first[::step][:n]
 
 
 def open_source(path):

@@ -3,15 +3,23 @@
     python -m pipelines.track runs/simple_channel/frames.h5 --out runs/my_tracks
     python -m pipelines.track my_experiment.mp4 --out runs/experiment
     python -m pipelines.track folder_of_pngs/ --out runs/experiment --no-video
+    python -m pipelines.track my_experiment.mp4 --out runs/experiment --droplet-size 120
 
-Writes detections.csv, tracks.txt (MOTChallenge), tracks.csv (trackpy-friendly)
-and video.mp4 into ``--out``. No ground truth needed; for scored runs on
-simulated channels use ``python -m pipelines.simple_channel`` / ``tapered_channel``.
+Writes detections.csv, tracks.txt (MOTChallenge), tracks.csv (trackpy-friendly),
+track.json (the droplet size, the scale detected at, counts, speeds) and
+video.mp4 into ``--out``. Any magnification: the typical droplet size is
+estimated from the first frames (or given with --droplet-size PX) and frames
+whose droplets are outside the detector's 20-50 px are resampled to ~35 px for
+detection; boxes and tracks are in the input's pixels. When the first frames
+hold no droplet the detector can find at any scale, it says so and exits 3
+(bad input: 2). No ground truth needed; for scored runs on simulated channels
+use ``python -m pipelines.simple_channel`` / ``tapered_channel``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import pathlib
 import sys
 
@@ -22,6 +30,7 @@ from vision.options import add_arch_option, add_backend_option, torch_device
 
 from .atomic import replaced_atomically
 from .detection_stage import detect_all, write_detections
+from .scaling import NothingDetectable, droplet_scale
 from .sources import open_source
 from .tracking_stage import rows_array, track_all
 
@@ -39,6 +48,12 @@ def main(argv=None) -> int:
     add_arch_option(p, what="the detector and the embedder (torch)")
     p.add_argument("--weights", help="detector weights (.pt or Darknet .weights; default the shipped model)")
     p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
+    p.add_argument(
+        "--droplet-size",
+        type=positive_float,
+        metavar="PX",
+        help="typical droplet diameter in input pixels (default: estimated from the first frames)",
+    )
     p.add_argument("--conf", type=probability, default=0.25, help="confidence threshold (default 0.25)")
     p.add_argument("--no-embedder", action="store_true", help="motion-only tracking (no appearance features)")
     p.add_argument("--fps", type=positive_float, default=20, help="frame rate of video.mp4 (default 20)")
@@ -49,6 +64,7 @@ def main(argv=None) -> int:
     out = pathlib.Path(args.out)
     try:
         from vision.detect.detector import DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
+        from vision.detect.scale import ScaledDetector
         from vision.embed.embedder import Embedder
         from vision.track.mot_io import write_tracks
 
@@ -61,15 +77,16 @@ def main(argv=None) -> int:
             device=device,
             conf_threshold=args.conf,
         )
+        scale = droplet_scale(detector, source, args.droplet_size)
         embedder = None if args.no_embedder else Embedder(device=device)
         out.mkdir(parents=True, exist_ok=True)
-        dets, t_det = detect_all(detector, source, progress)
+        dets, t_det = detect_all(ScaledDetector(detector, scale["scale"]), source, progress)
         n = len(dets)
         if n == 0:
             raise ValueError(f"{args.input}: no frames")
         with replaced_atomically(out / "detections.csv") as tmp:
             write_detections(tmp, dets)
-        rows, t_emb, t_trk = track_all(source, dets, embedder, progress)
+        rows, t_emb, t_trk = track_all(source, dets, embedder, progress, dark=scale["dark_droplets"])
         with replaced_atomically(out / "tracks.txt", out / "tracks.csv") as (txt, csv):
             write_tracks(rows, txt, csv)
         tr = rows_array(rows)
@@ -80,12 +97,31 @@ def main(argv=None) -> int:
             write_video(tmp, source, tr, fps=args.fps, progress=progress)
             tmp.replace(out / "video.mp4")
         source.close()
+        summary = {
+            "input": str(args.input),
+            "frames": n,
+            "frame_size": [int(source.shape[1]), int(source.shape[0])],
+            **scale,
+            "detections": int(sum(map(len, dets))),
+            "tracks": int(len(np.unique(tr[:, 1]))) if len(tr) else 0,
+            "detect_fps": round(n / t_det, 2),
+            "track_fps": round(n / max(t_emb + t_trk, 1e-9), 2),
+            "backend": args.backend,
+            "device": str(device),
+        }
+        with replaced_atomically(out / "track.json") as tmp:
+            tmp.write_text(json.dumps(summary, indent=1) + "\n")
+    except NothingDetectable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
     except (ValueError, OSError, MemoryError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"\ninterrupted; finished files in {out} are kept", file=sys.stderr)
         return 130
+    size, origin = scale["droplet_size_px"], scale["droplet_size_from"]
+    print(f"droplets ~{size:.0f} px ({origin}), detected at scale {scale['scale']:.3g}")
     print(
         f"{n} frames ({source.kind}, {source.shape[1]}x{source.shape[0]}): {sum(map(len, dets))} detections, "
         f"{len(np.unique(tr[:, 1]))} tracks; detect {n / t_det:.1f} fps, track {n / (t_emb + t_trk):.1f} fps "

@@ -19,7 +19,9 @@ from vision.track.tracker import Tracker
 COLUMNS = ("frame", "track_id", "x", "y", "w", "h", "confidence", "cx", "cy")
 
 
-def track_all(source, detections, embedder=None, progress=True, desc="track", box="detection", **tracker_kw):
+def track_all(
+    source, detections, embedder=None, progress=True, desc="track", box="detection", dark=False, **tracker_kw
+):
     """Run DeepSORT; return (rows, seconds embedding, seconds tracking + centroids).
 
     rows: (frame, track_id, x, y, w, h, confidence, cx, cy) for confirmed tracks updated in
@@ -28,7 +30,8 @@ def track_all(source, detections, embedder=None, progress=True, desc="track", bo
     associated with (default: a droplet that grows at the nozzle or accelerates after
     pinch-off is measured where it is, not where the constant-velocity Kalman state lags);
     ``box="kalman"`` writes the filtered state, as the DeepSORT reference does.
-    ``source`` yields the frames (for the centroids and the embedder's crops).
+    ``source`` yields the frames (for the centroids and the embedder's crops); ``dark``: the
+    droplets are darker than the continuous phase (the centroids read inverted grey levels).
     """
     if box not in ("detection", "kalman"):
         raise ValueError(f"box must be 'detection' or 'kalman', not {box!r}")
@@ -45,7 +48,7 @@ def track_all(source, detections, embedder=None, progress=True, desc="track", bo
         t0 = time.perf_counter()
         live = tracker.step(det[:, :4], det[:, 4], feats)
         boxes = np.array([det[t.detection, :4] if box == "detection" else t.box for t in live]).reshape(-1, 4)
-        centres = droplet_centroids(image, boxes)
+        centres = droplet_centroids(image, boxes, dark=dark)
         t_track += time.perf_counter() - t0
         for t, b, c in zip(live, boxes, centres):
             rows.append((k, t.track_id, *b, det[t.detection, 4], *c))

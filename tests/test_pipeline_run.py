@@ -53,8 +53,12 @@ def test_metrics_are_in_range_and_the_report_embeds_its_figures(run_dir):
     oracle = m["ablations"]["ground_truth_boxes"]
     assert oracle["MOTA"] >= 0.5  # the tracker on exact boxes
     assert sum(b["droplets"] for b in m["detection"]["recall_by_shape"]["aspect"]) == m["tracking"]["gt_dets"]
+    rob = m["robustness"]  # the frames as other cameras show them, through pipelines.track's stages
+    assert [r["variant"] for r in rob] == ["native", "inverted", "low contrast + noise", "0.5x", "2x"]
+    assert rob[0]["MOTA"] is not None and rob[0]["mota_drop"] == 0 and rob[0]["droplet_size_px"] > 10
+    assert rob[4]["frame_size"] == [2 * n for n in rob[0]["frame_size"]]
     page = (run_dir / "report.html").read_text()
-    assert page.count("data:image/png;base64,") >= 5 and "MOTA" in page
+    assert page.count("data:image/png;base64,") >= 5 and "MOTA" in page and "Robustness" in page
 
 
 def test_mot_files_parse_and_match_the_truth(run_dir):

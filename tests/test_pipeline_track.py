@@ -1,6 +1,7 @@
 """python -m pipelines.track on a folder of images and on a video, and its bad-input errors."""
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from pipelines.track import main
@@ -71,3 +72,38 @@ def test_a_video_that_ends_early_is_tracked_with_a_warning(tmp_path, capsys):
     assert main([str(tmp_path / "cut.mp4"), "--out", str(tmp_path / "o"), "--no-progress", "--no-video"]) == 0
     err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning:")]
     assert len(err) == 1 and "declares 40 frames" in err[0] and "could be decoded" in err[0]
+
+
+def _folder(path, frames):
+    path.mkdir()
+    for k, img in enumerate(frames):
+        Image.fromarray(img).save(path / f"frame{k:03d}.png")
+    return path
+
+
+def test_droplets_at_another_magnification_are_found_at_the_detectors_scale(tmp_path, capsys):
+    import json
+
+    from vision.detect.scale import resample
+
+    big = _folder(tmp_path / "big", [resample(f, 3.0) for f in _frames()])  # droplets ~95 px across
+    for name, extra in (("est", []), ("given", ["--droplet-size", "95"])):
+        assert main([str(big), "--out", str(tmp_path / name), "--no-progress", "--no-video", *extra]) == 0
+        summary = json.loads((tmp_path / name / "track.json").read_text())
+        assert summary["scale"] == pytest.approx(35 / 95, rel=0.15) and not summary["dark_droplets"]
+        tracks = read_mot(tmp_path / name / "tracks.txt")
+        assert len(np.unique(tracks[:, 1])) == 3
+        np.testing.assert_allclose(np.median(tracks[:, 4]), 3 * 33, rtol=0.1)  # boxes in the input's pixels
+    assert "estimated from 4 frames" in capsys.readouterr().out
+
+
+def test_frames_with_nothing_to_detect_stop_with_exit_3(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    blank = _folder(tmp_path / "blank", [np.full((128, 288), 25, np.uint8)] * 6)
+    noise = _folder(tmp_path / "noise", [np.clip(rng.normal(128, 10, (128, 288)), 0, 255).astype(np.uint8)] * 6)
+    assert main([str(blank), "--out", str(tmp_path / "a"), "--no-progress"]) == 3
+    assert main([str(noise), "--out", str(tmp_path / "b"), "--no-progress", "--droplet-size", "30"]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(e.startswith("error: ") and "no droplets the detector can find" in e for e in err)
+    assert "--droplet-size PX sets the scale" in err[0] and "with 30 px droplets" in err[1]
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()  # nothing half-written

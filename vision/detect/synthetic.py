@@ -15,8 +15,11 @@ Four named recipes:
   sheared and bent lattice with rounded corners: the polygonal, elongated
   droplets of a jammed emulsion pushed through a nozzle) with break-up
   debris;
-* ``emulsion+foam``: the emulsion recipe with 30 % foam tiles: the shipped
-  detector's fine-tuning set (see vision/models/yolov3-tiny-droplet.json).
+* ``emulsion+foam``: the emulsion recipe with 30 % foam tiles;
+* ``camera``: emulsion+foam with 60 % of the tiles in a random camera look
+  (polarity, rims, contrast, illumination, blur, noise, JPEG:
+  vision.detect.appearance): the shipped detector's last fine-tuning set
+  (see vision/models/yolov3-tiny-droplet.json).
 
 Every recipe composes its droplets as one phase field, as the solver has
 one: the dispersed-phase fractions (1 + phi)/2 of the droplets add up, so
@@ -43,8 +46,9 @@ import numpy as np
 from scipy import ndimage
 
 from ..conventions import interface_phi
+from .appearance import camera_image
 
-RECIPES = ("emulsion", "paper", "foam", "emulsion+foam")
+RECIPES = ("emulsion", "paper", "foam", "emulsion+foam", "camera")
 
 
 @dataclasses.dataclass
@@ -136,7 +140,18 @@ def satellites(conc, fluid, rng, n, width, radius=(3.0, 6.0)):
     return out
 
 
-def render(droplets, shape, rng, width=1.5, walls=None, levels=(20, 230, 110), noise=2.0, patches=(), n_satellites=0):
+def render(
+    droplets,
+    shape,
+    rng,
+    width=1.5,
+    walls=None,
+    levels=(20, 230, 110),
+    noise=2.0,
+    patches=(),
+    n_satellites=0,
+    camera=False,
+):
     """uint8 image and (N, 4) boxes (x, y, w, h, px, edges at pixel borders) of visible droplets.
 
     ``patches``: extra droplets given as (x0, y0, phi) phase-field patches placed at column x0, row y0.
@@ -144,7 +159,8 @@ def render(droplets, shape, rng, width=1.5, walls=None, levels=(20, 230, 110), n
     fractions (1 + phi)/2 add up (clipped at 1), so the interfaces of pressed
     droplets overlap in the film; grey levels are linear in phi as in the
     solver's frames. ``n_satellites``: up to that many small droplets are
-    then put in the gaps.
+    then put in the gaps. ``camera``: the image in a random camera look
+    (:func:`.appearance.camera_image`; ``levels`` and ``noise`` unused) instead.
     """
     h, w = shape
     bg, fg, wall = levels
@@ -173,6 +189,8 @@ def render(droplets, shape, rng, width=1.5, walls=None, levels=(20, 230, 110), n
     np.clip(conc, 0, 1, out=conc)
     conc[~fluid] = 0
     phi = 2 * conc - 1
+    if camera:
+        return camera_image(conc, walls, rng), droplet_boxes(phi, fluid)
     img = bg + (fg - bg) * conc
     if walls is not None:
         img[walls] = wall
@@ -199,14 +217,17 @@ def paper_image(rng, shape=(450, 1040)):
     return render(drops, shape, rng, width=rng.uniform(0.8, 2.0), levels=levels, noise=rng.uniform(0, 3))
 
 
-def emulsion_image(rng, shape=(256, 256), with_foam=False):
-    """Our default recipe (see the module docstring); ``with_foam``: 30 % of the tiles are foam tiles."""
+def emulsion_image(rng, shape=(256, 256), with_foam=False, camera=False):
+    """Our default recipe (see the module docstring); ``with_foam``: 30 % of the tiles are foam tiles.
+
+    ``camera``: drawn in a random camera look (vision.detect.appearance).
+    """
     h, w = shape
     size = rng.uniform(20, 50)  # the frames: ~30 px (tapered) to ~45 px (simple)
     if with_foam:
         mode = rng.choice(["sparse", "dense", "train", "foam"], p=[0.25, 0.3, 0.15, 0.3])
         if mode == "foam":
-            return foam_image(rng, shape)
+            return foam_image(rng, shape, camera)
     else:
         mode = rng.choice(["sparse", "dense", "train"], p=[0.3, 0.5, 0.2])
     walls = None
@@ -255,6 +276,7 @@ def emulsion_image(rng, shape=(256, 256), with_foam=False):
         levels=levels,
         noise=rng.uniform(0.5, 4),
         n_satellites=n_sat,
+        camera=camera,
     )
 
 
@@ -312,7 +334,7 @@ def foam_patches(rng, shape, pitch, squeeze, gap, width, corner=2.0, fill=1.05, 
     return out
 
 
-def foam_image(rng, shape=(256, 256)):
+def foam_image(rng, shape=(256, 256), camera=False):
     """A squeezed, jammed emulsion: polygonal and elongated droplets separated by thin films, some debris."""
     pitch = rng.uniform(20, 50)
     squeeze = rng.choice([1.0, rng.uniform(0.35, 0.9), 1 / rng.uniform(0.5, 0.9)])
@@ -363,7 +385,11 @@ def foam_image(rng, shape=(256, 256)):
         noise=rng.uniform(0.5, 4),
         patches=patches,
         n_satellites=n_sat,
+        camera=camera,
     )
+
+
+CAMERA_SHARE = 0.6  # of the camera recipe's tiles in a random look; the rest as the solver draws them
 
 
 def make_image(recipe: str, rng):
@@ -375,4 +401,6 @@ def make_image(recipe: str, rng):
         return foam_image(rng)
     if recipe == "emulsion+foam":
         return emulsion_image(rng, with_foam=True)
+    if recipe == "camera":
+        return emulsion_image(rng, with_foam=True, camera=rng.random() < CAMERA_SHARE)
     raise ValueError(f"unknown recipe {recipe!r}; choose one of {', '.join(RECIPES)}")

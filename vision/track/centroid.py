@@ -10,8 +10,9 @@ ground truth (lbm.droplets): the frame's connected regions of c > 1/2 are
 grown by ``halo`` 4-neighbour steps into the darker pixels around them (the
 outer half of the diffuse interface), each pixel weighs c, and a box's
 droplet is the largest region whose pixels lie mostly inside the box.
-Without such a region (a faint or tiny droplet, or dark droplets on a
-bright background) the box centre is kept.
+Dark droplets on a bright background (``dark=True``) are read from the
+inverted grey levels. Without such a region (a faint or tiny droplet, or
+droplets drawn as rims) the box centre is kept.
 """
 
 from __future__ import annotations
@@ -54,11 +55,12 @@ def _grow(regions: np.ndarray, steps: int) -> np.ndarray:
     return out
 
 
-def droplet_centroids(image: np.ndarray, boxes: np.ndarray, levels=None, halo: int = 3) -> np.ndarray:
+def droplet_centroids(image: np.ndarray, boxes: np.ndarray, levels=None, halo: int = 3, dark=False) -> np.ndarray:
     """(N, 2) centroids (cx, cy) in px (pixel centres at integers) of the droplets in ``boxes``.
 
     image: (H, W) grey frame; boxes: (N, 4) (x, y, w, h) px with edges at pixel
-    borders; levels: (I_c, I_d) or None to estimate them (:func:`phase_levels`).
+    borders; levels: (I_c, I_d) or None to estimate them (:func:`phase_levels`);
+    dark: the droplets are darker than the continuous phase (uint8 frames: 255 - I is read).
     The regions and their weighted moments are computed once per frame; each
     box then only picks its region.
     """
@@ -66,6 +68,8 @@ def droplet_centroids(image: np.ndarray, boxes: np.ndarray, levels=None, halo: i
     out = np.column_stack([boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2])
     if not len(boxes):
         return out
+    if dark:
+        image = 255 - np.asarray(image, np.uint8) if np.asarray(image).dtype == np.uint8 else -np.asarray(image)
     lo, hi = phase_levels(image) if levels is None else levels
     c = np.asarray(image, np.float32) - np.float32(lo)
     c *= np.float32(1.0 / (hi - lo))

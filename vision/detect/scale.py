@@ -1,0 +1,135 @@
+"""Droplet scale: find the typical droplet size of frames and detect at the detector's own scale.
+
+The detector was trained on droplets 20-50 px across (``TRAINED_SIZE_PX``);
+microscope videos come at any magnification. :func:`estimate_droplet_size`
+runs the detector on a few frames rescaled by each of ``CANDIDATE_SCALES``
+and keeps the scale whose detections are most confident and within the
+trained size range; the typical droplet size is the median box size there,
+in input pixels. :func:`detector_scale` turns a size into the factor that
+brings it to ``TARGET_SIZE_PX`` (1 inside the trained range: frames that
+already look like the training tiles are never resampled), and
+:class:`ScaledDetector` detects on rescaled frames and maps the boxes back.
+
+Sizes are sqrt(w h) of the boxes (px). Coordinates follow
+``vision.conventions``: pixel centres at integers, so an edge at e' in a
+frame resampled by s (corners aligned, as OpenCV resizes) is at
+(e' + 1/2) / s - 1/2 in the input.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import numpy as np
+
+from ..conventions import as_grey
+
+TRAINED_SIZE_PX = (20.0, 50.0)  # droplet sizes of the training tiles (vision.detect.synthetic)
+TARGET_SIZE_PX = 35.0
+# up to 2.8x: droplets under MIN_INPUT_SIZE_PX are too few pixels to track, and upsampled sensor noise
+# grows blobs the detector takes for droplets
+CANDIDATE_SCALES = (0.125, 0.18, 0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8)
+MIN_INPUT_SIZE_PX = 8.0
+# detections trusted when estimating: within this size range (px, at the detector's scale), this confident
+TRUSTED_SIZE_PX = (14.0, 70.0)
+CONFIDENT = 0.5
+# droplets are found with confidence ~1 (median 0.9998 in the simple channel); noise the detector
+# hallucinates droplets in (Gaussian, sigma >= 20 grey levels) comes at a median of 0.5-0.6
+DETECTABLE_MEDIAN = 0.8
+MAX_PIXELS = 1_000_000  # the largest resampled frame the estimate runs on (a centre crop beyond)
+
+
+def resample(frame: np.ndarray, scale: float) -> np.ndarray:
+    """The frame resampled by ``scale`` (area averaging down, bilinear up); corners aligned."""
+    if scale == 1.0:
+        return frame
+    h, w = frame.shape
+    size = (max(1, round(w * scale)), max(1, round(h * scale)))
+    return cv2.resize(frame, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+
+
+def boxes_to_input(d: np.ndarray, sx: float, sy: float) -> np.ndarray:
+    """Boxes (x, y, w, h, ...) found in a frame resampled by (sx, sy), in the input frame's pixels."""
+    d = d.copy()
+    d[:, 0] = (d[:, 0] + 0.5) / sx - 0.5
+    d[:, 1] = (d[:, 1] + 0.5) / sy - 0.5
+    d[:, 2] /= sx
+    d[:, 3] /= sy
+    return d
+
+
+class ScaledDetector:
+    """A detector run on frames resampled by ``scale``; boxes in the input frames' pixels."""
+
+    def __init__(self, detector, scale: float):
+        self.detector, self.scale = detector, float(scale)
+        self.batch = max(1, int(detector.batch / max(1.0, self.scale**2)))  # memory grows with s^2
+
+    def __call__(self, frames) -> list[np.ndarray]:
+        if self.scale == 1.0:
+            return self.detector(frames)
+        grey = [as_grey(f) for f in frames]
+        h, w = grey[0].shape
+        small = [resample(g, self.scale) for g in grey]
+        sy, sx = small[0].shape[0] / h, small[0].shape[1] / w  # the exact factors after rounding
+        out = []
+        for k in range(0, len(small), self.batch):
+            out += [boxes_to_input(d, sx, sy) for d in self.detector(small[k : k + self.batch])]
+        return out
+
+
+@dataclasses.dataclass
+class SizeEstimate:
+    size_px: float  # typical droplet size sqrt(w h) in input pixels; nan when nothing was found
+    scale: float  # the resampling at which the detections were found
+    confident: int  # detections of confidence >= CONFIDENT and trusted size at that scale
+    frames: int  # frames looked at
+    median_confidence: float
+
+
+def _centre_crop(frame, scale):
+    h, w = frame.shape
+    k = min(1.0, np.sqrt(MAX_PIXELS / (h * w * scale * scale)))
+    ch, cw = max(32, int(h * k)), max(32, int(w * k))
+    y0, x0 = (h - min(h, ch)) // 2, (w - min(w, cw)) // 2
+    return frame[y0 : y0 + ch, x0 : x0 + cw]
+
+
+def estimate_droplet_size(detector, frames, scales=CANDIDATE_SCALES) -> SizeEstimate:
+    """The typical droplet size of ``frames`` (a few grey frames) as the detector sees it.
+
+    Each scale's score is the summed confidence of its trusted detections
+    (confidence >= CONFIDENT, size within TRUSTED_SIZE_PX at that scale);
+    the best scale wins, ties (within 10 %) going to the scale nearest 1.
+    """
+    frames = [as_grey(f) for f in frames]
+    results = []
+    for s in scales:
+        crops = [_centre_crop(f, s) for f in frames]
+        dets = np.concatenate([d for d in ScaledDetector(detector, s)(crops)] + [np.zeros((0, 5))])
+        size = np.sqrt(np.abs(dets[:, 2] * dets[:, 3]))  # in input px
+        ok = (dets[:, 4] >= CONFIDENT) & (size >= MIN_INPUT_SIZE_PX)
+        ok &= (size * s >= TRUSTED_SIZE_PX[0]) & (size * s <= TRUSTED_SIZE_PX[1])
+        results.append((dets[ok, 4].sum(), s, dets[ok]))
+    best = max(score for score, _, _ in results)
+    if best == 0:
+        return SizeEstimate(float("nan"), 1.0, 0, len(frames), float("nan"))
+    score, s, dets = min((r for r in results if r[0] >= 0.9 * best), key=lambda r: abs(np.log(r[1])))
+    size = float(np.median(np.sqrt(dets[:, 2] * dets[:, 3])))
+    return SizeEstimate(size, s, len(dets), len(frames), float(np.median(dets[:, 4])))
+
+
+def detectable(detections) -> bool:
+    """Whether per-frame detections hold droplets: some of confidence >= CONFIDENT, at a median >= DETECTABLE_MEDIAN."""
+    conf = np.concatenate([np.asarray(d)[:, 4] for d in detections] + [np.zeros(0)])
+    conf = conf[conf >= CONFIDENT]
+    return bool(len(conf) and np.median(conf) >= DETECTABLE_MEDIAN)
+
+
+def detector_scale(size_px: float) -> float:
+    """The resampling that brings droplets of ``size_px`` to the detector's scale (1 inside the trained range)."""
+    lo, hi = TRAINED_SIZE_PX
+    if lo <= size_px <= hi:
+        return 1.0
+    return TARGET_SIZE_PX / size_px
