@@ -19,7 +19,7 @@ import json
 import pathlib
 import sys
 
-from lbtrack.cli_parser import CommandParser, positive_int
+from lbtrack.cli_parser import CommandParser, positive_int, probability
 
 
 def load(path, frames=None):
@@ -29,7 +29,7 @@ def load(path, frames=None):
 
     with read_frames_file(path) as h5:
         n = h5["frames"].shape[0] if frames is None else min(frames, h5["frames"].shape[0])
-        truth, _ = read_truth(h5)
+        truth, _, _ = read_truth(h5)
         imgs = h5["frames"][:n]
     gt = gt_rows(truth)
     return imgs, gt[gt[:, 0] < n]
@@ -37,16 +37,17 @@ def load(path, frames=None):
 
 def markdown(rows) -> str:
     out = [
-        "| channel | variant | frame | droplets (est.) | scale | MOTA | drop | IDF1 | HOTA | fps |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| channel | variant | frame | droplets (est.) | scale | detector | MOTA | drop | IDF1 | HOTA | fps |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if r["MOTA"] is None:
-            out.append(f"| {r['channel']} | {r['variant']} | | nothing detectable | | | | | | |")
+            out.append(f"| {r['channel']} | {r['variant']} | | nothing detectable | | | | | | | |")
             continue
         out.append(
             f"| {r['channel']} | {r['variant']} | {r['frame_size'][0]}x{r['frame_size'][1]} | "
-            f"{r['droplet_size_px']:.0f} px | {r['scale']:.3g} | {r['MOTA']:.3f} | {r['mota_drop']:+.3f} | "
+            f"{r['droplet_size_px']:.0f} px | {r['scale']:.3g} | {r['detector']} | {r['MOTA']:.3f} | "
+            f"{r['mota_drop']:+.3f} | "
             f"{r['IDF1']:.3f} | {r['HOTA']:.3f} | {r['fps']:.1f} |"
         )
     return "\n".join(out)
@@ -57,7 +58,8 @@ def main(argv=None) -> int:
     p.add_argument("--simple", default="runs/simple_channel/frames.h5", help="the simple channel's frames file")
     p.add_argument("--tapered", default="runs/tapered_channel/frames.h5", help="the tapered channel's frames file")
     p.add_argument("--frames", type=positive_int, help="only the first N frames of each (default all)")
-    p.add_argument("--weights", help="detector weights (default the shipped model)")
+    p.add_argument("--weights", help="one detector's weights (default: the better of the two shipped ones)")
+    p.add_argument("--conf", type=probability, default=0.25, help="detector confidence threshold (default 0.25)")
     p.add_argument("--no-embedder", action="store_true", help="motion-only tracking")
     p.add_argument("--json", action="store_true", help="print the rows as JSON instead of a table")
     p.add_argument("--out", help="also write the rows to this JSON file")
@@ -65,10 +67,16 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     from pipelines.robustness import robustness_table
-    from vision.detect.detector import DEFAULT_WEIGHTS, Detector
+    from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_WEIGHTS, Detector
     from vision.embed.embedder import Embedder
 
-    detector = Detector(weights=args.weights or DEFAULT_WEIGHTS, backend="onnxruntime-int8")
+    def make(weights):
+        return Detector(weights=weights, backend="onnxruntime-int8", conf_threshold=args.conf)
+
+    if args.weights:
+        detectors = make(args.weights)
+    else:  # as pipelines.track: the better of the two shipped detectors for each variant
+        detectors = [("native", make(DEFAULT_WEIGHTS)), ("camera", make(CAMERA_WEIGHTS))]
     embedder = None if args.no_embedder else Embedder()
     rows = []
     for channel, path in (("simple", args.simple), ("tapered", args.tapered)):
@@ -80,7 +88,7 @@ def main(argv=None) -> int:
         except ValueError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        rows += robustness_table(frames, gt, channel, detector, embedder, not args.no_progress)
+        rows += robustness_table(frames, gt, channel, detectors, embedder, not args.no_progress)
     if not rows:
         print("error: no frames file found (give --simple / --tapered)", file=sys.stderr)
         return 2

@@ -9,12 +9,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from lbm.flicker import settle_flicker
 from lbm.framefile import read_truth as read_truth_table
 from lbm.identity import EVENT_DTYPE
 
 
-def read_truth(h5) -> tuple[np.ndarray, np.ndarray]:
-    """(truth table, events table) of an open frames file; empty tables if it has none."""
+def read_truth(h5, settle: bool = True) -> tuple[np.ndarray, np.ndarray, dict]:
+    """(truth table, events table, flicker counts) of an open frames file.
+
+    ``settle``: break-ups and merges the labels undo within two frames are
+    labelling flicker, not flow (lbm.flicker), and are undone; the counts say
+    how many (all zero when ``settle`` is False).
+    """
     if "truth" not in h5:
         raise ValueError(
             f"{h5.filename}: no /truth table, nothing to validate against "
@@ -22,7 +28,9 @@ def read_truth(h5) -> tuple[np.ndarray, np.ndarray]:
         )
     truth = read_truth_table(h5)
     events = h5["events"][()] if "events" in h5 else np.zeros(0, EVENT_DTYPE)
-    return truth, events
+    if not settle:
+        return truth, events, {"breakups_remerged": 0, "merges_resplit": 0}
+    return settle_flicker(truth, events)
 
 
 def gt_rows(truth: np.ndarray) -> np.ndarray:

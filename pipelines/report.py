@@ -57,6 +57,23 @@ def _verdict(ok) -> str:
     return '<span class="pass">pass</span>' if ok else '<span class="fail">MISSED</span>'
 
 
+def _flicker_rows(f: dict | None) -> list:
+    """The ground truth's labelling flicker undone (lbm.flicker), as rows of the "more" table."""
+    if not f or "raw_breakups" not in f:
+        return []
+    return [
+        (
+            "ground truth: break-ups / merges in the frame-by-frame labels",
+            f"{f['raw_breakups']} / {f['raw_merges']}",
+        ),
+        (
+            "of which labelling flicker, undone: break-ups re-merged / merges split again within 2 frames",
+            f"{f['breakups_remerged']} / {f['merges_resplit']}",
+        ),
+        ("ground truth scored: break-ups / merges", f"{f['breakups']} / {f['merges']}"),
+    ]
+
+
 def write_report(path, m: dict, figures: dict) -> pathlib.Path:
     """Write report.html from the metrics dict ``m`` and figure paths {name: png}."""
     name = m["scenario"]
@@ -136,6 +153,7 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
                     f"{ph['breakup']['new_track']} / {ph['breakup']['parent_track']} / {ph['breakup']['unmatched']} "
                     f"of {ph['breakup']['children']} ({ph['breakup']['breakups']} break-ups)",
                 ),
+                *_flicker_rows(m.get("ground_truth_flicker")),
             ],
         )
     )

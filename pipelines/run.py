@@ -284,6 +284,7 @@ class Run:
     centroid_errors: np.ndarray | None = None
     ablations: dict = dataclasses.field(default_factory=dict)
     robustness: list = dataclasses.field(default_factory=list)
+    flicker: dict = dataclasses.field(default_factory=dict)  # labelling flicker undone (lbm.flicker)
     target_table: list = dataclasses.field(default_factory=list)  # (metric, value, target, sense)
     verdict: dict = dataclasses.field(default_factory=dict)  # metric -> met (None: not measured)
 
@@ -297,7 +298,7 @@ def simulation_stage(run: Run) -> None:
     run.frames_path, run.sim = _frames_file(run.spec, run.args, run.out)
     run.source = FramesFileSource(run.frames_path)
     run.n = len(run.source)
-    run.truth, run.events = read_truth(run.source.h5)
+    run.truth, run.events, run.flicker = read_truth(run.source.h5)
     run.sim.setdefault("arch", run.source.h5.attrs.get("arch", "unknown"))
     print(f"[1/5] frames: {run.frames_path} ({_how_simulated(run.sim)}, {run.n} frames, lbm arch {run.sim['arch']})")
 
@@ -376,11 +377,16 @@ def _ablations(run: Run) -> dict:
 
 def _robustness(run: Run) -> list[dict]:
     """The frames inverted, at low contrast with noise and rescaled, through pipelines.track's stages, scored."""
+    from vision.detect.detector import CAMERA_WEIGHTS
+
     from .robustness import robustness_table
 
     embedder = run.embedder if run.use_embedder else None
     frames = np.asarray(run.source.frames[: run.n])
-    return robustness_table(frames, gt_rows(run.truth), run.spec.scenario, run.detector, embedder, run.progress)
+    detectors = run.detector
+    if not run.args.weights:  # as pipelines.track: the better of the two shipped detectors
+        detectors = [("native", run.detector), ("camera", detector_for(run.args, CAMERA_WEIGHTS))]
+    return robustness_table(frames, gt_rows(run.truth), run.spec.scenario, detectors, embedder, run.progress)
 
 
 def validation_stage(run: Run) -> None:
@@ -453,6 +459,7 @@ def _metrics(run: Run) -> dict:
         },
         "tracking": {k: v for k, v in run.scores.items() if k != "ap50"},
         "physics": run.physics,
+        "ground_truth_flicker": run.flicker,
         "ablations": run.ablations,
         "robustness": run.robustness,
         "speed": {

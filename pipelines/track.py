@@ -46,7 +46,11 @@ def main(argv=None) -> int:
     p.add_argument("--out", required=True, help="output folder")
     add_backend_option(p)
     add_arch_option(p, what="the detector and the embedder (torch)")
-    p.add_argument("--weights", help="detector weights (.pt or Darknet .weights; default the shipped model)")
+    p.add_argument(
+        "--weights",
+        help="detector weights (.pt or Darknet .weights; default: whichever of the two shipped models, "
+        "native look or camera looks, finds the droplets of the first frames better)",
+    )
     p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
     p.add_argument(
         "--droplet-size",
@@ -63,21 +67,24 @@ def main(argv=None) -> int:
     progress = not args.no_progress
     out = pathlib.Path(args.out)
     try:
-        from vision.detect.detector import DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
+        from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
         from vision.detect.scale import ScaledDetector
         from vision.embed.embedder import Embedder
         from vision.track.mot_io import write_tracks
 
         source = open_source(args.input)
         device = torch_device(args.arch)
-        detector = Detector(
-            args.cfg or DEFAULT_CFG,
-            args.weights or DEFAULT_WEIGHTS,
-            backend=args.backend,
-            device=device,
-            conf_threshold=args.conf,
-        )
-        scale = droplet_scale(detector, source, args.droplet_size)
+
+        def make(weights):
+            return Detector(
+                args.cfg or DEFAULT_CFG, weights, backend=args.backend, device=device, conf_threshold=args.conf
+            )
+
+        if args.weights:
+            detectors = [(pathlib.Path(args.weights).name, make(args.weights))]
+        else:
+            detectors = [("native", make(DEFAULT_WEIGHTS)), ("camera", make(CAMERA_WEIGHTS))]
+        detector, scale = droplet_scale(detectors, source, args.droplet_size)
         embedder = None if args.no_embedder else Embedder(device=device)
         out.mkdir(parents=True, exist_ok=True)
         dets, t_det = detect_all(ScaledDetector(detector, scale["scale"]), source, progress)
@@ -120,8 +127,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"\ninterrupted; finished files in {out} are kept", file=sys.stderr)
         return 130
-    size, origin = scale["droplet_size_px"], scale["droplet_size_from"]
-    print(f"droplets ~{size:.0f} px ({origin}), detected at scale {scale['scale']:.3g}")
+    size, origin, which = scale["droplet_size_px"], scale["droplet_size_from"], scale["detector"]
+    print(f"droplets ~{size:.0f} px ({origin}), detected at scale {scale['scale']:.3g} by the {which} detector")
     print(
         f"{n} frames ({source.kind}, {source.shape[1]}x{source.shape[0]}): {sum(map(len, dets))} detections, "
         f"{len(np.unique(tr[:, 1]))} tracks; detect {n / t_det:.1f} fps, track {n / (t_emb + t_trk):.1f} fps "

@@ -44,3 +44,12 @@ def test_no_droplet_in_the_box_keeps_the_box_centre_and_levels_come_from_the_his
     lo, hi = phase_levels(img)
     assert lo == 20 and hi == 230
     assert droplet_centroids(img, np.zeros((0, 4))).shape == (0, 2)
+
+
+def test_dark_droplets_are_read_from_the_inverted_grey_levels():
+    shape = (80, 120)
+    crescent = np.clip(disk_fraction(shape, 50, 40, 20) - disk_fraction(shape, 62, 40, 17), 0, 1)
+    box, dark = _box(crescent), 255 - _frame(crescent)
+    box_centre = box[0, :2] + box[0, 2:] / 2
+    np.testing.assert_array_equal(droplet_centroids(dark, box)[0], box_centre)  # read as bright: nothing found
+    np.testing.assert_allclose(droplet_centroids(dark, box, dark=True), droplet_centroids(_frame(crescent), box))

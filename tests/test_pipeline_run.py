@@ -53,6 +53,8 @@ def test_metrics_are_in_range_and_the_report_embeds_its_figures(run_dir):
     oracle = m["ablations"]["ground_truth_boxes"]
     assert oracle["MOTA"] >= 0.5  # the tracker on exact boxes
     assert sum(b["droplets"] for b in m["detection"]["recall_by_shape"]["aspect"]) == m["tracking"]["gt_dets"]
+    f = m["ground_truth_flicker"]  # the labels' flicker undone (lbm.flicker)
+    assert f["raw_breakups"] - f["breakups"] == f["breakups_remerged"] + f["merges_resplit"]
     rob = m["robustness"]  # the frames as other cameras show them, through pipelines.track's stages
     assert [r["variant"] for r in rob] == ["native", "inverted", "low contrast + noise", "0.5x", "2x"]
     assert rob[0]["MOTA"] is not None and rob[0]["mota_drop"] == 0 and rob[0]["droplet_size_px"] > 10

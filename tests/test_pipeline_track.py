@@ -107,3 +107,19 @@ def test_frames_with_nothing_to_detect_stop_with_exit_3(tmp_path, capsys):
     assert len(err) == 2 and all(e.startswith("error: ") and "no droplets the detector can find" in e for e in err)
     assert "--droplet-size PX sets the scale" in err[0] and "with 30 px droplets" in err[1]
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()  # nothing half-written
+
+
+def test_dark_droplets_on_a_bright_background_are_tracked_by_the_camera_detector(tmp_path):
+    import json
+
+    inverted = _folder(tmp_path / "inv", [255 - f for f in _frames()])
+    assert main([str(inverted), "--out", str(tmp_path / "o"), "--no-progress", "--no-video"]) == 0
+    summary = json.loads((tmp_path / "o" / "track.json").read_text())
+    assert summary["detector"] == "camera" and summary["dark_droplets"] and summary["scale"] == 1.0
+    tracks = read_mot(tmp_path / "o" / "tracks.txt")
+    assert len(np.unique(tracks[:, 1])) == 3
+    # the same frames upright: the native detector, bright droplets
+    upright = _folder(tmp_path / "up", _frames())
+    assert main([str(upright), "--out", str(tmp_path / "u"), "--no-progress", "--no-video"]) == 0
+    summary = json.loads((tmp_path / "u" / "track.json").read_text())
+    assert summary["detector"] == "native" and not summary["dark_droplets"]

@@ -27,6 +27,9 @@ from .yolo_model import DarknetModel
 
 DEFAULT_CFG = model_file("yolov3-tiny-droplet.cfg")
 DEFAULT_WEIGHTS = model_file("yolov3-tiny-droplet.pt")
+#: the detector fine-tuned on camera looks (polarity, rims, contrast, ...: vision.detect.appearance);
+#: pipelines.track picks it over DEFAULT_WEIGHTS where it finds the droplets better (pipelines.scaling)
+CAMERA_WEIGHTS = model_file("yolov3-tiny-camera.pt")
 #: the detector trained on the paper's recipe, for the pipelines' ablation
 PAPER_WEIGHTS = model_file("yolov3-tiny-paper.pt")
 

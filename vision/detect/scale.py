@@ -86,6 +86,7 @@ class SizeEstimate:
     confident: int  # detections of confidence >= CONFIDENT and trusted size at that scale
     frames: int  # frames looked at
     median_confidence: float
+    score: float = 0.0  # summed confidence of those detections: the evidence for this size
 
 
 def _centre_crop(frame, scale):
@@ -117,7 +118,7 @@ def estimate_droplet_size(detector, frames, scales=CANDIDATE_SCALES) -> SizeEsti
         return SizeEstimate(float("nan"), 1.0, 0, len(frames), float("nan"))
     score, s, dets = min((r for r in results if r[0] >= 0.9 * best), key=lambda r: abs(np.log(r[1])))
     size = float(np.median(np.sqrt(dets[:, 2] * dets[:, 3])))
-    return SizeEstimate(size, s, len(dets), len(frames), float(np.median(dets[:, 4])))
+    return SizeEstimate(size, s, len(dets), len(frames), float(np.median(dets[:, 4])), float(score))
 
 
 def detectable(detections) -> bool:
