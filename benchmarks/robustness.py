@@ -73,10 +73,11 @@ def main(argv=None) -> int:
     def make(weights):
         return Detector(weights=weights, backend="onnxruntime-int8", conf_threshold=args.conf)
 
-    if args.weights:
-        detectors = make(args.weights)
-    else:  # as pipelines.track: the better of the two shipped detectors for each variant
-        detectors = [("native", make(DEFAULT_WEIGHTS)), ("camera", make(CAMERA_WEIGHTS))]
+    # as pipelines.track: the native detector in the looks pipelines.scaling tries, and the camera-look one
+    detector = make(args.weights or DEFAULT_WEIGHTS)
+    camera = None if args.weights else make(CAMERA_WEIGHTS)
+    from pipelines.run import SPECS
+
     embedder = None if args.no_embedder else Embedder()
     rows = []
     for channel, path in (("simple", args.simple), ("tapered", args.tapered)):
@@ -88,7 +89,9 @@ def main(argv=None) -> int:
         except ValueError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        rows += robustness_table(frames, gt, channel, detectors, embedder, not args.no_progress)
+        # each channel as its pipeline tracks it: the tapered one by motion only (pipelines.run.SPECS)
+        use = embedder if SPECS[f"{channel}_channel"].embedder else None
+        rows += robustness_table(frames, gt, channel, detector, camera, use, not args.no_progress)
     if not rows:
         print("error: no frames file found (give --simple / --tapered)", file=sys.stderr)
         return 2

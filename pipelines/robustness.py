@@ -58,15 +58,15 @@ def variant(frames: np.ndarray, gt: np.ndarray, name: str, seed: int = 0) -> tup
     raise ValueError(f"unknown variant {name!r}")
 
 
-def track_and_score(frames, gt, detectors, embedder=None, progress=False, name="frames") -> dict:
+def track_and_score(frames, gt, detector, camera=None, embedder=None, progress=False, name="frames") -> dict:
     """pipelines.track's stages on in-memory frames, scored against ``gt`` rows (MOTA, IDF1, HOTA, ...).
 
-    ``detectors``: as pipelines.scaling.droplet_scale takes them (one, or (name, detector) pairs).
+    ``detector``, ``camera``: the native and the camera-look detectors (pipelines.scaling.droplet_scale).
     """
     source = ArraySource(frames, name)
     t0 = time.perf_counter()
     try:
-        detector, scale = droplet_scale(detectors, source)
+        detector, scale = droplet_scale(detector, source, camera=camera)
     except NothingDetectable as exc:
         return {"nothing_detectable": str(exc), "MOTA": None, "IDF1": None, "HOTA": None}
     dets, _ = detect_all(ScaledDetector(detector, scale["scale"]), source, progress, desc=f"detect ({name})")
@@ -79,13 +79,13 @@ def track_and_score(frames, gt, detectors, embedder=None, progress=False, name="
     }
 
 
-def robustness_table(frames, gt, channel, detectors, embedder=None, progress=False) -> list[dict]:
+def robustness_table(frames, gt, channel, detector, camera=None, embedder=None, progress=False) -> list[dict]:
     """One row per variant of ``VARIANTS[channel]``: its scores and the drop in MOTA from the native frames."""
     rows = []
     for name in VARIANTS[channel]:
         f, g = variant(frames, gt, name)
         r = {"channel": channel, "variant": name, "frame_size": [int(f.shape[2]), int(f.shape[1])]}
-        rows.append(r | track_and_score(f, g, detectors, embedder, progress, f"{channel} {name}"))
+        rows.append(r | track_and_score(f, g, detector, camera, embedder, progress, f"{channel} {name}"))
     native = rows[0]["MOTA"]
     for r in rows:
         r["mota_drop"] = None if r["MOTA"] is None or native is None else round(native - r["MOTA"], 4)

@@ -383,10 +383,8 @@ def _robustness(run: Run) -> list[dict]:
 
     embedder = run.embedder if run.use_embedder else None
     frames = np.asarray(run.source.frames[: run.n])
-    detectors = run.detector
-    if not run.args.weights:  # as pipelines.track: the better of the two shipped detectors
-        detectors = [("native", run.detector), ("camera", detector_for(run.args, CAMERA_WEIGHTS))]
-    return robustness_table(frames, gt_rows(run.truth), run.spec.scenario, detectors, embedder, run.progress)
+    camera = None if run.args.weights else detector_for(run.args, CAMERA_WEIGHTS)  # as pipelines.track
+    return robustness_table(frames, gt_rows(run.truth), run.spec.scenario, run.detector, camera, embedder, run.progress)
 
 
 def validation_stage(run: Run) -> None:

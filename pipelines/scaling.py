@@ -1,10 +1,11 @@
 """The droplets' scale and look in frames nobody labelled: what ``pipelines.track`` detects at.
 
 :func:`droplet_scale` takes the typical droplet size (given, or estimated by
-the detector from the first frames: vision.detect.scale), which of the shipped
-detectors (the one trained on the solver's look, or the one trained on camera
-looks) finds the droplets best, the resampling
-that brings it to the detector's trained 20-50 px, and whether the droplets
+the detector from the first frames: vision.detect.scale), the look that finds
+the droplets best (the frames as they are, inverted, with stretched grey
+levels: vision.detect.look; or the detector trained on camera looks), the
+resampling
+that brings it into the 28-50 px the detector finds best, and whether the droplets
 are darker than their surroundings (the centroids then read the inverted
 grey levels). No confident droplet in the first frames raises
 :class:`NothingDetectable`: a run that would only produce an empty or
@@ -15,11 +16,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from vision.detect.look import LevelledDetector, video_levels
 from vision.detect.scale import (
     CANDIDATE_SCALES,
     CONFIDENT,
     DETECTABLE_MEDIAN,
     ScaledDetector,
+    certainty,
     detectable,
     detector_scale,
     estimate_droplet_size,
@@ -32,38 +35,53 @@ class NothingDetectable(ValueError):
     """The first frames hold no droplet the detector can find."""
 
 
-def droplet_scale(detectors, source, droplet_size=None) -> tuple[object, dict]:
-    """(detector, settings): the detector to use, the droplet size (given or estimated) and the scale.
+#: grey levels between the continuous phase and the droplet cores under which the stretched looks are tried
+LOW_CONTRAST = 150.0
+#: a look within this share of the best one's certainty counts as a tie, won by the earlier (simpler) look
+LOOK_TIE = 0.03
 
-    ``detectors``: a Detector, or (name, Detector) pairs in order of preference
-    (the first is the native one). Each looks at the first frames; the one
-    with the most evidence (summed confidence of trusted detections) wins,
-    ties within 10 % going to the earlier. Raises NothingDetectable when no
-    confident droplets are found in the first frames at the chosen scale.
+
+def candidate_looks(detector, probe, name="native", camera=None) -> list:
+    """(name, detector) pairs to try, in order of preference.
+
+    The detector as it is; on inverted frames (dark droplets on a bright
+    background); where the first frames' contrast is under LOW_CONTRAST, on
+    frames whose grey levels are stretched to the solver's (both polarities);
+    and the detector trained on camera looks, if given.
     """
-    pairs = list(detectors) if isinstance(detectors, (list, tuple)) else [("given", detectors)]
+    out = [(name, detector), (f"{name}, inverted", LevelledDetector(detector, invert=True))]
+    lo, hi = video_levels(probe)
+    if hi - lo < LOW_CONTRAST:
+        inv = video_levels([255 - f for f in probe])
+        out.append((f"{name}, levels stretched", LevelledDetector(detector, levels=(lo, hi), smooth=1.0)))
+        out.append((f"{name}, inverted, levels stretched", LevelledDetector(detector, True, inv, smooth=1.0)))
+    if camera is not None:
+        out.append(("camera", camera))
+    return out
+
+
+def droplet_scale(detector, source, droplet_size=None, camera=None, name="native") -> tuple[object, dict]:
+    """(detector, settings): the look to detect in, the droplet size (given or estimated) and the scale.
+
+    Each of :func:`candidate_looks` finds the droplet size in the first frames
+    and detects them at the scale it would run at; the look whose detections
+    are most certain (vision.detect.scale.certainty) wins, ties within
+    LOOK_TIE going to the earlier. Raises NothingDetectable when the winner
+    finds no confident droplets.
+    """
     probe = probe_frames(source)
     looks = []
-    for name, det in pairs:
-        if droplet_size is None:
-            est = estimate_droplet_size(det, probe)
-            looks.append((est.score, name, det, est.size_px))
-        else:
-            dets = ScaledDetector(det, detector_scale(droplet_size))(probe)
-            conf = np.concatenate([d[:, 4] for d in dets])
-            looks.append((float(conf[conf >= CONFIDENT].sum()), name, det, float(droplet_size)))
+    for look_name, det in candidate_looks(detector, probe, name, camera):
+        size = estimate_droplet_size(det, probe).size_px if droplet_size is None else float(droplet_size)
+        dets = ScaledDetector(det, detector_scale(size))(probe) if np.isfinite(size) else []
+        looks.append((certainty(dets), look_name, det, size, dets))
     best = max(look[0] for look in looks)
-    _, name, det, size = next(look for look in looks if look[0] >= 0.9 * best)
+    _, chosen, det, size, dets = next(look for look in looks if look[0] >= (1 - LOOK_TIE) * best)
     if droplet_size is None:
-        origin, where = (
-            f"estimated from {len(probe)} frames",
-            (f"at any scale from {CANDIDATE_SCALES[0]}x to {CANDIDATE_SCALES[-1]}x"),
-        )
+        origin = f"estimated from {len(probe)} frames"
+        where = f"at any scale from {CANDIDATE_SCALES[0]}x to {CANDIDATE_SCALES[-1]}x"
     else:
         origin, where = "given", f"with {size:g} px droplets"
-    if np.isfinite(size):
-        scale = detector_scale(size)
-        dets = ScaledDetector(det, scale)(probe)
     if not np.isfinite(size) or not detectable(dets):
         raise NothingDetectable(
             f"{source.path}: no droplets the detector can find in the first {len(probe)} frames {where} "
@@ -71,10 +89,10 @@ def droplet_scale(detectors, source, droplet_size=None) -> tuple[object, dict]:
             "or not droplets" + ("; --droplet-size PX sets the scale" if droplet_size is None else "")
         )
     return det, {
-        "detector": name,
+        "detector": chosen,
         "droplet_size_px": round(size, 2),
         "droplet_size_from": origin,
-        "scale": scale,
+        "scale": detector_scale(size),
         "dark_droplets": dark_droplets(probe, dets),
     }
 

@@ -9,7 +9,7 @@ Writes detections.csv, tracks.txt (MOTChallenge), tracks.csv (trackpy-friendly),
 track.json (the droplet size, the scale detected at, counts, speeds) and
 video.mp4 into ``--out``. Any magnification: the typical droplet size is
 estimated from the first frames (or given with --droplet-size PX) and frames
-whose droplets are outside the detector's 20-50 px are resampled to ~35 px for
+whose droplets are outside 28-50 px (what the detector finds best) are resampled to ~35 px for
 detection; boxes and tracks are in the input's pixels. When the first frames
 hold no droplet the detector can find at any scale, it says so and exits 3
 (bad input: 2). No ground truth needed; for scored runs on simulated channels
@@ -48,8 +48,9 @@ def main(argv=None) -> int:
     add_arch_option(p, what="the detector and the embedder (torch)")
     p.add_argument(
         "--weights",
-        help="detector weights (.pt or Darknet .weights; default: whichever of the two shipped models, "
-        "native look or camera looks, finds the droplets of the first frames better)",
+        help="detector weights (.pt or Darknet .weights; default: the shipped native detector, on frames as "
+        "they are, inverted or level-stretched, or the shipped camera-look one: whichever finds the droplets "
+        "of the first frames best)",
     )
     p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
     p.add_argument(
@@ -80,11 +81,13 @@ def main(argv=None) -> int:
                 args.cfg or DEFAULT_CFG, weights, backend=args.backend, device=device, conf_threshold=args.conf
             )
 
-        if args.weights:
-            detectors = [(pathlib.Path(args.weights).name, make(args.weights))]
+        if args.weights:  # the user's detector, in the looks pipelines.scaling tries
+            detector, scale = droplet_scale(
+                make(args.weights), source, args.droplet_size, name=pathlib.Path(args.weights).name
+            )
         else:
-            detectors = [("native", make(DEFAULT_WEIGHTS)), ("camera", make(CAMERA_WEIGHTS))]
-        detector, scale = droplet_scale(detectors, source, args.droplet_size)
+            native, camera = make(DEFAULT_WEIGHTS), make(CAMERA_WEIGHTS)
+            detector, scale = droplet_scale(native, source, args.droplet_size, camera=camera)
         embedder = None if args.no_embedder else Embedder(device=device)
         out.mkdir(parents=True, exist_ok=True)
         dets, t_det = detect_all(ScaledDetector(detector, scale["scale"]), source, progress)

@@ -109,16 +109,16 @@ def test_frames_with_nothing_to_detect_stop_with_exit_3(tmp_path, capsys):
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()  # nothing half-written
 
 
-def test_dark_droplets_on_a_bright_background_are_tracked_by_the_camera_detector(tmp_path):
+def test_dark_droplets_on_a_bright_background_are_tracked_on_inverted_frames(tmp_path):
     import json
 
     inverted = _folder(tmp_path / "inv", [255 - f for f in _frames()])
     assert main([str(inverted), "--out", str(tmp_path / "o"), "--no-progress", "--no-video"]) == 0
     summary = json.loads((tmp_path / "o" / "track.json").read_text())
-    assert summary["detector"] == "camera" and summary["dark_droplets"] and summary["scale"] == 1.0
+    assert summary["detector"] == "native, inverted" and summary["dark_droplets"] and summary["scale"] == 1.0
     tracks = read_mot(tmp_path / "o" / "tracks.txt")
     assert len(np.unique(tracks[:, 1])) == 3
-    # the same frames upright: the native detector, bright droplets
+    # the same frames upright: the native detector as it is, bright droplets
     upright = _folder(tmp_path / "up", _frames())
     assert main([str(upright), "--out", str(tmp_path / "u"), "--no-progress", "--no-video"]) == 0
     summary = json.loads((tmp_path / "u" / "track.json").read_text())

@@ -38,7 +38,7 @@ def test_boxes_map_back_from_a_resampled_frame():
         fwd[:, 0], fwd[:, 1] = (truth[:, 0] + 0.5) * sx - 0.5, (truth[:, 1] + 0.5) * sy - 0.5
         fwd[:, 2:] *= [sx, sy]
         np.testing.assert_allclose(boxes_to_input(fwd, sx, sy), truth, atol=1e-9)
-    assert detector_scale(20.0) == detector_scale(50.0) == 1.0
+    assert detector_scale(28.0) == detector_scale(50.0) == 1.0 and detector_scale(21.0) == pytest.approx(35 / 21)
     assert detector_scale(100.0) == pytest.approx(0.35) and detector_scale(12.0) == pytest.approx(35 / 12)
 
 
@@ -74,3 +74,25 @@ def test_nothing_to_see_gives_no_size_and_noise_is_not_droplets(detector):
     for s in (0.5, 1.0, 2.0):
         assert not detectable(ScaledDetector(detector, s)(noise))
     assert detectable(detector([_scene()[0]]))
+
+
+def test_low_contrast_frames_get_the_stretched_looks_and_native_ones_do_not(detector):
+    from pipelines.scaling import candidate_looks
+    from vision.detect.look import LEVELS, LevelledDetector, video_levels
+
+    img = _scene()[0]
+    names = [n for n, _ in candidate_looks(detector, [img])]
+    assert names == ["native", "native, inverted"]
+    faint = np.round(60 + 0.3 * (img.astype(float) - 20)).astype(np.uint8)  # 63 grey levels of contrast
+    looks = dict(candidate_looks(detector, [faint]))
+    assert list(looks) == [
+        "native",
+        "native, inverted",
+        "native, levels stretched",
+        "native, inverted, levels stretched",
+    ]
+    restored = looks["native, levels stretched"].look(faint)
+    lo, hi = np.percentile(restored, [1, 99.5])
+    assert abs(lo - LEVELS[0]) <= 3 and abs(hi - LEVELS[1]) <= 3
+    np.testing.assert_array_equal(LevelledDetector(detector, invert=True).look(img), 255 - img)
+    assert video_levels([np.zeros_like(img), img])[1] == video_levels([img])[1]  # an empty frame stretches nothing

@@ -1,12 +1,13 @@
 """Droplet scale: find the typical droplet size of frames and detect at the detector's own scale.
 
-The detector was trained on droplets 20-50 px across (``TRAINED_SIZE_PX``);
+The detector was trained on droplets 20-50 px across, and finds them best
+from ~30 px up (``KEPT_SIZE_PX``);
 microscope videos come at any magnification. :func:`estimate_droplet_size`
 runs the detector on a few frames rescaled by each of ``CANDIDATE_SCALES``
 and keeps the scale whose detections are most confident and within the
 trained size range; the typical droplet size is the median box size there,
 in input pixels. :func:`detector_scale` turns a size into the factor that
-brings it to ``TARGET_SIZE_PX`` (1 inside the trained range: frames that
+brings it to ``TARGET_SIZE_PX`` (1 inside ``KEPT_SIZE_PX``: frames that
 already look like the training tiles are never resampled), and
 :class:`ScaledDetector` detects on rescaled frames and maps the boxes back.
 
@@ -25,7 +26,11 @@ import numpy as np
 
 from ..conventions import as_grey
 
-TRAINED_SIZE_PX = (20.0, 50.0)  # droplet sizes of the training tiles (vision.detect.synthetic)
+# droplets of these sizes (px) are detected as they come; others are resampled to TARGET_SIZE_PX.
+# The training tiles hold 20-50 px droplets, but small ones track better upsampled: the simple
+# channel at 0.5x (21 px) scores MOTA 0.913 as it is, 0.934 at 35 px; the tapered one at 0.7x
+# (24 px, motion only) 0.941 and 0.949 (IDF1 0.890 and 0.947); at 2x (87 px) downsampled 0.939
+KEPT_SIZE_PX = (28.0, 50.0)
 TARGET_SIZE_PX = 35.0
 # up to 2.8x: droplets under MIN_INPUT_SIZE_PX are too few pixels to track, and upsampled sensor noise
 # grows blobs the detector takes for droplets
@@ -121,6 +126,20 @@ def estimate_droplet_size(detector, frames, scales=CANDIDATE_SCALES) -> SizeEsti
     return SizeEstimate(size, s, len(dets), len(frames), float(np.median(dets[:, 4])), float(score))
 
 
+def certainty(detections) -> float:
+    """Sum of confidence^4 over detections of confidence >= CONFIDENT: what tells two looks of a video apart.
+
+    Two looks often find the same droplets (the same count, summed confidences
+    within 2 %); the fourth power weighs how sure each find is: on the tapered
+    channel at a third of its contrast plus noise, the frames as they are
+    (median confidence 0.984) track at MOTA 0.897, their stretched levels
+    (0.994) at 0.944.
+    """
+    d = np.concatenate([np.asarray(x).reshape(-1, 5) for x in detections] + [np.zeros((0, 5))])
+    c = d[d[:, 4] >= CONFIDENT, 4]
+    return float((c**4).sum())
+
+
 def detectable(detections) -> bool:
     """Whether per-frame detections hold droplets: some of confidence >= CONFIDENT, at a median >= DETECTABLE_MEDIAN."""
     conf = np.concatenate([np.asarray(d)[:, 4] for d in detections] + [np.zeros(0)])
@@ -129,8 +148,8 @@ def detectable(detections) -> bool:
 
 
 def detector_scale(size_px: float) -> float:
-    """The resampling that brings droplets of ``size_px`` to the detector's scale (1 inside the trained range)."""
-    lo, hi = TRAINED_SIZE_PX
+    """The resampling that brings droplets of ``size_px`` to the detector's scale (1 inside KEPT_SIZE_PX)."""
+    lo, hi = KEPT_SIZE_PX
     if lo <= size_px <= hi:
         return 1.0
     return TARGET_SIZE_PX / size_px
