@@ -204,18 +204,20 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
     if m.get("robustness"):
         s.append(
             "<h2>Robustness (the same frames as other cameras show them)</h2><p>Each variant goes through "
-            "<code>pipelines.track</code>'s stages: the droplet size estimated from the first frames, detection "
-            "at the detector's scale, tracking, scored against the ground truth mapped to the variant. "
+            "<code>pipelines.track</code>'s stages: the droplet size and the look (frames as they are, inverted, "
+            "with stretched grey levels, or the camera-look detector) found from the first frames, detection at "
+            "the detector's scale, tracking, scored against the ground truth mapped to the variant. "
             "Target: MOTA within 0.03 of the native frames'.</p>"
         )
         s.append(
             _table(
-                ["variant", "frame (px)", "droplets (px)", "scale", "MOTA", "drop", "IDF1", "HOTA", "within 0.03"],
+                ["variant", "frame (px)", "size (px)", "look", "scale", "MOTA", "drop", "IDF1", "HOTA", "within 0.03"],
                 [
                     (
                         html.escape(r["variant"]),
                         f"{r['frame_size'][0]}x{r['frame_size'][1]}",
                         _fmt(r.get("droplet_size_px")),
+                        html.escape(r.get("detector", "nothing detectable")),
                         _fmt(r.get("scale")),
                         _fmt(r["MOTA"]),
                         _fmt(r["mota_drop"]),
