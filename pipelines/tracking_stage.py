@@ -3,7 +3,11 @@
 Each track row also carries the droplet's centroid measured in the image
 inside its box (vision.track.centroid), the position the trajectories and the
 physics checks use: a box centre is off a crescent's or a bent droplet's
-centre of mass by pixels.
+centre of mass by pixels. Runs are offline, so a confirmed track is written
+from its first detection on (``backfill``): DeepSORT's online output holds
+every new track back for n_init - 1 = 2 frames, which cost the default
+simple channel 0.030 in MOTA (0.944 -> 0.974) and the tapered one 0.009
+(0.942 -> 0.950) on the same detections.
 """
 
 from __future__ import annotations
@@ -20,7 +24,15 @@ COLUMNS = ("frame", "track_id", "x", "y", "w", "h", "confidence", "cx", "cy")
 
 
 def track_all(
-    source, detections, embedder=None, progress=True, desc="track", box="detection", dark=False, **tracker_kw
+    source,
+    detections,
+    embedder=None,
+    progress=True,
+    desc="track",
+    box="detection",
+    dark=False,
+    backfill=True,
+    **tracker_kw,
 ):
     """Run DeepSORT; return (rows, seconds embedding, seconds tracking + centroids).
 
@@ -32,11 +44,15 @@ def track_all(
     ``box="kalman"`` writes the filtered state, as the DeepSORT reference does.
     ``source`` yields the frames (for the centroids and the embedder's crops); ``dark``: the
     droplets are darker than the continuous phase (the centroids read inverted grey levels).
+    ``backfill``: when a track is confirmed, its tentative frames (the n_init - 1 frames
+    DeepSORT holds a new track back) are written too, with its id: the run is offline,
+    so a droplet is tracked from its first detection (False: DeepSORT's online output).
     """
     if box not in ("detection", "kalman"):
         raise ValueError(f"box must be 'detection' or 'kalman', not {box!r}")
     tracker = Tracker(**tracker_kw)
     rows, t_embed, t_track = [], 0.0, 0.0
+    pending: dict[int, list] = {}  # tentative track id -> its rows so far
     frames = iter(source)
     for k, det in enumerate(tqdm(detections, desc=desc, unit="frame", disable=not progress, mininterval=1.0)):
         image = next(frames)
@@ -47,11 +63,22 @@ def track_all(
             t_embed += time.perf_counter() - t0
         t0 = time.perf_counter()
         live = tracker.step(det[:, :4], det[:, 4], feats)
-        boxes = np.array([det[t.detection, :4] if box == "detection" else t.box for t in live]).reshape(-1, 4)
+        held = [t for t in tracker.tracks if t.is_tentative() and t.time_since_update == 0] if backfill else []
+        shown = live + held
+        boxes = np.array([det[t.detection, :4] if box == "detection" else t.box for t in shown]).reshape(-1, 4)
         centres = droplet_centroids(image, boxes, dark=dark)
         t_track += time.perf_counter() - t0
-        for t, b, c in zip(live, boxes, centres):
-            rows.append((k, t.track_id, *b, det[t.detection, 4], *c))
+        for t, b, c in zip(shown, boxes, centres):
+            row = (k, t.track_id, *b, det[t.detection, 4], *c)
+            if t.is_confirmed():
+                rows += pending.pop(t.track_id, [])
+                rows.append(row)
+            else:
+                pending.setdefault(t.track_id, []).append(row)
+        if backfill and k % 16 == 0:  # forget the tentative tracks that died
+            alive = {t.track_id for t in tracker.tracks}
+            pending = {i: r for i, r in pending.items() if i in alive}
+    rows.sort(key=lambda r: (r[0], r[1]))
     return rows, t_embed, t_track
 
 
