@@ -1,15 +1,14 @@
 """The droplets' scale and look in frames nobody labelled: what ``pipelines.track`` detects at.
 
-:func:`droplet_scale` takes the typical droplet size (given, or estimated by
-the detector from the first frames: vision.detect.scale), the look that finds
-the droplets best (the frames as they are, inverted, with stretched grey
-levels: vision.detect.look; or the detector trained on camera looks), the
-resampling
-that brings it into the 28-50 px the detector finds best, and whether the droplets
-are darker than their surroundings (the centroids then read the inverted
-grey levels). No confident droplet in the first frames raises
-:class:`NothingDetectable`: a run that would only produce an empty or
-spurious result stops and says so.
+:func:`droplet_scale` finds the typical droplet size (given, or estimated by
+the detector from the first frames: vision.detect.scale), the look that
+finds the droplets most surely (the frames as they are, inverted, or with
+stretched grey levels: vision.detect.look; or the detector trained on camera
+looks), the resampling that brings the droplets into the 28-50 px the
+detector finds best, and whether they are darker than their surroundings
+(the centroids then read the inverted grey levels). No confident droplet in
+the first frames raises :class:`NothingDetectable`: a run that would only
+produce an empty or spurious result stops and says so.
 """
 
 from __future__ import annotations

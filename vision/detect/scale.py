@@ -1,8 +1,8 @@
 """Droplet scale: find the typical droplet size of frames and detect at the detector's own scale.
 
-The detector was trained on droplets 20-50 px across, and finds them best
-from ~30 px up (``KEPT_SIZE_PX``);
-microscope videos come at any magnification. :func:`estimate_droplet_size`
+The detector was trained on droplets 20-50 px across and finds them best
+from ~30 px up (``KEPT_SIZE_PX``); microscope videos come at any
+magnification. :func:`estimate_droplet_size`
 runs the detector on a few frames rescaled by each of ``CANDIDATE_SCALES``
 and keeps the scale whose detections are most confident and within the
 trained size range; the typical droplet size is the median box size there,
