@@ -7,9 +7,10 @@ The frames files are the default channel runs' (``python -m lbm simulate simple
 --out runs/simple_channel``, or the pipelines). Each variant
 (pipelines.robustness: inverted; contrast x0.35 plus noise of 6 grey levels;
 simple 0.5x and 2x, tapered 0.7x and 1.5x) goes through pipelines.track's
-stages (droplet size estimated from the first frames, detection at the
-detector's scale, DeepSORT with the embedder, centroids) and is scored against
-the solver's ground truth. Target (issue 13): every variant's MOTA within 0.03
+stages (droplet size and look found from the first frames, detection at the
+detector's scale, DeepSORT with the embedder where the channel's pipeline uses
+it: simple; the tapered one tracks by motion, centroids) and is scored
+against the solver's ground truth. Target (issue 13): every variant's MOTA within 0.03
 of the native frames'. A missing frames file skips its channel with a note.
 """
 
@@ -67,6 +68,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     from pipelines.robustness import robustness_table
+    from pipelines.run import SPECS
     from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_WEIGHTS, Detector
     from vision.embed.embedder import Embedder
 
@@ -76,8 +78,6 @@ def main(argv=None) -> int:
     # as pipelines.track: the native detector in the looks pipelines.scaling tries, and the camera-look one
     detector = make(args.weights or DEFAULT_WEIGHTS)
     camera = None if args.weights else make(CAMERA_WEIGHTS)
-    from pipelines.run import SPECS
-
     embedder = None if args.no_embedder else Embedder()
     rows = []
     for channel, path in (("simple", args.simple), ("tapered", args.tapered)):

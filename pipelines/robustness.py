@@ -30,7 +30,7 @@ VARIANTS = {
     "simple": ("native", "inverted", "low contrast + noise", "0.5x", "2x"),
     "tapered": ("native", "inverted", "low contrast + noise", "0.7x", "1.5x"),
 }
-LOW_CONTRAST, NOISE_SIGMA = 0.35, 6.0
+CONTRAST_FACTOR, NOISE_SIGMA = 0.35, 6.0
 MOTA_TOLERANCE = 0.03  # a variant's MOTA within this of the native frames' (issue 13)
 
 
@@ -44,7 +44,7 @@ def variant(frames: np.ndarray, gt: np.ndarray, name: str, seed: int = 0) -> tup
     if name == "low contrast + noise":
         rng = np.random.default_rng(seed)
         m = frames.mean(axis=(1, 2), keepdims=True)
-        out = m + LOW_CONTRAST * (frames - m) + rng.normal(0, NOISE_SIGMA, frames.shape)
+        out = m + CONTRAST_FACTOR * (frames - m) + rng.normal(0, NOISE_SIGMA, frames.shape)
         return np.clip(np.round(out), 0, 255).astype(np.uint8), gt
     if name.endswith("x"):
         s = float(name[:-1])

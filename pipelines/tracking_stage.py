@@ -62,9 +62,10 @@ def track_all(
             feats = embedder(image, det[:, :4])
             t_embed += time.perf_counter() - t0
         t0 = time.perf_counter()
-        live = tracker.step(det[:, :4], det[:, 4], feats)
-        held = [t for t in tracker.tracks if t.is_tentative() and t.time_since_update == 0] if backfill else []
-        shown = live + held
+        tracker.predict()
+        tracker.update(det[:, :4], det[:, 4], feats)
+        views = tracker.tracks  # confirmed tracks updated now are written; tentative ones held for the backfill
+        shown = [t for t in views if t.time_since_update == 0 and (t.is_confirmed() or backfill and t.is_tentative())]
         boxes = np.array([det[t.detection, :4] if box == "detection" else t.box for t in shown]).reshape(-1, 4)
         centres = droplet_centroids(image, boxes, dark=dark)
         t_track += time.perf_counter() - t0
@@ -75,8 +76,8 @@ def track_all(
                 rows.append(row)
             else:
                 pending.setdefault(t.track_id, []).append(row)
-        if backfill and k % 16 == 0:  # forget the tentative tracks that died
-            alive = {t.track_id for t in tracker.tracks}
+        if pending:  # forget the tentative tracks that died
+            alive = {t.track_id for t in views}
             pending = {i: r for i, r in pending.items() if i in alive}
     rows.sort(key=lambda r: (r[0], r[1]))
     return rows, t_embed, t_track

@@ -41,7 +41,6 @@ class LevelledDetector:
     def __init__(self, detector, invert: bool = False, levels=None, smooth: float = 0.0):
         self.detector, self.invert, self.levels, self.smooth = detector, bool(invert), levels, float(smooth)
         self.batch = detector.batch
-        self.device = getattr(detector, "device", "cpu")
 
     def look(self, frame: np.ndarray) -> np.ndarray:
         f = as_grey(frame)

@@ -91,7 +91,6 @@ class SizeEstimate:
     confident: int  # detections of confidence >= CONFIDENT and trusted size at that scale
     frames: int  # frames looked at
     median_confidence: float
-    score: float = 0.0  # summed confidence of those detections: the evidence for this size
 
 
 def _centre_crop(frame, scale):
@@ -113,7 +112,7 @@ def estimate_droplet_size(detector, frames, scales=CANDIDATE_SCALES) -> SizeEsti
     results = []
     for s in scales:
         crops = [_centre_crop(f, s) for f in frames]
-        dets = np.concatenate([d for d in ScaledDetector(detector, s)(crops)] + [np.zeros((0, 5))])
+        dets = np.concatenate(ScaledDetector(detector, s)(crops) + [np.zeros((0, 5))])
         size = np.sqrt(np.abs(dets[:, 2] * dets[:, 3]))  # in input px
         ok = (dets[:, 4] >= CONFIDENT) & (size >= MIN_INPUT_SIZE_PX)
         ok &= (size * s >= TRUSTED_SIZE_PX[0]) & (size * s <= TRUSTED_SIZE_PX[1])
@@ -121,9 +120,15 @@ def estimate_droplet_size(detector, frames, scales=CANDIDATE_SCALES) -> SizeEsti
     best = max(score for score, _, _ in results)
     if best == 0:
         return SizeEstimate(float("nan"), 1.0, 0, len(frames), float("nan"))
-    score, s, dets = min((r for r in results if r[0] >= 0.9 * best), key=lambda r: abs(np.log(r[1])))
+    _, s, dets = min((r for r in results if r[0] >= 0.9 * best), key=lambda r: abs(np.log(r[1])))
     size = float(np.median(np.sqrt(dets[:, 2] * dets[:, 3])))
-    return SizeEstimate(size, s, len(dets), len(frames), float(np.median(dets[:, 4])), float(score))
+    return SizeEstimate(size, s, len(dets), len(frames), float(np.median(dets[:, 4])))
+
+
+def _confident(detections) -> np.ndarray:
+    """The confidences >= CONFIDENT of per-frame (N, 5) detections, all frames together."""
+    conf = np.concatenate([np.asarray(d).reshape(-1, 5)[:, 4] for d in detections] + [np.zeros(0)])
+    return conf[conf >= CONFIDENT]
 
 
 def certainty(detections) -> float:
@@ -135,15 +140,12 @@ def certainty(detections) -> float:
     (median confidence 0.984) track at MOTA 0.897, their stretched levels
     (0.994) at 0.944.
     """
-    d = np.concatenate([np.asarray(x).reshape(-1, 5) for x in detections] + [np.zeros((0, 5))])
-    c = d[d[:, 4] >= CONFIDENT, 4]
-    return float((c**4).sum())
+    return float((_confident(detections) ** 4).sum())
 
 
 def detectable(detections) -> bool:
     """Whether per-frame detections hold droplets: some of confidence >= CONFIDENT, at a median >= DETECTABLE_MEDIAN."""
-    conf = np.concatenate([np.asarray(d)[:, 4] for d in detections] + [np.zeros(0)])
-    conf = conf[conf >= CONFIDENT]
+    conf = _confident(detections)
     return bool(len(conf) and np.median(conf) >= DETECTABLE_MEDIAN)
 
 

@@ -69,7 +69,8 @@ def droplet_centroids(image: np.ndarray, boxes: np.ndarray, levels=None, halo: i
     if not len(boxes):
         return out
     if dark:
-        image = 255 - np.asarray(image, np.uint8) if np.asarray(image).dtype == np.uint8 else -np.asarray(image)
+        image = np.asarray(image)
+        image = 255 - image if image.dtype == np.uint8 else -image
     lo, hi = phase_levels(image) if levels is None else levels
     c = np.asarray(image, np.float32) - np.float32(lo)
     c *= np.float32(1.0 / (hi - lo))
