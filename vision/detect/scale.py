@@ -40,7 +40,7 @@ MIN_INPUT_SIZE_PX = 8.0
 TRUSTED_SIZE_PX = (14.0, 70.0)
 CONFIDENT = 0.5
 # droplets are found with confidence ~1 (median 0.9998 in the simple channel); noise the detector
-# hallucinates droplets in (Gaussian, sigma >= 20 grey levels) comes at a median of 0.5-0.6
+# hallucinates droplets in (Gaussian, sigma 10-40 grey levels) comes at a median of 0.52-0.63
 DETECTABLE_MEDIAN = 0.8
 MAX_PIXELS = 1_000_000  # the largest resampled frame the estimate runs on (a centre crop beyond)
 
