@@ -28,7 +28,9 @@ th{background:#eee}td:first-child,th:first-child{text-align:left}.pass{color:#0a
 
 def _tracker_words(m) -> str:
     """How this run's tracker ran."""
-    return "with the droplet appearance embedder" if m["embedder"] else "motion only, no appearance embedder"
+    words = "with the droplet appearance embedder" if m["embedder"] else "motion only, no appearance embedder"
+    boxes = m.get("boxes", "detector")
+    return words + (", boxes and centroids measured in the image" if boxes == "measured" else ", the detector's boxes")
 
 
 def _img(path) -> str:

@@ -17,10 +17,22 @@ import time
 import numpy as np
 from tqdm import tqdm
 
-from vision.track.centroid import droplet_centroids
+from vision.track.centroid import MeasuredDroplets, droplet_boxes
 from vision.track.tracker import Tracker
 
 COLUMNS = ("frame", "track_id", "x", "y", "w", "h", "confidence", "cx", "cy")
+BOXES = ("measured", "detector")  # --boxes: the first is the default (benchmarks.association)
+
+
+def add_boxes_option(parser) -> None:
+    """``--boxes measured|detector``, shared by the commands that track."""
+    parser.add_argument(
+        "--boxes",
+        choices=BOXES,
+        default=BOXES[0],
+        help="measured (default): each detection matched to a droplet measured in the frame takes its box and "
+        "centroid before association; detector: the detector's boxes as they are",
+    )
 
 
 def track_all(
@@ -32,6 +44,7 @@ def track_all(
     box="detection",
     dark=False,
     backfill=True,
+    measured=True,
     **tracker_kw,
 ):
     """Run DeepSORT; return (rows, seconds embedding, seconds tracking + centroids).
@@ -47,6 +60,10 @@ def track_all(
     ``backfill``: when a track is confirmed, its tentative frames (the n_init - 1 frames
     DeepSORT holds a new track back) are written too, with its id: the run is offline,
     so a droplet is tracked from its first detection (False: DeepSORT's online output).
+    ``measured``: each detection that matches a droplet measured in the frame by the solver's
+    labelling rule (vision.track.centroid.MeasuredDroplets, IoU >= 0.5) takes that droplet's
+    box and centroid before association (False: the detector's boxes, centroids from the
+    c > 1/2 regions).
     """
     if box not in ("detection", "kalman"):
         raise ValueError(f"box must be 'detection' or 'kalman', not {box!r}")
@@ -62,12 +79,16 @@ def track_all(
             feats = embedder(image, det[:, :4])
             t_embed += time.perf_counter() - t0
         t0 = time.perf_counter()
+        droplets = MeasuredDroplets(image, dark=dark)
+        if measured:
+            det = det.copy()
+            det[:, :4] = droplet_boxes(image, det[:, :4], measured=droplets)
         tracker.predict()
         tracker.update(det[:, :4], det[:, 4], feats)
         views = tracker.tracks  # confirmed tracks updated now are written; tentative ones held for the backfill
         shown = [t for t in views if t.time_since_update == 0 and (t.is_confirmed() or backfill and t.is_tentative())]
         boxes = np.array([det[t.detection, :4] if box == "detection" else t.box for t in shown]).reshape(-1, 4)
-        centres = droplet_centroids(image, boxes, dark=dark)
+        centres = droplets.centroids_in(boxes) if measured else droplets.region_centroids(boxes)
         t_track += time.perf_counter() - t0
         for t, b, c in zip(shown, boxes, centres):
             row = (k, t.track_id, *b, det[t.detection, 4], *c)

@@ -23,12 +23,18 @@ from .synthetic import RECIPES, make_image
 
 
 def write_dataset(out, n, recipe="emulsion", seed=0, progress=True):
+    """n synthetic images of ``recipe``, image k from ``default_rng([seed, k])``, into ``out``."""
+    items = (make_image(recipe, np.random.default_rng([seed, k])) for k in range(n))
+    return write_images(out, tqdm(items, total=n, desc=f"dataset ({recipe})", disable=not progress, mininterval=1.0))
+
+
+def write_images(out, items):
+    """Darknet layout in ``out`` from (uint8 image, (N, 4) px boxes) pairs; every 20th held out."""
     out = pathlib.Path(out)
     (out / "images").mkdir(parents=True, exist_ok=True)
     (out / "labels").mkdir(exist_ok=True)
     train, valid = [], []
-    for k in tqdm(range(n), desc=f"dataset ({recipe})", disable=not progress, mininterval=1.0):
-        img, boxes = make_image(recipe, np.random.default_rng([seed, k]))
+    for k, (img, boxes) in enumerate(items):
         name = f"{k:06d}"
         Image.fromarray(img).save(out / "images" / f"{name}.png")
         rows = yolo_labels(boxes, img.shape)

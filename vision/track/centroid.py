@@ -1,18 +1,22 @@
-"""Sub-pixel droplet centroids from the image inside detection boxes.
+"""Droplets measured in the image inside detection boxes: exact boxes and sub-pixel centroids.
 
-A box centre is not a droplet's centre of mass: for a crescent-shaped
-droplet leaving an inlet, a droplet bent in a nozzle or one whose box
-includes a neighbour's corner, the two differ by several pixels. The frames
-are linear in the dispersed-phase fraction c = (I - I_c)/(I_d - I_c)
-(I_c, I_d: grey levels of the continuous and dispersed phases), so the
-centre of mass can be read off the image, much as the solver computes its
-ground truth (lbm.droplets): the frame's connected regions of c > 1/2 are
-grown by ``halo`` 4-neighbour steps into the darker pixels around them (the
-outer half of the diffuse interface), each pixel weighs c, and a box's
-droplet is the largest region whose pixels lie mostly inside the box.
-Dark droplets on a bright background (``dark=True``) are read from the
-inverted grey levels. Without such a region (a faint or tiny droplet, or
-droplets drawn as rims) the box centre is kept.
+A detector's box is a regression: in the dense tapered channel its edges
+miss the droplet's by a pixel or two (LocA 0.89), and a box centre is not a
+droplet's centre of mass (a crescent leaving an inlet, a droplet bent in a
+nozzle, one whose box takes in a neighbour's corner). The frames are linear
+in the dispersed-phase fraction c = (I - I_c)/(I_d - I_c) (I_c, I_d: grey
+levels of the continuous and dispersed phases), so the droplets can be read
+off the image by the rule the solver labels its ground truth with
+(lbm.droplets): cores of c > 3/4 (phi > 1/2) of at least 20 px, each with
+the c > 1/2 pixels nearest to it (a film between pressed droplets is split
+between them), grown by ``halo`` px into the outer half of the interface
+for the c-weighted centroid. :class:`MeasuredDroplets` does that once per
+frame; a detection takes the measured droplet its box overlaps most (IoU
+>= 1/2, one detection per droplet). A box that matches none (a faint or
+tiny droplet, rims, a droplet a film cuts in the image) keeps its own box,
+and its centroid is that of the largest connected c > 1/2 region lying
+mostly inside it, or else the box centre. Dark droplets on a bright
+background (``dark=True``) are read from the inverted grey levels.
 """
 
 from __future__ import annotations
@@ -20,7 +24,11 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
+from ..conventions import iou_matrix
+
 _FOUR = ndimage.generate_binary_structure(2, 1)
+CORE_FRACTION = 0.75  # c of a droplet's core: phi = 0.5, the solver's core rule (lbm.droplets)
+MIN_CORE = 20  # px: smaller cores are debris of a diffuse interface, as the solver drops them
 
 
 def phase_levels(image: np.ndarray) -> tuple[float, float]:
@@ -55,49 +63,154 @@ def _grow(regions: np.ndarray, steps: int) -> np.ndarray:
     return out
 
 
-def droplet_centroids(image: np.ndarray, boxes: np.ndarray, levels=None, halo: int = 3, dark=False) -> np.ndarray:
-    """(N, 2) centroids (cx, cy) in px (pixel centres at integers) of the droplets in ``boxes``.
-
-    image: (H, W) grey frame; boxes: (N, 4) (x, y, w, h) px with edges at pixel
-    borders; levels: (I_c, I_d) or None to estimate them (:func:`phase_levels`);
-    dark: the droplets are darker than the continuous phase (uint8 frames: 255 - I is read).
-    The regions and their weighted moments are computed once per frame; each
-    box then only picks its region.
-    """
-    boxes = np.asarray(boxes, float).reshape(-1, 4)
-    out = np.column_stack([boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2])
-    if not len(boxes):
-        return out
+def _fraction(image, levels, dark) -> np.ndarray:
+    """Dispersed-phase fraction c in [0, 1] of a frame (float32), from its two phase levels."""
     if dark:
         image = np.asarray(image)
         image = 255 - image if image.dtype == np.uint8 else -image
     lo, hi = phase_levels(image) if levels is None else levels
     c = np.asarray(image, np.float32) - np.float32(lo)
     c *= np.float32(1.0 / (hi - lo))
-    np.clip(c, 0.0, 1.0, out=c)
-    regions, n = ndimage.label(c > 0.5, structure=_FOUR)
-    if n == 0:
-        return out
-    owner = _grow(regions, halo).ravel()
-    h, w = c.shape
+    return np.clip(c, 0.0, 1.0, out=c)
+
+
+def _nearest_core(cores: np.ndarray, m: int, regions: np.ndarray, n: int) -> np.ndarray:
+    """Each pixel of the ``n`` labelled ``regions`` given to the nearest of the ``m`` labelled cores
+    (Euclidean), as lbm.droplets does.
+
+    A region holding one core is that core's; only the
+    regions holding several (pressed droplets joined by a film) need the
+    distance transform, computed inside each one's bounding box.
+    """
+    region_of = np.zeros(m + 1, np.int64)
+    region_of[cores.ravel()] = regions.ravel()
+    region_of[0] = 0
+    count = np.bincount(region_of[1:], minlength=n + 1)
+    single = np.zeros(n + 1, np.int32)
+    single[region_of[1:]] = np.arange(1, m + 1)
+    single[count != 1] = 0
+    labels = single[regions]
+    shared = np.flatnonzero(count > 1)
+    boxes = ndimage.find_objects(regions) if len(shared) else []
+    for r in shared:
+        sl = boxes[r - 1]
+        crop = cores[sl]
+        _, (iy, ix) = ndimage.distance_transform_edt(crop == 0, return_indices=True)
+        own = regions[sl] == r
+        labels[sl][own] = crop[iy, ix][own]
+    return labels
+
+
+def _moments(labels: np.ndarray, n: int, c: np.ndarray, halo: int):
+    """(cx, cy) px of labels 1..n: c-weighted over each label grown by ``halo`` px (index 0 unused)."""
+    owner = _grow(labels, halo).ravel()
     near = np.flatnonzero(owner)
-    who, wgt = owner[near], c.ravel()[near]
+    who, wgt, w = owner[near], c.ravel()[near], c.shape[1]
     mass = np.maximum(np.bincount(who, wgt, minlength=n + 1), 1e-12)
-    cx = np.bincount(who, wgt * (near % w), minlength=n + 1) / mass
-    cy = np.bincount(who, wgt * (near // w), minlength=n + 1) / mass
-    area = np.bincount(regions.ravel(), minlength=n + 1)
-    for k, (x, y, bw, bh) in enumerate(boxes):
-        # box pixels: columns ceil(x)..floor(x + bw) (x is an edge, pixel centres are integers)
-        x0, x1 = max(0, int(np.ceil(x))), min(w - 1, int(np.floor(x + bw)))
-        y0, y1 = max(0, int(np.ceil(y))), min(h - 1, int(np.floor(y + bh)))
-        if x0 > x1 or y0 > y1:
-            continue
-        area_in = np.bincount(regions[y0 : y1 + 1, x0 : x1 + 1].ravel(), minlength=n + 1)
-        area_in[0] = 0
-        # mostly inside the box: this box's droplet, not a neighbour's corner
-        score = np.where(area_in > 0.5 * area, area_in, 0)
-        best = int(np.argmax(score))
-        # a centre of mass outside its own box belongs to some other shape: keep the box centre
-        if score[best] > 0 and x <= cx[best] <= x + bw and y <= cy[best] <= y + bh:
-            out[k] = cx[best], cy[best]
+    return np.bincount(who, wgt * (near % w), minlength=n + 1) / mass, np.bincount(
+        who, wgt * (near // w), minlength=n + 1
+    ) / mass
+
+
+class MeasuredDroplets:
+    """The droplets of one frame by the solver's labelling rule (module docstring), read off the image.
+
+    ``boxes`` (M, 4) px (x, y, w, h, edges on pixel borders) and ``centroids``
+    (M, 2) px (pixel centres at integers) of the measured droplets.
+    image: (H, W) grey frame; levels: (I_c, I_d) or None to estimate them
+    (:func:`phase_levels`); dark: droplets darker than the continuous phase.
+    """
+
+    def __init__(self, image: np.ndarray, levels=None, dark=False, halo: int = 3):
+        self.c, self.halo = _fraction(image, levels, dark), halo
+        self.regions, self.n_regions = ndimage.label(self.c > 0.5, structure=_FOUR)
+        self._region_moments = None
+        self.boxes, self.centroids = np.zeros((0, 4)), np.zeros((0, 2))
+        cores, n = ndimage.label(self.c > CORE_FRACTION, structure=_FOUR)
+        keep = np.bincount(cores.ravel(), minlength=n + 1) >= MIN_CORE
+        keep[0] = False
+        m = int(keep.sum())
+        if m == 0:
+            return
+        cores = np.where(keep, np.cumsum(keep), 0).astype(np.int32)[cores]
+        labels = _nearest_core(cores, m, self.regions, self.n_regions)
+        found = ndimage.find_objects(labels, max_label=m)
+        self.boxes = np.array(
+            [(xs.start - 0.5, ys.start - 0.5, xs.stop - xs.start, ys.stop - ys.start) for ys, xs in found]
+        )
+        cx, cy = _moments(labels, m, self.c, halo)
+        self.centroids = np.column_stack([cx[1:], cy[1:]])
+
+    def match(self, boxes: np.ndarray, min_iou: float = 0.5) -> np.ndarray:
+        """(N,) index of the measured droplet each box is, or -1: one box per droplet, greedily by IoU >= min_iou."""
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        out = np.full(len(boxes), -1)
+        if not len(boxes) or not len(self.boxes):
+            return out
+        iou = iou_matrix(boxes, self.boxes)
+        taken = np.zeros(len(self.boxes), bool)
+        for flat in np.argsort(iou, axis=None)[::-1]:
+            k, j = divmod(int(flat), len(self.boxes))
+            if iou[k, j] < min_iou:
+                break
+            if not taken[j] and out[k] < 0:
+                out[k], taken[j] = j, True
+        return out
+
+    def region_centroids(self, boxes: np.ndarray) -> np.ndarray:
+        """(N, 2) centroids of the largest c > 1/2 region mostly inside each box, else the box centre."""
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        out = np.column_stack([boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2])
+        n, regions = self.n_regions, self.regions
+        if not len(boxes) or n == 0:
+            return out
+        if self._region_moments is None:
+            self._region_moments = (
+                *_moments(regions, n, self.c, self.halo),
+                np.bincount(regions.ravel(), minlength=n + 1),
+            )
+        cx, cy, area = self._region_moments
+        h, w = regions.shape
+        for k, (x, y, bw, bh) in enumerate(boxes):
+            # box pixels: columns ceil(x)..floor(x + bw) (x is an edge, pixel centres are integers)
+            x0, x1 = max(0, int(np.ceil(x))), min(w - 1, int(np.floor(x + bw)))
+            y0, y1 = max(0, int(np.ceil(y))), min(h - 1, int(np.floor(y + bh)))
+            if x0 > x1 or y0 > y1:
+                continue
+            area_in = np.bincount(regions[y0 : y1 + 1, x0 : x1 + 1].ravel(), minlength=n + 1)
+            area_in[0] = 0
+            # mostly inside the box: this box's droplet, not a neighbour's corner
+            score = np.where(area_in > 0.5 * area, area_in, 0)
+            best = int(np.argmax(score))
+            # a centre of mass outside its own box belongs to some other shape: keep the box centre
+            if score[best] > 0 and x <= cx[best] <= x + bw and y <= cy[best] <= y + bh:
+                out[k] = cx[best], cy[best]
+        return out
+
+    def centroids_in(self, boxes: np.ndarray, min_iou: float = 0.5) -> np.ndarray:
+        """(N, 2) centroids: the measured droplet's where a box matches one, else :meth:`region_centroids`."""
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        j = self.match(boxes, min_iou)
+        out = np.empty((len(boxes), 2))
+        out[j >= 0] = self.centroids[j[j >= 0]]
+        if (j < 0).any():
+            out[j < 0] = self.region_centroids(boxes[j < 0])
+        return out
+
+
+def droplet_boxes(image: np.ndarray, boxes: np.ndarray, levels=None, dark=False, min_iou=0.5, measured=None):
+    """Detection boxes (N, 4) px replaced by the measured boxes of their droplets where one matches.
+
+    ``measured``: the frame's :class:`MeasuredDroplets`, if already computed.
+    """
+    boxes = np.asarray(boxes, float).reshape(-1, 4)
+    measured = measured or MeasuredDroplets(image, levels, dark)
+    j = measured.match(boxes, min_iou)
+    out = boxes.copy()
+    out[j >= 0] = measured.boxes[j[j >= 0]]
     return out
+
+
+def droplet_centroids(image: np.ndarray, boxes: np.ndarray, levels=None, halo: int = 3, dark=False) -> np.ndarray:
+    """(N, 2) centroids (cx, cy) px of the droplets in ``boxes`` (:meth:`MeasuredDroplets.centroids_in`)."""
+    return MeasuredDroplets(image, levels, dark, halo).centroids_in(boxes)
