@@ -29,8 +29,9 @@ th{background:#eee}td:first-child,th:first-child{text-align:left}.pass{color:#0a
 def _tracker_words(m) -> str:
     """How this run's tracker ran."""
     words = "with the droplet appearance embedder" if m["embedder"] else "motion only, no appearance embedder"
-    boxes = m.get("boxes", "detector")
-    return words + (", boxes and centroids measured in the image" if boxes == "measured" else ", the detector's boxes")
+    if m.get("association", "deepsort") == "droplet":
+        return words + ", droplet-aware association (measured boxes and centroids)"
+    return words + ", as published"
 
 
 def _img(path) -> str:

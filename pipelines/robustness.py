@@ -59,12 +59,12 @@ def variant(frames: np.ndarray, gt: np.ndarray, name: str, seed: int = 0) -> tup
 
 
 def track_and_score(
-    frames, gt, detector, camera=None, embedder=None, progress=False, name="frames", boxes="measured"
+    frames, gt, detector, camera=None, embedder=None, progress=False, name="frames", association="droplet"
 ) -> dict:
     """pipelines.track's stages on in-memory frames, scored against ``gt`` rows (MOTA, IDF1, HOTA, ...).
 
     ``detector``, ``camera``: the native and the camera-look detectors (pipelines.scaling.droplet_scale);
-    ``boxes``: "measured" (boxes and centroids measured in the image) or "detector" (pipelines.tracking_stage).
+    ``association``: "droplet" or "deepsort" (pipelines.tracking_stage.track_all).
     """
     source = ArraySource(frames, name)
     t0 = time.perf_counter()
@@ -74,7 +74,7 @@ def track_and_score(
         return {"nothing_detectable": str(exc), "MOTA": None, "IDF1": None, "HOTA": None}
     dets, _ = detect_all(ScaledDetector(detector, scale["scale"]), source, progress, desc=f"detect ({name})")
     rows, _, _ = track_all(
-        source, dets, embedder, progress, f"track ({name})", dark=scale["dark_droplets"], measured=boxes == "measured"
+        source, dets, embedder, progress, f"track ({name})", dark=scale["dark_droplets"], association=association
     )
     m = tracking_metrics(gt, rows_array(rows)[:, :6], len(frames))
     return {
@@ -85,14 +85,14 @@ def track_and_score(
 
 
 def robustness_table(
-    frames, gt, channel, detector, camera=None, embedder=None, progress=False, boxes="measured"
+    frames, gt, channel, detector, camera=None, embedder=None, progress=False, association="droplet"
 ) -> list[dict]:
     """One row per variant of ``VARIANTS[channel]``: its scores and the drop in MOTA from the native frames."""
     rows = []
     for name in VARIANTS[channel]:
         f, g = variant(frames, gt, name)
         r = {"channel": channel, "variant": name, "frame_size": [int(f.shape[2]), int(f.shape[1])]}
-        rows.append(r | track_and_score(f, g, detector, camera, embedder, progress, f"{channel} {name}", boxes))
+        rows.append(r | track_and_score(f, g, detector, camera, embedder, progress, f"{channel} {name}", association))
     native = rows[0]["MOTA"]
     for r in rows:
         r["mota_drop"] = None if r["MOTA"] is None or native is None else round(native - r["MOTA"], 4)

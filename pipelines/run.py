@@ -35,15 +35,15 @@ from .mot_metrics import metric_classes, tracking_metrics
 from .physics_metrics import physics_metrics
 from .report import write_metrics, write_report
 from .sources import FramesFileSource
-from .tracking_stage import add_boxes_option, rows_array, track_all
+from .tracking_stage import add_association_option, rows_array, track_all
 
 # The ablations of a report: stable ids (metrics.json keys), with the label the report shows.
 ABLATIONS = {
     "motion_only": "DeepSORT without the embedder (motion only)",
     "with_embedder": "DeepSORT with the embedder",
     "ground_truth_boxes": "DeepSORT (motion only) on the ground-truth boxes: the tracker's ceiling",
-    "detector_boxes": "the detector's own boxes (no image measurement)",
-    "measured_boxes": "boxes and centroids measured in the image",
+    "deepsort": "DeepSORT as published: the detector's boxes, IoU and appearance stages only",
+    "droplet_association": "droplet-aware association: measured boxes and centroids, centre-distance stage",
     "paper_detector": "detector trained on the paper's recipe",
 }
 
@@ -134,7 +134,7 @@ def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
         help="DeepSORT's appearance embedder (default "
         f"{'on' if spec.embedder else 'off: motion only, better in this dense packing'})",
     )
-    add_boxes_option(p)
+    add_association_option(p)
     p.add_argument("--no-video", action="store_true", help="skip video.mp4")
     p.add_argument("--no-ablations", action="store_true", help="skip the ablation runs of the report")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -332,7 +332,7 @@ def tracking_stage(run: Run) -> None:
     if run.use_embedder or not run.args.no_ablations:
         run.embedder = Embedder(device=run.detector.device)
     run.rows, run.t_emb, run.t_trk = track_all(
-        run.source, run.dets, run.embedder if run.use_embedder else None, run.progress, measured=_measured(run)
+        run.source, run.dets, run.embedder if run.use_embedder else None, run.progress, association=run.args.association
     )
     with replaced_atomically(run.out / "tracks.txt", run.out / "tracks.csv", run.out / "gt.txt") as (txt, csv, gt):
         write_tracks(run.rows, txt, csv)
@@ -341,10 +341,6 @@ def tracking_stage(run: Run) -> None:
         f"[3/5] tracks.txt, tracks.csv: {len(np.unique(run.tracks[:, 1]))} tracks, "
         f"{run.n / (run.t_emb + run.t_trk):.1f} fps; gt.txt"
     )
-
-
-def _measured(run: Run) -> bool:
-    return run.args.boxes == "measured"
 
 
 def _ablations(run: Run) -> dict:
@@ -357,21 +353,24 @@ def _ablations(run: Run) -> dict:
         None if run.use_embedder else run.embedder,
         run.progress,
         desc="track (no embedder)" if run.use_embedder else "track (embedder)",
-        measured=_measured(run),
+        association=run.args.association,
     )
     out[other] = validate(run.truth, run.events, None, rows, run.n)
-    other = "detector_boxes" if _measured(run) else "measured_boxes"
+    droplet = run.args.association == "droplet"
+    other = "deepsort" if droplet else "droplet_association"
     rows, _, _ = track_all(
         run.source,
         run.dets,
         run.embedder if run.use_embedder else None,
         run.progress,
         desc=f"track ({ABLATIONS[other]})",
-        measured=not _measured(run),
+        association="deepsort" if droplet else "droplet",
     )
     out[other] = validate(run.truth, run.events, None, rows, run.n)
     oracle = [np.column_stack([b, np.ones(len(b))]) for b in per_frame_boxes(run.truth, run.n)]
-    rows, _, _ = track_all(run.source, oracle, None, run.progress, desc="track (ground-truth boxes)", measured=False)
+    rows, _, _ = track_all(
+        run.source, oracle, None, run.progress, desc="track (ground-truth boxes)", association="deepsort"
+    )
     out["ground_truth_boxes"] = validate(run.truth, run.events, None, rows, run.n)
     from vision.detect.detector import PAPER_WEIGHTS
 
@@ -385,7 +384,7 @@ def _ablations(run: Run) -> dict:
             run.embedder if run.use_embedder else None,
             run.progress,
             desc="track (paper recipe)",
-            measured=_measured(run),
+            association=run.args.association,
         )
         out["paper_detector"] = validate(run.truth, run.events, dets, rows, run.n)
     return {
@@ -408,7 +407,14 @@ def _robustness(run: Run) -> list[dict]:
     frames = np.asarray(run.source.frames[: run.n])
     camera = None if run.args.weights else detector_for(run.args, CAMERA_WEIGHTS)  # as pipelines.track
     return robustness_table(
-        frames, gt_rows(run.truth), run.spec.scenario, run.detector, camera, embedder, run.progress, run.args.boxes
+        frames,
+        gt_rows(run.truth),
+        run.spec.scenario,
+        run.detector,
+        camera,
+        embedder,
+        run.progress,
+        run.args.association,
     )
 
 
@@ -467,7 +473,7 @@ def _metrics(run: Run) -> dict:
         "frames_file": str(run.frames_path),
         "scenario_config": json.loads(attrs.get("scenario_config", "{}")),
         "embedder": run.use_embedder,
-        "boxes": run.args.boxes,
+        "association": run.args.association,
         "arch": {
             "lbm": run.sim["arch"],
             "detector": f"{run.args.backend} on {device}",

@@ -11,7 +11,8 @@ goes unstable is recorded and left out. Every frame becomes a training
 image labelled with the solver's exact boxes, in the solver's look or (a
 share ``--camera-share``) in a random camera look
 (``vision.detect.appearance``); ``--synthetic`` tiles of ``--recipe`` are
-added. ``OUT/recipe.json`` records the scenes, what each cost, and the rule:
+added. ``OUT/recipe.json`` records the scenes, what each cost, and the rule
+(``OUT/gallery.png`` shows some of them with their labels):
 no frame, geometry or seed of the validation channels.
 """
 
@@ -29,7 +30,7 @@ from lbm.backend import ARCHES
 from lbm.errors import InstabilityError
 from lbm.framefile import read_frames_file
 from lbm.training_scenes import FIRST_SEED, VALIDATION_SHAPES, TrainingScene
-from lbtrack.cli_parser import CommandParser, positive_float, positive_int
+from lbtrack.cli_parser import CommandParser, positive_int
 from vision.detect.appearance import camera_image
 from vision.detect.dataset import write_images
 from vision.detect.synthetic import RECIPES, make_image
@@ -93,6 +94,26 @@ def scene_images(path, camera_share: float, rng):
         yield frame, boxes
 
 
+def gallery(dataset, path, n=12, columns=4, tile=256) -> None:
+    """A grid of the first scene frames of each scene's look, cropped to ``tile`` px, labels drawn: ``path`` (png)."""
+    from PIL import Image, ImageDraw
+
+    from vision.detect.dataset import read_split
+
+    images, boxes = read_split(dataset, "train")
+    step = max(1, len(images) // n)
+    grid = Image.new("RGB", (columns * tile, -(-n // columns) * tile))
+    for k, idx in enumerate(range(0, step * n, step)[:n]):
+        img, b = images[idx], boxes[idx]
+        h, w = img.shape
+        im = Image.fromarray(img).convert("RGB")
+        draw = ImageDraw.Draw(im)
+        for cx, cy, bw, bh in b * [w, h, w, h]:
+            draw.rectangle([cx - bw / 2, cy - bh / 2, cx + bw / 2, cy + bh / 2], outline=(255, 60, 60))
+        grid.paste(im.crop((0, 0, tile, tile)), ((k % columns) * tile, (k // columns) * tile))
+    grid.save(path)
+
+
 def build(out, scenes, frames, synthetic, recipe, camera_share, seed, arch="cpu") -> dict:
     """Simulate the scenes, write the mixed Darknet dataset into ``out``, and return its recipe record."""
     out = pathlib.Path(out)
@@ -128,6 +149,7 @@ def build(out, scenes, frames, synthetic, recipe, camera_share, seed, arch="cpu"
         "records": records,
     }
     (out / "recipe.json").write_text(json.dumps(recipe_record, indent=1) + "\n")
+    gallery(out / "dataset", out / "gallery.png", n=min(12, max(1, len(done)) * 3))
     return recipe_record
 
 
@@ -140,14 +162,14 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=positive_int, default=16, help="frames per scene (default 16)")
     ap.add_argument("--synthetic", type=int, default=1200, help="synthetic tiles mixed in (default 1200)")
     ap.add_argument("--recipe", default="camera", choices=RECIPES, help="their recipe (default camera)")
-    ap.add_argument("--camera-share", type=positive_float, default=0.5, help="scene frames in a camera look (0.5)")
+    ap.add_argument("--camera-share", type=float, default=0.5, help="share of scene frames in a camera look (0.5)")
     ap.add_argument("--seed", type=int, default=0, help="scene seeds start at 10000 + SEED; tiles drawn from it")
     ap.add_argument("--arch", default="cpu", choices=ARCHES, help="where the solver runs")
     a = ap.parse_args(argv)
     if a.frames < 2:
         ap.error("--frames must be >= 2")
-    if a.synthetic < 0 or a.camera_share > 1:
-        ap.error("--synthetic must be >= 0 and --camera-share in (0, 1]")
+    if a.synthetic < 0 or not 0 <= a.camera_share <= 1:
+        ap.error("--synthetic must be >= 0 and --camera-share in [0, 1]")
     try:
         r = build(a.out, a.scenes, a.frames, a.synthetic, a.recipe, a.camera_share, a.seed, a.arch)
     except (ValueError, OSError, MemoryError) as exc:

@@ -32,7 +32,7 @@ from .atomic import replaced_atomically
 from .detection_stage import detect_all, write_detections
 from .scaling import NothingDetectable, droplet_scale
 from .sources import open_source
-from .tracking_stage import add_boxes_option, rows_array, track_all
+from .tracking_stage import add_association_option, rows_array, track_all
 
 
 def main(argv=None) -> int:
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     )
     p.add_argument("--conf", type=probability, default=0.25, help="confidence threshold (default 0.25)")
     p.add_argument("--no-embedder", action="store_true", help="motion-only tracking (no appearance features)")
-    add_boxes_option(p)
+    add_association_option(p)
     p.add_argument("--fps", type=positive_float, default=20, help="frame rate of video.mp4 (default 20)")
     p.add_argument("--no-video", action="store_true", help="skip video.mp4")
     p.add_argument("--no-progress", action="store_true")
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
         with replaced_atomically(out / "detections.csv") as tmp:
             write_detections(tmp, dets)
         rows, t_emb, t_trk = track_all(
-            source, dets, embedder, progress, dark=scale["dark_droplets"], measured=args.boxes == "measured"
+            source, dets, embedder, progress, dark=scale["dark_droplets"], association=args.association
         )
         with replaced_atomically(out / "tracks.txt", out / "tracks.csv") as (txt, csv):
             write_tracks(rows, txt, csv)
@@ -121,7 +121,7 @@ def main(argv=None) -> int:
             "track_fps": round(n / max(t_emb + t_trk, 1e-9), 2),
             "backend": args.backend,
             "device": str(device),
-            "boxes": args.boxes,
+            "association": args.association,
         }
         with replaced_atomically(out / "track.json") as tmp:
             tmp.write_text(json.dumps(summary, indent=1) + "\n")

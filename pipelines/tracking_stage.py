@@ -21,17 +21,18 @@ from vision.track.centroid import MeasuredDroplets, droplet_boxes
 from vision.track.tracker import Tracker
 
 COLUMNS = ("frame", "track_id", "x", "y", "w", "h", "confidence", "cx", "cy")
-BOXES = ("measured", "detector")  # --boxes: the first is the default (benchmarks.association)
+ASSOCIATIONS = ("droplet", "deepsort")  # --association: the first is the default (benchmarks.association)
+CENTRE_GATE = 0.75  # track sizes: the droplet-aware stage's gate, the best of 0.75 / 1 / 1.5 on held-out scenes
 
 
-def add_boxes_option(parser) -> None:
-    """``--boxes measured|detector``, shared by the commands that track."""
+def add_association_option(parser) -> None:
+    """``--association droplet|deepsort``, shared by the commands that track."""
     parser.add_argument(
-        "--boxes",
-        choices=BOXES,
-        default=BOXES[0],
-        help="measured (default): each detection matched to a droplet measured in the frame takes its box and "
-        "centroid before association; detector: the detector's boxes as they are",
+        "--association",
+        choices=ASSOCIATIONS,
+        default=ASSOCIATIONS[0],
+        help="droplet (default): detections take the box and centroid of the droplet measured in the frame, and "
+        "fast tentative tracks are matched by centre distance; deepsort: DeepSORT exactly as published",
     )
 
 
@@ -44,7 +45,7 @@ def track_all(
     box="detection",
     dark=False,
     backfill=True,
-    measured=True,
+    association="droplet",
     **tracker_kw,
 ):
     """Run DeepSORT; return (rows, seconds embedding, seconds tracking + centroids).
@@ -60,11 +61,18 @@ def track_all(
     ``backfill``: when a track is confirmed, its tentative frames (the n_init - 1 frames
     DeepSORT holds a new track back) are written too, with its id: the run is offline,
     so a droplet is tracked from its first detection (False: DeepSORT's online output).
-    ``measured``: each detection that matches a droplet measured in the frame by the solver's
-    labelling rule (vision.track.centroid.MeasuredDroplets, IoU >= 0.5) takes that droplet's
-    box and centroid before association (False: the detector's boxes, centroids from the
-    c > 1/2 regions).
+    ``association="droplet"``: each detection that matches a droplet measured in the frame by
+    the solver's labelling rule (vision.track.centroid.MeasuredDroplets, IoU >= 0.5) takes that
+    droplet's box and centroid before association, and the tracker's droplet-aware stage
+    (``max_centre_distance`` = CENTRE_GATE) confirms droplets that move more than their size
+    per frame; ``"deepsort"``: the detector's boxes and DeepSORT as published (centroids of
+    the c > 1/2 regions).
     """
+    if association not in ASSOCIATIONS:
+        raise ValueError(f"association must be one of {ASSOCIATIONS}, not {association!r}")
+    measured = association == "droplet"
+    if measured:
+        tracker_kw.setdefault("max_centre_distance", CENTRE_GATE)
     if box not in ("detection", "kalman"):
         raise ValueError(f"box must be 'detection' or 'kalman', not {box!r}")
     tracker = Tracker(**tracker_kw)

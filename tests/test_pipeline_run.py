@@ -49,7 +49,7 @@ def test_metrics_are_in_range_and_the_report_embeds_its_figures(run_dir):
     assert m["physics"]["centroid_rmse_px"] < 5.0
     assert m["speed"]["detect_track_fps"] > 0
     assert set(m["pass"]) == set(m["targets"])
-    assert set(m["ablations"]) == {"motion_only", "detector_boxes", "ground_truth_boxes", "paper_detector"}
+    assert set(m["ablations"]) == {"motion_only", "deepsort", "ground_truth_boxes", "paper_detector"}
     oracle = m["ablations"]["ground_truth_boxes"]
     assert oracle["MOTA"] >= 0.5  # the tracker on exact boxes
     assert sum(b["droplets"] for b in m["detection"]["recall_by_shape"]["aspect"]) == m["tracking"]["gt_dets"]

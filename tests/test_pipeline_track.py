@@ -122,4 +122,11 @@ def test_dark_droplets_on_a_bright_background_are_tracked_on_inverted_frames(tmp
     upright = _folder(tmp_path / "up", _frames())
     assert main([str(upright), "--out", str(tmp_path / "u"), "--no-progress", "--no-video"]) == 0
     summary = json.loads((tmp_path / "u" / "track.json").read_text())
-    assert summary["detector"] == "native" and not summary["dark_droplets"]
+    assert summary["detector"] == "native" and not summary["dark_droplets"] and summary["association"] == "droplet"
+    # boxes measured in the image by the solver's rule: the same droplets' boxes from either polarity
+    up = read_mot(tmp_path / "u" / "tracks.txt")
+
+    def boxes(t):
+        return t[np.lexsort((t[:, 2], t[:, 0]))][:, [0, 2, 3, 4, 5]]
+
+    np.testing.assert_array_equal(boxes(tracks), boxes(up))

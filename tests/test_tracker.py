@@ -200,3 +200,15 @@ def test_a_droplet_growing_at_the_inlet_keeps_one_identity():
     ids_ped, predicted_w_ped = _growing_droplet(KalmanFilter(std_aspect_velocity=1e-5))
     assert len(ids_ped) > 1
     assert predicted_w > predicted_w_ped  # the box follows the growth (if slowly)
+
+
+def test_droplets_faster_than_their_size_per_frame_are_confirmed_by_the_centre_stage():
+    # 12 px droplets moving 8 px a frame: consecutive boxes overlap at IoU 0.2, under DeepSORT's 0.3
+    T, N = 30, 3
+    t = np.arange(T)[:, None]
+    paths = np.stack([10 + 8.0 * t + np.zeros((1, N)), 30 + 60.0 * np.arange(N)[None] + 0 * t], axis=2)
+    published = run_scene(paths, size=12, noise=0.3)
+    assert (published >= 0).mean() == 0  # no track is ever confirmed
+    a = run_scene(paths, size=12, noise=0.3, tracker=Tracker(max_centre_distance=0.75))
+    sw, fr = id_switches_and_fragments(a[3:])
+    assert sw == 0 and fr == 0 and (a[3:] >= 0).mean() > 0.95

@@ -9,6 +9,13 @@ Per frame: ``tracker.predict()`` then ``tracker.update(boxes, scores, features)`
 2. IoU matching (1 - IoU <= max_iou_distance) of the tentative tracks and the
    tracks missed for one frame against the detections left over.
 
+``max_centre_distance`` (default None: DeepSORT as published) adds a third,
+droplet-aware stage: tentative tracks seen in the last frame that are still
+unmatched take the nearest detection left over whose centre is within that
+many track sizes (sqrt(w h)) of the predicted centre and whose area is within
+2x. A droplet that moves more than its size per frame never overlaps its
+previous box, so without it its track is never confirmed.
+
 Without features (``features=None``, no embedder) it runs motion only: step 1
 is skipped and all tracks enter the IoU stage against their predicted boxes,
 a SORT-like tracker for ablations.
@@ -19,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..conventions import xyah_to_xywh, xywh_to_xyah
-from .iou_matching import iou_cost
+from .iou_matching import centre_cost, iou_cost
 from .kalman_filter import CHI2INV95, KalmanFilter
 from .linear_assignment import gate_cost_matrix, matching_cascade, min_cost_matching
 from .nn_matching import NearestNeighborDistanceMetric
@@ -43,6 +50,8 @@ class Tracker:
         Consecutive hits that confirm a tentative track.
     gating_threshold : float
         Squared Mahalanobis gate (default chi2inv95 with 4 dof = 9.4877).
+    max_centre_distance : float or None
+        Gate of the droplet-aware third stage, in track sizes (None: no such stage).
     """
 
     def __init__(
@@ -54,8 +63,10 @@ class Tracker:
         n_init: int = 3,
         gating_threshold: float = CHI2INV95[4],
         kalman: KalmanFilter | None = None,
+        max_centre_distance: float | None = None,
     ):
         self.max_iou_distance = max_iou_distance
+        self.max_centre_distance = max_centre_distance
         self.max_age = max_age
         self.n_init = n_init
         self.gating_threshold = gating_threshold
@@ -192,6 +203,14 @@ class Tracker:
         cost = iou_cost(predicted, boxes)
         m, unmatched_i, free = min_cost_matching(cost, self.max_iou_distance, None, free)
         matches_b = np.stack([iou_tracks[m[:, 0]], m[:, 1]], axis=1) if len(m) else np.zeros((0, 2), int)
+        if self.max_centre_distance is not None and len(unmatched_i) and len(free):
+            fresh = unmatched_i[(self.state[iou_tracks[unmatched_i]] == TrackState.TENTATIVE)]
+            fresh = fresh[self.tsu[iou_tracks[fresh]] == 1]
+            cost = centre_cost(predicted, boxes)
+            m, _, free = min_cost_matching(cost, self.max_centre_distance, fresh, free)
+            unmatched_i = np.setdiff1d(unmatched_i, m[:, 0])
+            matches_c = np.stack([iou_tracks[m[:, 0]], m[:, 1]], axis=1) if len(m) else np.zeros((0, 2), int)
+            matches_b = np.concatenate([matches_b, matches_c])
         matches = np.concatenate([matches_a, matches_b]).astype(int)
         unmatched = np.concatenate([np.asarray(left_over, int), iou_tracks[unmatched_i]]).astype(int)
         return matches, unmatched, np.asarray(free, int)

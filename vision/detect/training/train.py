@@ -19,6 +19,7 @@ Checkpoints (``last.pt``: model, optimiser, iteration, history) every
 
 from __future__ import annotations
 
+import itertools
 import json
 import pathlib
 import sys
@@ -74,19 +75,24 @@ def random_crop(img, boxes, size, rng, keep=0.4):
 
 
 def evaluate_ap(model, images, boxes, anchors_per_head, batch=16, conf=0.005):
-    """AP@0.5 of ``model`` on equally sized uint8 images with normalised cxcywh boxes.
+    """AP@0.5 of ``model`` on uint8 images (any sizes) with normalised cxcywh boxes.
 
     Images are padded right/bottom to multiples of 32 (boxes keep their pixel positions).
     """
     model.eval()
-    dets = []
+    dets = [None] * len(images)
+    # batches of one image size (a solver-made dataset holds frames of several sizes)
+    order = sorted(range(len(images)), key=lambda k: images[k].shape)
     with torch.inference_mode():
-        for k in range(0, len(images), batch):
-            imgs = pad_to_multiple(np.stack(images[k : k + batch]))
-            h, w = imgs.shape[1:]
-            for d in postprocess(model(to_input(imgs)), anchors_per_head, (w, h), conf, 0.45):
-                d[:, :2] -= DARKNET_SHIFT
-                dets.append(d)
+        for _, group in itertools.groupby(order, key=lambda k: images[k].shape):
+            group = list(group)
+            for k in range(0, len(group), batch):
+                idx = group[k : k + batch]
+                imgs = pad_to_multiple(np.stack([images[i] for i in idx]))
+                h, w = imgs.shape[1:]
+                for i, d in zip(idx, postprocess(model(to_input(imgs)), anchors_per_head, (w, h), conf, 0.45)):
+                    d[:, :2] -= DARKNET_SHIFT
+                    dets[i] = d
     truths = [from_yolo_labels(b, img.shape) for b, img in zip(boxes, images)]
     return average_precision(dets, truths)
 
