@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from vision.conventions import iou_matrix
 from vision.detect.detector import Detector
 from vision.detect.scale import (
     ScaledDetector,
@@ -53,7 +54,10 @@ def test_the_scaled_detector_finds_the_same_boxes_in_input_pixels(detector):
     err = np.min(np.linalg.norm(centres[:, None] - want[None], axis=2), axis=1)
     assert err.max() < 3.0  # px of the 3x frame: within a pixel of the detector's scale
     np.testing.assert_allclose(np.sort(scaled[:, 2]), np.sort(truth[:, 2] * 3), rtol=0.1)
-    assert (plain[:, 4] > 0.5).sum() != len(truth)  # at the input's own scale: not one box per droplet
+    want_boxes = np.column_stack([want - truth[:, 2:] * 3 / 2, truth[:, 2:] * 3])
+    # at the input's own scale the detector boxes parts of the droplets; at its own scale, each droplet
+    assert (iou_matrix(want_boxes, plain[:, :4]).max(1) < 0.5).all()
+    assert (iou_matrix(want_boxes, scaled[:, :4]).max(1) > 0.9).all()
 
 
 @pytest.mark.parametrize("s", [0.4, 1.0, 3.0])

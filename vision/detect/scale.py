@@ -106,7 +106,8 @@ def estimate_droplet_size(detector, frames, scales=CANDIDATE_SCALES) -> SizeEsti
 
     Each scale's score is the summed confidence of its trusted detections
     (confidence >= CONFIDENT, size within TRUSTED_SIZE_PX at that scale);
-    the best scale wins, ties (within 10 %) going to the scale nearest 1.
+    the best scale wins, ties (within 10 %) going to the scale at which the droplets'
+    median box is nearest TARGET_SIZE_PX.
     """
     frames = [as_grey(f) for f in frames]
     results = []
@@ -120,7 +121,13 @@ def estimate_droplet_size(detector, frames, scales=CANDIDATE_SCALES) -> SizeEsti
     best = max(score for score, _, _ in results)
     if best == 0:
         return SizeEstimate(float("nan"), 1.0, 0, len(frames), float("nan"))
-    _, s, dets = min((r for r in results if r[0] >= 0.9 * best), key=lambda r: abs(np.log(r[1])))
+    # among the scales that find as much (within 10 %), the one at which the detector sees the
+    # droplets nearest its own size: larger ones it may box confidently but too small (a 3x frame
+    # of 37 px droplets, 111 px: median box 89 px at scale 0.7, 108 px at 0.35)
+    def home(r):
+        return abs(np.log(np.median(np.sqrt(r[2][:, 2] * r[2][:, 3])) * r[1] / TARGET_SIZE_PX))
+
+    _, s, dets = min((r for r in results if r[0] >= 0.9 * best), key=home)
     size = float(np.median(np.sqrt(dets[:, 2] * dets[:, 3])))
     return SizeEstimate(size, s, len(dets), len(frames), float(np.median(dets[:, 4])))
 
