@@ -121,6 +121,7 @@ def estimate_droplet_size(detector, frames, scales=CANDIDATE_SCALES) -> SizeEsti
     best = max(score for score, _, _ in results)
     if best == 0:
         return SizeEstimate(float("nan"), 1.0, 0, len(frames), float("nan"))
+
     # among the scales that find as much (within 10 %), the one at which the detector sees the
     # droplets nearest its own size: larger ones it may box confidently but too small (a 3x frame
     # of 37 px droplets, 111 px: median box 89 px at scale 0.7, 108 px at 0.35)
