@@ -19,8 +19,6 @@ generates for its two builds. Needs a C compiler (``cc``) with OpenMP; the
 C builds are skipped with a note without one.
 """
 
-from __future__ import annotations
-
 import ctypes
 import json
 import os
@@ -136,7 +134,11 @@ def taichi_builds(lanes: int, shape):
             for k in ti.static(range(lanes)):
                 node(fi, go, omega, y, b * lanes + k)
 
-    return {"Taichi, 1 node per iteration": one, f"Taichi, {lanes} nodes per iteration": several}
+    return dict(zip(_taichi_names(lanes), (one, several)))
+
+
+def _taichi_names(lanes: int) -> list:
+    return ["Taichi, 1 node per iteration", f"Taichi, {lanes} nodes per iteration"]
 
 
 def vector_types_in_ir(lanes: int, shape) -> dict:
@@ -153,15 +155,16 @@ def vector_types_in_ir(lanes: int, shape) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "PYTHONPATH": str(pathlib.Path(__file__).resolve().parents[1])}
         subprocess.run([sys.executable, "-c", code], cwd=tmp, env=env, capture_output=True, check=True)
-        out = {}
-        for ll in sorted(pathlib.Path(tmp).glob("*.ll")):
-            text = ll.read_text()
-            if "fmul" in text:
-                out[ll.name] = {
-                    "vector_float_types": sorted(set(re.findall(r"<\d+ x float>", text))),
-                    "fmul_instructions": text.count(" fmul "),
-                }
-        return out
+        texts = [t for t in (ll.read_text() for ll in sorted(pathlib.Path(tmp).glob("*.ll"))) if " fmul " in t]
+        # the kernels are compiled (and their IR written) in the order taichi_builds returns them
+        names = _taichi_names(lanes)
+        return {
+            name: {
+                "vector_float_types": sorted(set(re.findall(r"<\d+ x float>", text))),
+                "fmul_instructions": text.count(" fmul "),
+            }
+            for name, text in zip(names, texts)
+        }
 
 
 def main(argv=None) -> int:

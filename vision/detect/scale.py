@@ -123,8 +123,9 @@ def estimate_droplet_size(detector, frames, scales=CANDIDATE_SCALES) -> SizeEsti
         return SizeEstimate(float("nan"), 1.0, 0, len(frames), float("nan"))
 
     # among the scales that find as much (within 10 %), the one at which the detector sees the
-    # droplets nearest its own size: larger ones it may box confidently but too small (a 3x frame
-    # of 37 px droplets, 111 px: median box 89 px at scale 0.7, 108 px at 0.35)
+    # droplets nearest its own size: a detector may box larger ones confidently but too small
+    # (one fine-tuned on the solver's scenes, a 3x frame of 37 px droplets, 111 px: median box
+    # 89 px at scale 0.7, 108 px at 0.35)
     def home(r):
         return abs(np.log(np.median(np.sqrt(r[2][:, 2] * r[2][:, 3])) * r[1] / TARGET_SIZE_PX))
 
