@@ -1,5 +1,12 @@
 """Tracking stage: DeepSORT over per-frame detections, with or without the appearance embedder, timed.
 
+By default (``association="droplet"``) the association is droplet-aware: each
+detection takes the box and centroid of the droplet it matches in the frame
+(vision.track.centroid.MeasuredDroplets) and the tracker's centre-distance
+stage confirms droplets faster than their size per frame; on eight held-out
+scenes that raised the mean MOTA from 0.962 to 0.983 and HOTA from 0.885 to
+0.957 (benchmarks.association). ``"deepsort"`` is DeepSORT as published.
+
 Each track row also carries the droplet's centroid measured in the image
 inside its box (vision.track.centroid), the position the trajectories and the
 physics checks use: a box centre is off a crescent's or a bent droplet's

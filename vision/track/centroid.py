@@ -164,13 +164,9 @@ class MeasuredDroplets:
         n, regions = self.n_regions, self.regions
         if not len(boxes) or n == 0:
             return out
-        if self._region_moments is None:
-            self._region_moments = (
-                *_moments(regions, n, self.c, self.halo),
-                np.bincount(regions.ravel(), minlength=n + 1),
-            )
-        cx, cy, area = self._region_moments
+        area = np.bincount(regions.ravel(), minlength=n + 1)
         h, w = regions.shape
+        picked = np.zeros(len(boxes), int)
         for k, (x, y, bw, bh) in enumerate(boxes):
             # box pixels: columns ceil(x)..floor(x + bw) (x is an edge, pixel centres are integers)
             x0, x1 = max(0, int(np.ceil(x))), min(w - 1, int(np.floor(x + bw)))
@@ -181,10 +177,38 @@ class MeasuredDroplets:
             area_in[0] = 0
             # mostly inside the box: this box's droplet, not a neighbour's corner
             score = np.where(area_in > 0.5 * area, area_in, 0)
-            best = int(np.argmax(score))
-            # a centre of mass outside its own box belongs to some other shape: keep the box centre
-            if score[best] > 0 and x <= cx[best] <= x + bw and y <= cy[best] <= y + bh:
-                out[k] = cx[best], cy[best]
+            picked[k] = int(np.argmax(score)) if score.max() > 0 else 0
+        centres = self._region_centres(np.unique(picked[picked > 0]))
+        for k, (x, y, bw, bh) in enumerate(boxes):
+            if picked[k]:
+                cx, cy = centres[picked[k]]
+                # a centre of mass outside its own box belongs to some other shape: keep the box centre
+                if x <= cx <= x + bw and y <= cy <= y + bh:
+                    out[k] = cx, cy
+        return out
+
+    def _region_centres(self, wanted) -> dict:
+        """region -> (cx, cy) of the c > 1/2 regions ``wanted``, each grown by ``halo`` px (ties: larger label).
+
+        Computed in each region's box widened by 2 halo + 1 px, which holds every label that can
+        reach a pixel within ``halo`` of it in ``halo`` steps: the same as growing the whole frame.
+        """
+        if len(wanted) > 0.3 * self.n_regions:  # most of the frame's regions: grow the frame once
+            if self._region_moments is None:
+                self._region_moments = _moments(self.regions, self.n_regions, self.c, self.halo)
+            cx, cy = self._region_moments
+            return {int(r): (cx[r], cy[r]) for r in wanted}
+        slices = ndimage.find_objects(self.regions)
+        m, (h, w), out = 2 * self.halo + 1, self.regions.shape, {}
+        for r in wanted:
+            ys, xs = slices[r - 1]
+            y0, x0 = max(0, ys.start - m), max(0, xs.start - m)
+            sub = self.regions[y0 : min(h, ys.stop + m), x0 : min(w, xs.stop + m)]
+            own = _grow(sub, self.halo) == r
+            iy, ix = np.nonzero(own)
+            wgt = self.c[y0 : y0 + sub.shape[0], x0 : x0 + sub.shape[1]][own].astype(np.float64)
+            mass = max(float(wgt.sum()), 1e-12)
+            out[int(r)] = (float((wgt * (ix + x0)).sum() / mass), float((wgt * (iy + y0)).sum() / mass))
         return out
 
     def centroids_in(self, boxes: np.ndarray, min_iou: float = 0.5) -> np.ndarray:
