@@ -95,7 +95,8 @@ def scene_images(path, camera_share: float, rng):
 
 
 def gallery(dataset, path, n=12, columns=4, tile=256) -> None:
-    """A grid of the first scene frames of each scene's look, cropped to ``tile`` px, labels drawn: ``path`` (png)."""
+    """``n`` training images evenly spaced through the dataset (scene frames first, then tiles), each cropped
+    to ``tile`` px with its labels drawn, as one grid: ``path`` (png)."""
     from PIL import Image, ImageDraw
 
     from vision.detect.dataset import read_split
