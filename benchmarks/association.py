@@ -46,18 +46,12 @@ def held_out_scenarios(n_scenes: int) -> dict:
 
 
 def frames_file(name, scenario, out: pathlib.Path) -> pathlib.Path:
-    """The scene's frames file under ``out``, simulated if it is not there yet."""
-    from lbm.framefile import read_frames_file
-    from lbm.simulate import simulate
+    """The scene's frames file under ``out``, simulated if it is not there yet (resumed if interrupted)."""
+    from pipelines.scene_dataset import simulate_once
 
     folder = out / name.split(" (")[0].replace(" ", "_").replace(",", "")
-    path = folder / "frames.h5"
-    if path.exists():
-        with read_frames_file(path) as h5:
-            if h5["frames"].shape[0] >= scenario.frames:
-                return path
-    simulate(scenario, folder, resume=path.exists(), overwrite=True, progress=False)
-    return path
+    simulate_once(scenario, folder)
+    return folder / "frames.h5"
 
 
 def markdown(rows) -> str:

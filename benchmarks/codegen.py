@@ -2,7 +2,8 @@
 
     python -m benchmarks.codegen [--shape 250 848] [--lanes 16] [--json]
 
-Four builds of one single-phase D2Q9 BGK pull step (float32, populations as
+Four builds of one single-phase D2Q9 BGK pull step (``benchmarks.bgk_peer``'s node
+update and its C transcription; float32, populations as
 (9, ny, nx) arrays, interior nodes only, 2 threads), timed alternately in
 one process:
 
@@ -105,23 +106,13 @@ def taichi_builds(lanes: int, shape):
     """name -> step(f, g) of the two Taichi builds, on (Q, ny, nx) float32 fields."""
     import taichi as ti
 
+    from benchmarks.bgk_peer import _bgk_node  # the same-run peer's node update, on interior nodes
+
     ny, nx = shape
 
     @ti.func
     def node(fi: ti.template(), go: ti.template(), omega, y, x):
-        v = ti.Vector([0.0] * Q)
-        for i in ti.static(range(Q)):
-            v[i] = fi[i, y - CY[i], x - CX[i]]
-        r, jx, jy = 0.0, 0.0, 0.0
-        for i in ti.static(range(Q)):
-            r += v[i]
-            jx += CX[i] * v[i]
-            jy += CY[i] * v[i]
-        ux, uy = jx / r, jy / r
-        usq = 1.5 * (ux * ux + uy * uy)
-        for i in ti.static(range(Q)):
-            cu = CX[i] * ux + CY[i] * uy
-            go[i, y, x] = v[i] + omega * (W[i] * r * (1.0 + 3.0 * cu + 4.5 * cu * cu - usq) - v[i])
+        _bgk_node(fi, go, omega, y, x, ny, nx, False)
 
     @ti.kernel
     def one(fi: ti.template(), go: ti.template(), omega: float):

@@ -29,6 +29,7 @@ from tqdm import tqdm
 from lbm.backend import ARCHES
 from lbm.errors import InstabilityError
 from lbm.framefile import read_frames_file
+from lbm.render import CONTINUOUS_LEVEL, DISPERSED_LEVEL
 from lbm.training_scenes import FIRST_SEED, VALIDATION_SHAPES, TrainingScene
 from lbtrack.cli_parser import CommandParser, positive_int
 from vision.detect.appearance import camera_image
@@ -40,28 +41,38 @@ RULE = (
     f"scenario ('scene'), none of the channels' shapes {[f'{nx}x{ny}' for ny, nx in VALIDATION_SHAPES]}, "
     f"seeds from {FIRST_SEED}"
 )
-DISPERSED_LEVEL, CONTINUOUS_LEVEL = 230, 20  # lbm.render's levels, read back into a fraction field
+
+
+def simulate_once(scenario, out: pathlib.Path, arch="cpu"):
+    """Simulate ``scenario`` into ``out/frames.h5`` unless that file holds all its frames already.
+
+    An interrupted file resumes from its checkpoint. Returns lbm.simulate's summary, or None when
+    the file was reused.
+    """
+    from lbm.simulate import checkpoint_group, simulate  # taichi only when something is simulated
+
+    path = out / "frames.h5"
+    resume = False
+    if path.exists():
+        with read_frames_file(path) as h5:
+            done, resume = h5["frames"].shape[0], checkpoint_group(h5) is not None
+        if done >= scenario.frames:
+            return None
+    return simulate(scenario, out, arch=arch, resume=resume, progress=False, overwrite=True)
 
 
 def simulate_scene(seed: int, frames: int, out: pathlib.Path, arch="cpu") -> dict:
     """Simulate the scene of ``seed`` into ``out/frames.h5`` unless it is there; its record."""
-    from lbm.simulate import checkpoint_group, simulate  # taichi only when a scene is simulated
-
     scene = TrainingScene.draw(seed, frames)
     path = out / "frames.h5"
     record = {"seed": seed, "kind": scene.kind, "shape": [scene.nx, scene.ny], "path": str(path)}
-    resume = False
-    if path.exists():
-        with read_frames_file(path) as h5:
-            done, resumable = h5["frames"].shape[0], checkpoint_group(h5) is not None
-        if done >= frames:
-            info = out / "scene.json"
-            return json.loads(info.read_text()) if info.exists() else record | {"status": "done", "reused": True}
-        resume = resumable
     try:
-        summary = simulate(scene, out, arch=arch, resume=resume, progress=False, overwrite=True)
+        summary = simulate_once(scene, out, arch)
     except InstabilityError as exc:
         return record | {"status": "unstable", "error": str(exc)}
+    if summary is None:
+        info = out / "scene.json"
+        return json.loads(info.read_text()) if info.exists() else record | {"status": "done", "reused": True}
     with read_frames_file(path) as h5:
         kinds = h5["events"]["kind"][()] if len(h5["events"]) else np.zeros(0, "S8")
     record |= {
