@@ -7,19 +7,25 @@ numpy arrays in image order (rows = y, columns = x, lattice units).
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from lbtrack.resources import check_memory
 
-from . import backend
+from . import backend, native_build
 from .errors import InstabilityError, ParameterError
 from .kernels import FLUID, INLET, OUTLET, SOLID, Lattice
 from .lattice import CX, CY, OPPOSITE, Q, W
+from .native_lattice import NativeLattice
 from .parameters import FluidParameters, validate_inlet_velocity
 
 #: bytes per node the solver holds: 2 buffers x 2 colours x 9 populations + 9 moment, force and
 #: inlet fields (float32), flags, and the labelling's temporaries (phi, labels, distances)
 SOLVER_BYTES_PER_NODE = 2 * 2 * 9 * 4 + 9 * 4 + 1 + 64
+KERNELS = ("auto", "native", "taichi")
+#: environment variable that chooses the kernel where the code asks for "auto"
+KERNEL_ENV = "LBTRACK_KERNEL"
 
 
 def wall_links(solid: np.ndarray) -> np.ndarray:
@@ -89,6 +95,13 @@ class ColorGradientSolver:
         colour of the node to their left), in the last column.
     arch : str
         Taichi arch ("cpu", "cuda", "vulkan", "metal", "auto").
+    kernel : {"auto", "native", "taichi"}
+        What steps the lattice on a CPU: "native" the C kernels of
+        ``lbm/native_step.c`` (vectorised; compiled at first use with the
+        machine's C compiler), "taichi" the Taichi kernels of
+        ``lbm/kernels.py`` (the ones that run on GPUs). "auto" (default):
+        native where the arch is the CPU and a C compiler works, else Taichi.
+        ``LBTRACK_KERNEL`` overrides "auto".
 
     Attributes
     ----------
@@ -96,6 +109,8 @@ class ColorGradientSolver:
         Time steps done since the initial condition (ts).
     arch : str
         The arch that actually runs.
+    kernel : str
+        "native" or "taichi": what actually steps the lattice.
     """
 
     def __init__(
@@ -107,6 +122,7 @@ class ColorGradientSolver:
         outlet=None,
         arch: str = "cpu",
         precision: str = "f32",
+        kernel: str = "auto",
     ):
         ny, nx = (int(s) for s in shape)
         if ny < 3 or nx < 3:
@@ -148,9 +164,13 @@ class ColorGradientSolver:
         self.flags = flags
 
         links, shares = inlet_links(flags) if np.any(flags == INLET) else (None, None)
-        self._lat = Lattice(
-            (ny, nx), real, flags, wall_links(self.solid), params.A_h > 0.0, inlet_links=links, inlet_share=shares
-        )
+        lib = self._native_library(kernel, precision)
+        lattice_args = (flags, wall_links(self.solid), params.A_h > 0.0)
+        if lib is not None:
+            self._lat = NativeLattice(lib, (ny, nx), precision, *lattice_args, inlet_links=links, inlet_share=shares)
+        else:
+            self._lat = Lattice((ny, nx), real, *lattice_args, inlet_links=links, inlet_share=shares)
+        self.kernel = "taichi" if lib is None else "native"
         self._lat.set_parameters(
             omega0=1.0 / params.tau_continuous,
             a_nu=0.5 * (1.0 / params.nu_dispersed + 1.0 / params.nu_continuous),
@@ -171,6 +191,20 @@ class ColorGradientSolver:
         self._lat.inlet_uy.from_numpy(in_uy.astype(self._np_real))
         self._lat.inlet_phi.from_numpy(in_phi.astype(self._np_real))
         self.set_state(np.full((ny, nx), -1.0))
+
+    def _native_library(self, kernel: str, precision: str):
+        """The compiled C kernels if ``kernel`` asks for them and they run here, else None (Taichi)."""
+        kernel = os.environ.get(KERNEL_ENV, kernel) if kernel == "auto" else kernel
+        if kernel not in KERNELS:
+            raise ParameterError(f"kernel {kernel!r}: choose one of {', '.join(KERNELS)}")
+        if kernel == "taichi" or (kernel == "auto" and self.arch != "cpu"):
+            return None
+        if self.arch != "cpu":
+            raise ParameterError(f"kernel 'native' runs on the CPU only, not on {self.arch}")
+        lib = native_build.load(precision)
+        if lib is None and kernel == "native":
+            raise ParameterError(f"the native kernels cannot be built here: {native_build.last_error}")
+        return lib
 
     def _mask(self, m, name):
         m = np.asarray(m)

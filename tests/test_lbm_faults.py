@@ -28,12 +28,32 @@ def _child(out, frames=8, kill_at=None):
     return subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
-@pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory):
-    out = tmp_path_factory.mktemp("full")
-    simulate(tiny_channel(), out, progress=False, checkpoint_every=2)
+def _run_arrays(out, frames=8):
+    simulate(tiny_channel(frames), out, progress=False, checkpoint_every=2)
     with h5py.File(out / "frames.h5") as h:
         return h["frames"][()], h["time"][()], h["truth"][()], h["events"][()]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    return _run_arrays(tmp_path_factory.mktemp("full"))
+
+
+KILLED_FRAMES = 24  # the random-instant kills: a run long enough to hold several checkpoints
+
+
+@pytest.fixture(scope="module")
+def long_run(tmp_path_factory):
+    """The arrays of the uninterrupted run of KILLED_FRAMES frames, and how long a child takes
+    from its first checkpoint to its end (s): the window the random kills fall in."""
+    out = tmp_path_factory.mktemp("timed")
+    proc = _child(out, frames=KILLED_FRAMES)
+    while not (out / "frames.h5").exists() and proc.poll() is None:
+        time.sleep(0.01)
+    start = time.time()
+    proc.communicate(timeout=300)
+    assert proc.returncode == 0
+    return _run_arrays(tmp_path_factory.mktemp("long"), KILLED_FRAMES), time.time() - start
 
 
 @pytest.mark.parametrize("kill_at", ["staged:1", "swapping:1", "staged:3", "swapping:3"])
@@ -162,17 +182,19 @@ def test_a_full_disk_stops_the_run_between_writes_and_resume_completes_it(
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_a_kill_at_a_random_instant_resumes_to_the_uninterrupted_run(tmp_path, uninterrupted, seed):
+def test_a_kill_at_a_random_instant_resumes_to_the_uninterrupted_run(tmp_path, long_run, seed):
     rng = np.random.default_rng(seed)
-    proc = _child(tmp_path)
+    expected_arrays, window = long_run
+    proc = _child(tmp_path, frames=KILLED_FRAMES)
     deadline = time.time() + 120
     while not (tmp_path / "frames.h5").exists() and time.time() < deadline:  # it exists once checkpointed
-        time.sleep(0.02)
-    time.sleep(rng.uniform(0.0, 1.5))  # somewhere in the run: stepping, labelling, appending, checkpointing
+        time.sleep(0.01)
+    # somewhere in the run (stepping, labelling, appending, checkpointing), well before its end
+    time.sleep(rng.uniform(0.0, 0.8 * window))
     proc.kill()
     proc.communicate(timeout=60)
     assert proc.returncode == -9, "the run ended before the kill: the test killed nothing"
-    simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
+    simulate(tiny_channel(KILLED_FRAMES), tmp_path, progress=False, checkpoint_every=2, resume=True)
     with h5py.File(tmp_path / "frames.h5") as h:
-        for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
+        for name, expected in zip(("frames", "time", "truth", "events"), expected_arrays):
             np.testing.assert_array_equal(h[name][()], expected, err_msg=name)

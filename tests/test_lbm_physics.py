@@ -126,6 +126,7 @@ def test_velocity_is_read_at_the_same_time_as_rho_and_phi(tau, n):
     after n steps the fluid's velocity is (n + 1/2) F / rho (the half force of the read-out), rho stays 1 and
     the momentum is exact; a velocity kept from the last collision would read (n - 1/2) F / rho."""
     F = 1e-4
+    rounding = 3e-7  # float32 populations ~0.11 hold u to ~40 of their ulps (7.5e-9), far below F
     s = ColorGradientSolver(
         (16, 24), FluidParameters(tau_continuous=tau, tau_dispersed=tau, A=0.0, body_force=(F, 0.0))
     )
@@ -135,5 +136,5 @@ def test_velocity_is_read_at_the_same_time_as_rho_and_phi(tau, n):
     s.step(n)
     ux, uy = s.velocity
     np.testing.assert_allclose(s.rho, 1.0, rtol=1e-6)
-    np.testing.assert_allclose(ux, (n + 0.5) * F, rtol=1e-4, atol=2e-9)
-    assert np.abs(uy).max() < 1e-9
+    np.testing.assert_allclose(ux, (n + 0.5) * F, rtol=0, atol=rounding)
+    assert np.abs(uy).max() < rounding

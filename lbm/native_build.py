@@ -1,0 +1,116 @@
+"""Compile ``native_step.c`` at first use with the machine's C compiler, as pystencils does.
+
+The library is built for this CPU (``-march=native``) with OpenMP and
+cached under ``~/.cache/lbtrack/native`` (``LBTRACK_CACHE`` overrides the
+folder), keyed by a hash of the source, the constants, the flags and the
+compiler, so an edit or another machine sharing a home folder rebuilds.
+The build writes to a temporary name and renames it into place, so
+concurrent processes (a sweep's workers) never load a half-written file.
+
+No compiler, or a failed build: :func:`load` returns None and says why in
+:data:`last_error`; the solver then falls back to its Taichi kernels.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import pathlib
+import platform
+import shutil
+import subprocess
+import tempfile
+
+from .kernels import FLUID, INLET, OUTLET, SOLID
+from .lattice import CX, CY, INV_NORM, B, W
+
+SOURCE = pathlib.Path(__file__).with_name("native_step.c")
+#: -ffast-math without -ffinite-math-only: the near-contact march tests its normal for NaN
+FLAGS = ("-O3", "-march=native", "-mprefer-vector-width=512", "-ffast-math", "-fno-finite-math-only", "-fopenmp")
+FLAGS += ("-fPIC", "-shared")
+CACHE_ENV = "LBTRACK_CACHE"
+last_error: str | None = None
+_loaded: dict[str, ctypes.CDLL | None] = {}
+
+
+def cache_folder() -> pathlib.Path:
+    root = os.environ.get(CACHE_ENV)
+    return (pathlib.Path(root) if root else pathlib.Path.home() / ".cache" / "lbtrack") / "native"
+
+
+def compiler() -> str | None:
+    """The C compiler to use: ``$CC``, else cc, gcc or clang on the PATH."""
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def preamble(precision: str) -> str:
+    """The #defines ``native_step.c`` expects: the lattice constants, REAL and the node kinds."""
+    real = {"f32": "float", "f64": "double"}[precision]
+    suffix = "f" if precision == "f32" else ""
+
+    def listed(values, real=False):
+        return ", ".join(f"{float(v)!r}{suffix}" if real else str(v) for v in values)
+
+    maths = ("sqrtf", "fabsf", "roundf") if precision == "f32" else ("sqrt", "fabs", "round")
+    lines = [
+        f"#define REAL {real}",
+        *(f"#define {k} {v}" for k, v in zip(("SQRT", "FABS", "ROUND"), maths)),
+        f"#define CX {listed(CX)}",
+        f"#define CY {listed(CY)}",
+        f"#define W {listed(W, True)}",
+        f"#define B {listed(B, True)}",
+        f"#define INV_NORM {listed(INV_NORM, True)}",
+        *(
+            f"#define KIND_{k} {v}"
+            for k, v in (("FLUID", FLUID), ("SOLID", SOLID), ("INLET", INLET), ("OUTLET", OUTLET))
+        ),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _version(cc: str) -> str:
+    try:
+        return subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
+def build(precision: str = "f32") -> pathlib.Path:
+    """Path of the compiled library for ``precision``, building it if needed (RuntimeError on failure)."""
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler found (set CC, or install gcc or clang)")
+    source = preamble(precision) + SOURCE.read_text()
+    key = hashlib.sha256("\0".join([source, *FLAGS, cc, _version(cc), platform.machine()]).encode()).hexdigest()[:16]
+    target = cache_folder() / f"native_step-{precision}-{key}.so"
+    if target.exists():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        c_file = pathlib.Path(tmp) / "native_step.c"
+        c_file.write_text(source)
+        out = pathlib.Path(tmp) / target.name
+        done = subprocess.run([cc, *FLAGS, str(c_file), "-o", str(out), "-lm"], capture_output=True, text=True)
+        if done.returncode != 0:
+            lines = (done.stderr or done.stdout).strip().splitlines() or ["no output"]
+            first = next((line for line in lines if "error" in line), lines[0])
+            raise RuntimeError(f"{os.path.basename(cc)} failed on {SOURCE.name}: {first.split(': ', 1)[-1]}")
+        os.replace(out, target)
+    return target
+
+
+def load(precision: str = "f32") -> ctypes.CDLL | None:
+    """The loaded library (once per process and precision), or None with the reason in :data:`last_error`."""
+    global last_error
+    if precision not in _loaded:
+        try:
+            lib = ctypes.CDLL(str(build(precision)))
+        except (RuntimeError, OSError) as exc:
+            last_error = str(exc)
+            lib = None
+        _loaded[precision] = lib
+    return _loaded[precision]

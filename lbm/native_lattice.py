@@ -1,0 +1,135 @@
+"""The lattice stepped by the compiled C kernels (``native_step.c``): the CPU twin of :class:`lbm.kernels.Lattice`.
+
+Same fields, same methods, same passes and model; the arrays are numpy
+arrays the C code works on in place, each wrapped in a :class:`HostField`
+that reads and writes like a Taichi field (``to_numpy``, ``from_numpy``),
+so :class:`lbm.solver.ColorGradientSolver` drives either lattice alike.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+
+import numpy as np
+
+from lbtrack.resources import cpu_threads
+
+from .kernels import FLUID, STEP_PARAMETERS
+from .lattice import CX, CY, Q, W
+
+
+class HostField:
+    """A numpy array with the two methods of a Taichi field the solver uses."""
+
+    def __init__(self, shape, dtype):
+        self.array = np.zeros(shape, dtype)
+
+    def to_numpy(self) -> np.ndarray:
+        return self.array.copy()
+
+    def from_numpy(self, values) -> None:
+        np.copyto(self.array, values, casting="same_kind")
+
+
+_POINTERS = ("fR0", "fR1", "fB0", "fB1", "phi", "rho", "ux", "uy", "force_x", "force_y", "inlet_ux", "inlet_uy")
+_POINTERS += ("inlet_phi", "flag", "links", "inlet_links", "inlet_share", "runs", "run_start")
+
+
+def _structure(real) -> type:
+    """ctypes mirror of ``native_step.c``'s Lattice struct (the field order there)."""
+    p = ctypes.c_void_p
+    fields = [("ny", ctypes.c_int), ("nx", ctypes.c_int), ("threads", ctypes.c_int)]
+    fields += [(name, p) for name in _POINTERS]
+    fields += [(n, ctypes.c_int) for n in ("n_links", "n_inlet_links")]
+    fields += [(n, real) for n in STEP_PARAMETERS if n != "h_min"] + [("h_min", ctypes.c_int)]
+    return type("LatticeStruct", (ctypes.Structure,), {"_fields_": fields})
+
+
+def fluid_runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The runs of consecutive fluid nodes in the interior rows and columns: (n, 2) int32 (x0, x1),
+    row by row, and (ny + 1,) int32 starts (row y's runs are rows start[y] .. start[y + 1])."""
+    ny, nx = flags.shape
+    runs, start = [], [0]
+    for y in range(ny):
+        if 0 < y < ny - 1:
+            fluid = np.concatenate([[False], flags[y, 1 : nx - 1] == FLUID, [False]])
+            edges = np.flatnonzero(np.diff(fluid.astype(np.int8))) + 1
+            runs.extend(zip(edges[::2], edges[1::2]))
+        start.append(len(runs))
+    return np.array(runs, np.int32).reshape(-1, 2), np.array(start, np.int32)
+
+
+class NativeLattice:
+    """The fields of one (ny, nx) D2Q9 two-colour lattice, stepped by C (see :class:`lbm.kernels.Lattice`)."""
+
+    def __init__(self, lib, shape, precision, flags, links, repulsion, inlet_links=None, inlet_share=None):
+        ny, nx = shape
+        self.lib, self.shape, self.repulsion = lib, (ny, nx), bool(repulsion)
+        real = np.float32 if precision == "f32" else np.float64
+        self.fR = [HostField((Q, ny, nx), real) for _ in range(2)]
+        self.fB = [HostField((Q, ny, nx), real) for _ in range(2)]
+        self.flag = HostField((ny, nx), np.int8)
+        self.flag.from_numpy(flags)
+        names = ("phi", "rho", "ux", "uy", "force_x", "force_y", "inlet_ux", "inlet_uy", "inlet_phi")
+        for name in names:
+            setattr(self, name, HostField((ny, nx), real))
+        self.n_links = len(links)
+        self.n_inlet_links = 0 if inlet_links is None else len(inlet_links)
+        self._arrays = {  # held here: the struct points into them
+            "links": np.ascontiguousarray(links, np.int32).reshape(-1, 6),
+            "inlet_links": np.zeros((0, 8), np.int32)
+            if inlet_links is None
+            else np.ascontiguousarray(inlet_links, np.int32),
+            "inlet_share": np.zeros(0, real) if inlet_share is None else np.ascontiguousarray(inlet_share, real),
+        }
+        self._arrays["runs"], self._arrays["run_start"] = fluid_runs(flags)
+        s = _structure(ctypes.c_float if precision == "f32" else ctypes.c_double)()
+        s.ny, s.nx, s.threads = ny, nx, cpu_threads() or os.cpu_count() or 1
+        fields = {"fR0": self.fR[0], "fR1": self.fR[1], "fB0": self.fB[0], "fB1": self.fB[1], "flag": self.flag}
+        fields.update({name: getattr(self, name) for name in names})
+        for name in _POINTERS:
+            array = fields[name].array if name in fields else self._arrays[name]
+            setattr(s, name, array.ctypes.data)
+        s.n_links, s.n_inlet_links = self.n_links, self.n_inlet_links
+        self._struct = s
+        self._ref = ctypes.byref(s)
+        for name in ("lb_step", "lb_update_moments", "lb_bounce_back", "lb_inlet_bounce_back"):
+            getattr(lib, name).restype = ctypes.c_int if name in ("lb_step", "lb_update_moments") else None
+
+    def set_parameters(self, **values) -> None:
+        """Set every entry of ``STEP_PARAMETERS`` (floats; h_min an int)."""
+        if set(values) != set(STEP_PARAMETERS):
+            raise KeyError(f"step parameters: expected {sorted(STEP_PARAMETERS)}, got {sorted(values)}")
+        if not self.repulsion:
+            values = {**values, "A_h": 0.0}  # as the Taichi lattice, which compiles the search out
+        for k, v in values.items():
+            setattr(self._struct, k, v)
+
+    def step(self, src: int, force_field: bool) -> None:
+        """One time step, buffer ``src`` -> buffer ``1 - src``."""
+        if self.lib.lb_step(self._ref, int(src), int(bool(force_field))):
+            raise MemoryError("out of memory for the solver's row buffers")
+
+    def update_moments(self, src: int, force_field: bool) -> None:
+        """phi, rho and u of the populations in buffer ``src`` (read-out)."""
+        if self.lib.lb_update_moments(self._ref, int(src), int(bool(force_field))):
+            raise MemoryError("out of memory for the solver's row buffers")
+
+    def apply_bounce_back(self, buf: int) -> None:
+        self.lib.lb_bounce_back(self._ref, int(buf))
+
+    def apply_inlet_bounce_back(self, buf: int) -> None:
+        self.lib.lb_inlet_bounce_back(self._ref, int(buf))
+
+    def initialise(self, phi0, ux0, uy0, rho0) -> None:
+        """Buffer 0: f^R = (1+phi)/2 f^eq(rho, u), f^B = (1-phi)/2 f^eq(rho, u) (in the lattice's precision)."""
+        real = self.phi.array.dtype.type
+        ux, uy, r = (np.asarray(a, real) for a in (ux0, uy0, rho0))
+        usq = real(1.5) * (ux * ux + uy * uy)
+        cR = real(0.5) * (real(1) + np.asarray(phi0, real))
+        for i in range(Q):
+            cu = real(CX[i]) * ux + real(CY[i]) * uy
+            feq = real(W[i]) * r * (real(1) + real(3) * cu + real(4.5) * cu * cu - usq)
+            self.fR[0].array[i] = cR * feq
+            self.fB[0].array[i] = feq - cR * feq

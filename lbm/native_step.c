@@ -1,0 +1,487 @@
+/* One colour-gradient D2Q9 time step in C, vectorised along x: the CPU twin of lbm/kernels.py.
+ *
+ * The same model, the same fields (populations (Q, ny, nx) per colour and buffer, image order),
+ * the same arithmetic as the Taichi kernels (their docstrings state the model); what differs is
+ * how the loops are laid out, because Taichi's CPU backend emits scalar code for a node update
+ * (benchmarks/codegen.py):
+ *
+ * - one sweep over the rows does the whole step: each thread takes a block of rows and keeps the
+ *   phase field of the rows around the one it collides in a small ring of rows, computing row
+ *   y + H just before it collides row y (H = max(1, h_min): the colour gradient needs one row
+ *   either side, the near-contact march h_min). The moments are summed from populations the
+ *   collision pulls a few rows later, while they are still in cache, and phi never goes to memory;
+ * - the interior of each row is a list of runs of fluid nodes (made once from the flags), and
+ *   each run is one `#pragma omp simd` loop over x with no branch in its body: the interface and
+ *   the near-contact repulsion are selects, not ifs;
+ * - the near-contact search (a march along the normal) visits the interface nodes of a row only
+ *   and leaves one byte per node for the collision;
+ * - the domain's edge rows and columns (periodic wrap, inlets, outlets) take the same node
+ *   function with wrapped neighbour indices, in scalar loops.
+ *
+ * The D2Q9 constants (CX, CY, W, B, INV_NORM), REAL with its SQRT, FABS and ROUND, and the node
+ * kinds are #defined by lbm/native_build.py from lbm/lattice.py and lbm/kernels.py.
+ */
+#include <math.h>
+#include <omp.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdlib.h>
+
+#define R(v) ((REAL)(v))
+#define INLINE static inline __attribute__((always_inline))
+
+static const int cx[9] = {CX};
+static const int cy[9] = {CY};
+static const REAL w[9] = {W};
+static const REAL bw[9] = {B};
+static const REAL inv_norm[9] = {INV_NORM};
+/* direction pairs (i, opposite(i)) */
+static const int pair_i[4] = {1, 2, 5, 6};
+static const int pair_o[4] = {3, 4, 7, 8};
+
+typedef struct {
+    int ny, nx, threads;
+    REAL *fR[2], *fB[2];
+    REAL *phi, *rho, *ux, *uy, *force_x, *force_y, *inlet_ux, *inlet_uy, *inlet_phi;
+    const int8_t *flag;
+    const int32_t *links;        /* (n_links, 6): ys, xs, j, yf, xf, opp(j) */
+    const int32_t *inlet_links;  /* (n_inlet_links, 8): ... cx_j, cy_j */
+    const REAL *inlet_share;
+    const int32_t *runs;         /* (n_runs, 2): x0, x1 of the interior rows' fluid runs, row by row */
+    const int32_t *run_start;    /* (ny + 1,): row y's runs are runs[run_start[y] .. run_start[y + 1]) */
+    int n_links, n_inlet_links;
+    REAL omega0, a_nu, b_nu, A, tau_interface, beta, bfx, bfy, wall_phi, outlet_rho, A_h;
+    int h_min;
+} Lattice;
+
+INLINE int modulo(int i, int n) {
+    int k = i % n;
+    return k < 0 ? k + n : k;
+}
+
+/* Rows of the phase field by unwrapped row number yy: row modulo(yy, ny) of the domain, stored at
+ * slot modulo(yy, n_rows) (a thread's ring of rows, or the whole field with n_rows = ny). */
+typedef struct {
+    REAL *rows;
+    int n_rows, nx;
+} PhiRows;
+
+INLINE REAL *phi_row(PhiRows g, int yy) { return g.rows + (size_t)modulo(yy, g.n_rows) * g.nx; }
+
+/* What a node's update reads: its row y and column x, the rows and columns either side (wrapped at
+ * the domain's edges) and the phase field of rows y - 1, y, y + 1. */
+typedef struct {
+    int y, ym, yp, x, xm, xp;
+    const REAL *phi_m, *phi_c, *phi_p;
+} Stencil;
+
+INLINE Stencil stencil(const Lattice *L, PhiRows g, int y, int x) {
+    Stencil s = {y, y == 0 ? L->ny - 1 : y - 1, y == L->ny - 1 ? 0 : y + 1, x, x == 0 ? L->nx - 1 : x - 1,
+                 x == L->nx - 1 ? 0 : x + 1, phi_row(g, y - 1), phi_row(g, y), phi_row(g, y + 1)};
+    return s;
+}
+
+/* the same for an interior node, from precomputed rows (no wrap tests in the vector loops) */
+INLINE Stencil interior(Stencil row, int x) {
+    row.x = x;
+    row.xm = x - 1;
+    row.xp = x + 1;
+    return row;
+}
+
+INLINE int row_at(Stencil s, int dy) { return dy == 0 ? s.y : (dy > 0 ? s.yp : s.ym); }
+INLINE int col_at(Stencil s, int dx) { return dx == 0 ? s.x : (dx > 0 ? s.xp : s.xm); }
+INLINE REAL phi_at(Stencil s, int dy, int dx) {
+    return (dy == 0 ? s.phi_c : (dy > 0 ? s.phi_p : s.phi_m))[col_at(s, dx)];
+}
+
+/* index of direction i's population pulled into the node: from (y - cy_i, x - cx_i) */
+INLINE size_t pulled(const Lattice *L, Stencil s, int i) {
+    return (size_t)i * L->ny * L->nx + (size_t)row_at(s, -cy[i]) * L->nx + col_at(s, -cx[i]);
+}
+
+/* grad phi = 3 sum_i w_i c_i phi(x + c_i) */
+INLINE void colour_gradient(Stencil s, REAL *gx, REAL *gy) {
+    REAL ax = 0, ay = 0;
+#pragma GCC unroll 9
+    for (int i = 1; i < 9; i++) {
+        REAL p = phi_at(s, cy[i], cx[i]);
+        ax += R(3.0) * w[i] * cx[i] * p;
+        ay += R(3.0) * w[i] * cy[i] * p;
+    }
+    *gx = ax;
+    *gy = ay;
+}
+
+INLINE REAL inverse_norm(REAL g2) { return g2 > R(1e-12) ? R(1) / SQRT(g2) : R(0); }
+
+/* ------------------------------------------------------------------------------------ moments */
+INLINE void pulled_masses(const Lattice *L, int src, Stencil s, REAL *red, REAL *blue) {
+    REAL r = 0, b = 0;
+#pragma GCC unroll 9
+    for (int i = 0; i < 9; i++) {
+        size_t k = pulled(L, s, i);
+        r += L->fR[src][k];
+        b += L->fB[src][k];
+    }
+    *red = r;
+    *blue = b;
+}
+
+/* phi and rho of a node the vector loops do not take: pulled with wrap (fluid), imposed (walls,
+ * inlets: an inlet's rho is left alone, see lb_update_moments) or its own populations (outlet) */
+static void edge_moments(const Lattice *L, int src, Stencil s, REAL *phi, REAL *rho) {
+    size_t n = (size_t)s.y * L->nx + s.x, N = (size_t)L->ny * L->nx;
+    int kind = L->flag[n];
+    REAL r = 0, b = 0;
+    if (kind == KIND_SOLID) {
+        phi[s.x] = L->wall_phi;
+        if (rho) rho[s.x] = R(1);
+        return;
+    }
+    if (kind == KIND_INLET) {
+        phi[s.x] = L->inlet_phi[n];
+        return;
+    }
+    if (kind == KIND_OUTLET) {
+        for (int i = 0; i < 9; i++) {
+            r += L->fR[src][i * N + n];
+            b += L->fB[src][i * N + n];
+        }
+    } else {
+        pulled_masses(L, src, s, &r, &b);
+    }
+    phi[s.x] = (r - b) / (r + b);
+    if (rho) rho[s.x] = r + b;
+}
+
+/* phi (and rho, unless NULL) of domain row y into the row arrays phi, rho (nx each) */
+static void row_moments(const Lattice *L, int src, int y, REAL *phi, REAL *rho) {
+    const Lattice l = *L; /* a local copy: no store in the loops can change its pointers */
+    PhiRows none = {phi, 1, l.nx};
+    Stencil row = stencil(&l, none, y, 0);
+    int edge = y == 0 || y == l.ny - 1;
+    if (!edge) {
+        const int8_t *flag = l.flag + (size_t)y * l.nx;
+#pragma omp simd
+        for (int x = 1; x < l.nx - 1; x++) {
+            REAL r, b;
+            pulled_masses(&l, src, interior(row, x), &r, &b);
+            int solid = flag[x] == KIND_SOLID;
+            phi[x] = solid ? l.wall_phi : (r - b) / (r + b);
+            if (rho) rho[x] = solid ? R(1) : r + b;
+        }
+    }
+    for (int x = 0; x < l.nx; x += edge ? 1 : l.nx - 1) edge_moments(&l, src, stencil(&l, none, y, x), phi, rho);
+}
+
+/* ------------------------------------------------------------------------------- near contact */
+/* The rows a march from row y can reach, dy = -H..H: their phase field and flags (wrapped once per row). */
+typedef struct {
+    const REAL **phi;
+    const int8_t **flag;
+    int H;
+} Reach;
+
+INLINE Reach reach(const Lattice *L, PhiRows g, int y, int H, const REAL **phi, const int8_t **flag) {
+    for (int d = -H; d <= H; d++) {
+        phi[d + H] = phi_row(g, y + d);
+        flag[d + H] = L->flag + (size_t)modulo(y + d, L->ny) * L->nx;
+    }
+    Reach r = {phi, flag, H};
+    return r;
+}
+
+/* 1 if the interface at (y, x) faces another droplet's interface closer than h_min (kernels.py:
+ * Lattice.in_near_contact): march from x to x - k n, k = 1..h_min, n = grad phi/|grad phi|. */
+static int in_near_contact(const Lattice *L, Reach r, int y, int x, REAL p0, REAL nxu, REAL nyu) {
+    if (!(FABS(nxu) <= R(1) && FABS(nyu) <= R(1))) return 0; /* a non-finite normal: the run has blown up */
+    int nx = L->nx;
+    REAL pmin = p0;
+    for (int k = 1; k <= L->h_min; k++) {
+        int xs = (int)ROUND(x - k * nxu), dy = (int)ROUND(y - k * nyu) - y; /* |dy| <= h_min <= H */
+        xs += xs < 0 ? nx : (xs >= nx ? -nx : 0);
+        if ((unsigned)xs >= (unsigned)nx || dy < -r.H || dy > r.H) return 0;
+        if (r.flag[dy + r.H][xs] == KIND_SOLID) return 0;
+        REAL p = r.phi[dy + r.H][xs];
+        pmin = p < pmin ? p : pmin;
+        if (pmin < p0 - R(0.1) && p > p0) return 1;
+    }
+    return 0;
+}
+
+/* contact[x] for every node of row y: A_h where the repulsion acts (interface fluid nodes in near contact), else 0
+ * (a REAL, not a byte: a byte in the collision's vector loop would make it 32 lanes wide) */
+static void contact_row(const Lattice *L, PhiRows g, int y, int H, REAL *restrict contact) {
+    const REAL *near_phi[2 * H + 1];
+    const int8_t *near_flag[2 * H + 1];
+    Reach r = reach(L, g, y, H, near_phi, near_flag);
+    const REAL *restrict phi = r.phi[H];
+    const int8_t *restrict flag = r.flag[H];
+    int nx = L->nx;
+    for (int x = 0; x < nx; x++) contact[x] = (flag[x] == KIND_FLUID) & (FABS(phi[x]) < R(0.9));
+    Stencil row = stencil(L, g, y, 0);
+    for (int x = 0; x < nx; x++) { /* the few interface nodes */
+        if (!contact[x]) continue;
+        REAL gx, gy;
+        Stencil s = interior(row, x);
+        s.xm = x == 0 ? nx - 1 : x - 1;
+        s.xp = x == nx - 1 ? 0 : x + 1;
+        colour_gradient(s, &gx, &gy);
+        REAL g2 = gx * gx + gy * gy, ig = inverse_norm(g2);
+        contact[x] = g2 > R(1e-6) && in_near_contact(L, r, y, x, phi[x], gx * ig, gy * ig) ? L->A_h : R(0);
+    }
+}
+
+/* ------------------------------------------------------------------------------------- forces */
+/* uniform + per-node force + near-contact repulsion A_h grad phi where the search hit (repel = A_h there) */
+INLINE void body_force(const Lattice *L, size_t n, REAL repel, REAL gx, REAL gy, int force_field, int repulsion,
+                       REAL *Fx, REAL *Fy) {
+    REAL fx = L->bfx, fy = L->bfy;
+    if (force_field) {
+        fx += L->force_x[n];
+        fy += L->force_y[n];
+    }
+    if (repulsion) {
+        fx += repel * gx;
+        fy += repel * gy;
+    }
+    *Fx = fx;
+    *Fy = fy;
+}
+
+/* ---------------------------------------------------------------------------------- collision */
+/* Pull, BGK + Guo + perturbation + recolouring, write both colours to dst (kernels.py: fluid_node). */
+INLINE void fluid_node(const Lattice *L, int src, int dst, Stencil s, const REAL *contact, int force_field,
+                       int repulsion, int viscosity_ratio) {
+    size_t N = (size_t)L->ny * L->nx, n = (size_t)s.y * L->nx + s.x;
+    REAL f[9], red = 0, blue = 0;
+    double mass_R = 0, mass_B = 0;
+#pragma GCC unroll 9
+    for (int i = 0; i < 9; i++) {
+        size_t k = pulled(L, s, i);
+        REAL a = L->fR[src][k], b = L->fB[src][k];
+        red += a;
+        blue += b;
+        mass_R += (double)a;
+        mass_B += (double)b;
+        f[i] = a + b;
+    }
+    REAL r = red + blue, p = s.phi_c[s.x]; /* rho and phi as the moments have them */
+    REAL gx, gy;
+    colour_gradient(s, &gx, &gy);
+    REAL g2 = gx * gx + gy * gy, inv_g = inverse_norm(g2);
+    REAL Fx, Fy;
+    body_force(L, n, repulsion ? contact[s.x] : R(0), gx, gy, force_field, repulsion, &Fx, &Fy);
+    REAL jx = f[1] - f[3] + f[5] - f[6] - f[7] + f[8];
+    REAL jy = f[2] - f[4] + f[5] + f[6] - f[7] - f[8];
+    REAL inv_r = R(1) / r;
+    REAL ux = (jx + R(0.5) * Fx) * inv_r, uy = (jy + R(0.5) * Fy) * inv_r;
+    L->ux[n] = ux;
+    L->uy[n] = uy;
+    /* omega = 1/tau, 1/nu = a_nu + b_nu phi, tau = 3 nu + 1/2 */
+    REAL omega = viscosity_ratio ? R(1) / (R(3) / (L->a_nu + L->b_nu * p) + R(0.5)) : L->omega0;
+    /* one pass over the direction pairs (i, opposite(i)), which share the even parts:
+     * BGK toward f^eq(rho, u); Guo forcing S_i = (1 - omega/2) w_i [3 (c_i - u).F + 9 (c_i.u)(c_i.F)]
+     * (zero where F = 0); the perturbation (A'/2)|g| [w_i (c_i.g)^2/|g|^2 - B_i], A' = A tau_interface/tau(phi);
+     * the recolouring. The last two vanish where inv_g = 0 (no interface), leaving each colour its share cR.
+     * The rest populations are not collided: each colour's is the remainder of its mass (below). */
+    REAL usq = R(1.5) * (ux * ux + uy * uy);
+    REAL guo = R(1) - R(0.5) * omega, uF3 = R(3) * (ux * Fx + uy * Fy);
+    REAL cR = (REAL)mass_R * inv_r;
+    REAL g = g2 * inv_g;
+    REAL half_A = R(0.5) * L->A * (viscosity_ratio ? L->tau_interface * omega : R(1));
+    REAL seg = L->beta * R(0.25) * r * (R(1) - p * p) * inv_g;
+    double sum_R = 0, sum_B = 0;
+#pragma GCC unroll 4
+    for (int k = 0; k < 4; k++) {
+        int i = pair_i[k], o = pair_o[k];
+        REAL cu = cx[i] * ux + cy[i] * uy, wr = w[i] * r;
+        REAL even = wr * (R(1) + R(4.5) * cu * cu - usq), odd = R(3) * wr * cu;
+        REAL fi = f[i] + omega * (even + odd - f[i]), fo = f[o] + omega * (even - odd - f[o]);
+        REAL cF = cx[i] * Fx + cy[i] * Fy, gw = guo * w[i];
+        REAL even_s = gw * (R(9) * cu * cF - uF3), odd_s = R(3) * gw * cF;
+        fi += even_s + odd_s;
+        fo += even_s - odd_s;
+        REAL cg = cx[i] * gx + cy[i] * gy;
+        REAL pert = half_A * (w[i] * cg * cg * inv_g - bw[i] * g);
+        REAL rec = seg * w[i] * inv_norm[i] * cg;
+        fi += pert;
+        fo += pert;
+        REAL fri = cR * fi + rec, fro = cR * fo - rec;
+        REAL fbi = fi - fri, fbo = fo - fro;
+        L->fR[dst][i * N + n] = fri;
+        L->fB[dst][i * N + n] = fbi;
+        L->fR[dst][o * N + n] = fro;
+        L->fB[dst][o * N + n] = fbo;
+        sum_R += (double)fri + (double)fro;
+        sum_B += (double)fbi + (double)fbo;
+    }
+    /* each colour's rest population is what its moving ones leave of the colour's mass */
+    L->fR[dst][n] = (REAL)(mass_R - sum_R);
+    L->fB[dst][n] = (REAL)(mass_B - sum_B);
+}
+
+/* pressure outlet: equilibrium at outlet_rho with the velocity and colour of the left neighbour */
+static void outlet_node(const Lattice *L, int dst, Stencil s) {
+    size_t N = (size_t)L->ny * L->nx, n = (size_t)s.y * L->nx + s.x;
+    REAL r = L->outlet_rho, ux = L->ux[n - 1], uy = L->uy[n - 1], cR = R(0.5) * (R(1) + s.phi_c[s.x - 1]);
+    L->ux[n] = ux;
+    L->uy[n] = uy;
+    REAL usq = R(1.5) * (ux * ux + uy * uy);
+    for (int i = 0; i < 9; i++) {
+        REAL cu = cx[i] * ux + cy[i] * uy;
+        REAL feq = w[i] * r * (R(1) + R(3) * cu + R(4.5) * cu * cu - usq);
+        L->fR[dst][i * N + n] = cR * feq;
+        L->fB[dst][i * N + n] = feq - cR * feq;
+    }
+}
+
+/* row y's fluid runs, one vector loop each, with the three switches as compile-time constants */
+INLINE void collide_runs(const Lattice *L, int src, int dst, Stencil row, const REAL *contact, int force_field,
+                         int repulsion, int viscosity_ratio) {
+    const Lattice l = *L; /* a local copy: no store in the loops can change its pointers */
+    for (int k = l.run_start[row.y]; k < l.run_start[row.y + 1]; k++) {
+#pragma omp simd
+        for (int x = l.runs[2 * k]; x < l.runs[2 * k + 1]; x++)
+            fluid_node(&l, src, dst, interior(row, x), contact, force_field, repulsion, viscosity_ratio);
+    }
+}
+
+static void collide_row(const Lattice *L, PhiRows g, int src, int dst, int y, const REAL *contact, int ff,
+                        int rep, int visc) {
+    Stencil row = stencil(L, g, y, 0);
+    switch (ff * 4 + rep * 2 + visc) {
+        case 0: collide_runs(L, src, dst, row, contact, 0, 0, 0); break;
+        case 1: collide_runs(L, src, dst, row, contact, 0, 0, 1); break;
+        case 2: collide_runs(L, src, dst, row, contact, 0, 1, 0); break;
+        case 3: collide_runs(L, src, dst, row, contact, 0, 1, 1); break;
+        case 4: collide_runs(L, src, dst, row, contact, 1, 0, 0); break;
+        case 5: collide_runs(L, src, dst, row, contact, 1, 0, 1); break;
+        case 6: collide_runs(L, src, dst, row, contact, 1, 1, 0); break;
+        default: collide_runs(L, src, dst, row, contact, 1, 1, 1); break;
+    }
+    int edge = y == 0 || y == L->ny - 1, nx = L->nx;
+    for (int x = 0; x < nx; x += edge ? 1 : nx - 1) /* the nodes of the edge rows and columns */
+        if (L->flag[(size_t)y * nx + x] == KIND_FLUID)
+            fluid_node(L, src, dst, stencil(L, g, y, x), contact, ff, rep, visc);
+    if (L->flag[(size_t)y * nx + nx - 1] == KIND_OUTLET) /* after the row's fluid nodes: it reads x - 1's u */
+        outlet_node(L, dst, stencil(L, g, y, nx - 1));
+}
+
+/* Pull, collide and write dst for rows [y0, y1): the ring holds phi of rows y - H .. y + H. */
+static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int ff, int rep, int visc, int H,
+                       REAL *ring, REAL *contact) {
+    PhiRows g = {ring, 2 * H + 1, L->nx};
+    for (int yy = y0 - H; yy < y0 + H; yy++) row_moments(L, src, modulo(yy, L->ny), phi_row(g, yy), NULL);
+    for (int y = y0; y < y1; y++) {
+        row_moments(L, src, modulo(y + H, L->ny), phi_row(g, y + H), NULL);
+        if (rep) contact_row(L, g, y, H, contact);
+        collide_row(L, g, src, dst, y, contact, ff, rep, visc);
+    }
+}
+
+/* -------------------------------------------------------------------------------- bounce-back */
+void lb_bounce_back(const Lattice *L, int buf) {
+    size_t N = (size_t)L->ny * L->nx;
+    const int32_t *t = L->links;
+#pragma omp parallel for num_threads(L->threads) schedule(static)
+    for (int k = 0; k < L->n_links; k++) {
+        const int32_t *l = t + 6 * k;
+        size_t s = l[2] * N + (size_t)l[0] * L->nx + l[1], f = l[5] * N + (size_t)l[3] * L->nx + l[4];
+        L->fR[buf][s] = L->fR[buf][f];
+        L->fB[buf][s] = L->fB[buf][f];
+    }
+}
+
+void lb_inlet_bounce_back(const Lattice *L, int buf) {
+    size_t N = (size_t)L->ny * L->nx;
+    for (int k = 0; k < L->n_inlet_links; k++) {
+        const int32_t *l = L->inlet_links + 8 * k;
+        size_t node = (size_t)l[0] * L->nx + l[1];
+        size_t s = l[2] * N + node, f = l[5] * N + (size_t)l[3] * L->nx + l[4];
+        REAL cu = l[6] * L->inlet_ux[node] + l[7] * L->inlet_uy[node];
+        REAL m = L->inlet_share[k] * cu; /* rho0 = 1 */
+        REAL mR = R(0.5) * (R(1) + L->inlet_phi[node]) * m;
+        L->fR[buf][s] = L->fR[buf][f] + mR;
+        L->fB[buf][s] = L->fB[buf][f] + (m - mR);
+    }
+}
+
+/* -------------------------------------------------------------------------------- entry points */
+/* One time step, buffer src -> 1 - src; 0, or -1 if out of memory (nothing written then). */
+int lb_step(const Lattice *L, int src, int force_field) {
+    int dst = 1 - src, rep = L->A_h > R(0) && L->h_min > 0, visc = L->b_nu != R(0);
+    int H = rep && L->h_min > 1 ? L->h_min : 1, ny = L->ny, nx = L->nx;
+    int blocks = 2 * L->threads < ny ? 2 * L->threads : ny; /* of rows; each adds 2 H rows of moments */
+    size_t ring_size = (size_t)(2 * H + 1) * nx;
+    REAL *rings = malloc(sizeof(REAL) * ring_size * L->threads);
+    REAL *contacts = malloc(sizeof(REAL) * nx * L->threads);
+    if (rings == NULL || contacts == NULL) {
+        free(rings);
+        free(contacts);
+        return -1;
+    }
+#pragma omp parallel for num_threads(L->threads) schedule(dynamic, 1)
+    for (int b = 0; b < blocks; b++) {
+        int t = omp_get_thread_num();
+        sweep_rows(L, src, dst, b * ny / blocks, (b + 1) * ny / blocks, force_field, rep, visc, H,
+                   rings + t * ring_size, contacts + (size_t)t * nx);
+    }
+    free(rings);
+    free(contacts);
+    lb_bounce_back(L, dst);
+    lb_inlet_bounce_back(L, dst);
+    return 0;
+}
+
+/* u = (sum_i c_i f_i + F/2)/rho of the pulled populations (kernels.py: velocity_node) */
+static void velocity_node(const Lattice *L, int src, Stencil s, const REAL *contact, int force_field, int rep) {
+    size_t n = (size_t)s.y * L->nx + s.x;
+    int kind = L->flag[n];
+    if (kind == KIND_INLET) {
+        L->ux[n] = L->inlet_ux[n];
+        L->uy[n] = L->inlet_uy[n];
+    }
+    if (kind != KIND_FLUID) return;
+    REAL jx = 0, jy = 0;
+    for (int i = 0; i < 9; i++) {
+        size_t k = pulled(L, s, i);
+        REAL a = L->fR[src][k] + L->fB[src][k];
+        jx += cx[i] * a;
+        jy += cy[i] * a;
+    }
+    REAL gx, gy, Fx, Fy;
+    colour_gradient(s, &gx, &gy);
+    body_force(L, n, rep ? contact[s.x] : R(0), gx, gy, force_field, rep, &Fx, &Fy);
+    REAL inv_r = R(1) / L->rho[n];
+    L->ux[n] = (jx + R(0.5) * Fx) * inv_r;
+    L->uy[n] = (jy + R(0.5) * Fy) * inv_r;
+}
+
+/* phi, rho and u of the populations in buffer src, for read-out (kernels.py: update_moments); 0, or -1 if
+ * out of memory */
+int lb_update_moments(const Lattice *L, int src, int force_field) {
+    int ny = L->ny, nx = L->nx, rep = L->A_h > R(0) && L->h_min > 0;
+    PhiRows g = {L->phi, ny, nx};
+    REAL *contacts = malloc(sizeof(REAL) * nx * L->threads);
+    if (contacts == NULL) return -1;
+#pragma omp parallel for num_threads(L->threads) schedule(static)
+    for (int y = 0; y < ny; y++) row_moments(L, src, y, L->phi + (size_t)y * nx, L->rho + (size_t)y * nx);
+#pragma omp parallel for num_threads(L->threads) schedule(static)
+    for (int y = 0; y < ny; y++) {
+        REAL *contact = contacts + (size_t)omp_get_thread_num() * nx;
+        if (rep) contact_row(L, g, y, L->h_min, contact);
+        for (int x = 0; x < nx; x++) velocity_node(L, src, stencil(L, g, y, x), contact, force_field, rep);
+    }
+    free(contacts);
+    for (int y = 0; y < ny; y++) { /* outlets show their left neighbour's u, inlets the right one's rho */
+        size_t first = (size_t)y * nx, last = first + nx - 1;
+        if (L->flag[last] == KIND_OUTLET) {
+            L->ux[last] = L->ux[last - 1];
+            L->uy[last] = L->uy[last - 1];
+        }
+        if (L->flag[first] == KIND_INLET) L->rho[first] = L->rho[first + 1];
+    }
+    return 0;
+}

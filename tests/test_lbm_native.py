@@ -1,0 +1,142 @@
+"""The two CPU kernels agree: the compiled C step (``lbm/native_step.c``) and the Taichi step (``lbm/kernels.py``).
+
+Every physics test runs on the default kernel, which on a CPU with a C
+compiler is the native one; the Taichi kernels are what GPUs run. These
+tests hold the two to the same populations, step by step, on lattices
+that use every branch of the model: walls, an obstacle, a velocity inlet
+with a dispersed jet, a pressure outlet, unequal viscosities, the near-
+contact repulsion (two droplets 2-3 lu apart), a uniform and a per-node
+force. In float64 they agree to rounding (measured 1e-15 after 200
+steps); in float32 to the rounding of float32 arithmetic done in another
+order (measured ~1e-6).
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lbm import native_build
+from lbm.errors import ParameterError
+from lbm.parameters import FluidParameters
+from lbm.phase_field import tanh_disks
+from lbm.solver import ColorGradientSolver
+
+CASES = ("plain", "viscosity ratio", "repulsion", "inlet and outlet", "everything")
+SHAPE = (60, 123)
+
+
+def make(kernel, case, precision="f32"):
+    """A solver of one case: a walled channel with an obstacle and three droplets, two of them nearly touching."""
+    ny, nx = SHAPE
+    solid = np.zeros(SHAPE, bool)
+    solid[0] = solid[-1] = True
+    solid[20:26, 50:56] = True
+    p = dict(tau_dispersed=1.0, tau_continuous=1.0, A=0.01, beta=0.7)
+    if case == "viscosity ratio":
+        p.update(tau_dispersed=1.3, tau_continuous=0.7)
+    if case in ("repulsion", "everything"):
+        p.update(A_h=0.02, h_min=3)
+    if case == "everything":
+        p.update(tau_dispersed=0.8, tau_continuous=1.2, body_force=(1e-6, 0.0))
+    inlet = outlet = None
+    if case in ("inlet and outlet", "everything"):
+        mask = np.zeros(SHAPE, bool)
+        mask[1:-1, 0] = True
+        jet = np.where(np.abs(np.arange(ny) - 30) < 8, 1.0, -1.0)[:, None] * np.ones((1, nx))
+        inlet = {"mask": mask, "ux": 0.02, "phi": jet}
+        outlet = np.zeros(SHAPE, bool)
+        outlet[1:-1, -1] = True
+    s = ColorGradientSolver(
+        SHAPE, FluidParameters(**p), solid=solid, inlet=inlet, outlet=outlet, kernel=kernel, precision=precision
+    )
+    # off-lattice centres and unequal radii: no node sits on a tie of the near-contact search
+    s.set_state(tanh_disks(SHAPE, [(30, 15), (70.3, 30.2), (93, 29.6)], [10, 10.6, 10.3]))
+    if case == "everything":
+        s.set_force_field(np.full(SHAPE, 2e-6), np.zeros(SHAPE))
+    return s
+
+
+def differences(case, precision="f32", steps=(1, 9, 190)):
+    """Max |difference| of populations (fluid nodes), phi, u and each colour's mass after each of ``steps``."""
+    a, b = make("taichi", case, precision), make("native", case, precision)
+    assert (a.kernel, b.kernel) == ("taichi", "native")
+    fluid = a.flags == 0
+    out = []
+    for n in steps:
+        a.step(n)
+        b.step(n)
+        (ra, ba), (rb, bb) = a.populations(), b.populations()
+        out.append(
+            {
+                "f": float(max(np.abs(ra - rb)[:, fluid].max(), np.abs(ba - bb)[:, fluid].max())),
+                "phi": float(np.abs(a.phi - b.phi)[fluid].max()),
+                "u": float(max(np.abs(p - q).max() for p, q in zip(a.velocity, b.velocity))),
+                "mass": float(max(abs(p - q) / p for p, q in zip(a.colour_masses(), b.colour_masses()))),
+            }
+        )
+    return out
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_native_and_taichi_steps_agree_in_float32(case):
+    for d in differences(case):
+        assert d["f"] < 1e-5 and d["phi"] < 5e-5 and d["u"] < 5e-6 and d["mass"] < 1e-7, d
+
+
+def test_native_and_taichi_steps_agree_to_rounding_in_float64(tmp_path):
+    """Taichi runs one precision per process: float64 in a child."""
+    code = (
+        f"import json, sys; sys.path.insert(0, {os.path.dirname(__file__)!r}); import test_lbm_native as t; "
+        "print(json.dumps({c: t.differences(c, 'f64') for c in t.CASES}))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    for case, rows in json.loads(done.stdout.strip().splitlines()[-1]).items():
+        for d in rows:
+            assert d["f"] < 1e-12 and d["phi"] < 1e-12 and d["u"] < 1e-12 and d["mass"] < 1e-13, (case, d)
+
+
+def test_the_repulsion_case_exercises_the_near_contact_search():
+    """Without the search the repulsion case would compare nothing the other cases do not."""
+    on, off = make("native", "repulsion"), make("native", "plain")
+    on.step(50)
+    off.step(50)
+    assert np.abs(on.populations()[0] - off.populations()[0]).max() > 1e-4
+
+
+def test_the_kernel_is_chosen_by_argument_then_environment(monkeypatch):
+    assert make("auto", "plain").kernel == "native"
+    monkeypatch.setenv("LBTRACK_KERNEL", "taichi")
+    assert make("auto", "plain").kernel == "taichi"
+    assert make("native", "plain").kernel == "native"  # an explicit choice wins
+    with pytest.raises(ParameterError, match="kernel 'fortran'"):
+        make("fortran", "plain")
+
+
+def test_without_a_compiler_auto_falls_back_to_taichi_and_native_says_why(tmp_path):
+    """A fresh process whose PATH holds no compiler and whose cache is empty."""
+    code = (
+        f"import sys; sys.path.insert(0, {os.path.dirname(__file__)!r}); import test_lbm_native as t; "
+        "print(t.make('auto', 'plain').kernel); t.make('native', 'plain')"
+    )
+    env = {**os.environ, "PATH": str(tmp_path), "LBTRACK_CACHE": str(tmp_path / "cache")}
+    env.pop("CC", None)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert done.stdout.strip().splitlines()[-1] == "taichi"
+    assert "ParameterError: the native kernels cannot be built here: no C compiler found" in done.stderr
+
+
+def test_the_library_is_built_once_and_rebuilt_for_other_source(tmp_path, monkeypatch):
+    monkeypatch.setenv("LBTRACK_CACHE", str(tmp_path))
+    first = native_build.build("f32")
+    stamp = first.stat().st_mtime_ns
+    assert native_build.build("f32") == first and first.stat().st_mtime_ns == stamp  # cached
+    edited = tmp_path / "native_step.c"
+    edited.write_text(native_build.SOURCE.read_text() + "\n/* an edit */\n")
+    monkeypatch.setattr(native_build, "SOURCE", edited)
+    assert native_build.build("f32") != first
+    assert [p.name for p in tmp_path.joinpath("native").iterdir() if not p.name.endswith(".so")] == []
