@@ -94,8 +94,9 @@ def memory_bandwidth_gbs(arch_real, n=1 << 26, repeats=7) -> float:
     return 2 * 4 * n / best / 1e9
 
 
-def build(workload, arch):
-    """Solver and initial phase field of one workload."""
+def build(workload, arch, kernel="auto"):
+    """Solver and initial phase field of one workload (``kernel``: see ``ColorGradientSolver``; "auto" is
+    not passed on, so that ``benchmarks.solver_ab`` can build solvers of checkouts from before it)."""
     import dataclasses
 
     from lbm.parameters import FluidParameters
@@ -103,12 +104,13 @@ def build(workload, arch):
     from lbm.scenarios import SimpleChannel, TaperedChannel
     from lbm.solver import ColorGradientSolver
 
+    chosen = {} if kernel == "auto" else {"kernel": kernel}
     if workload == "dense":
         shape = (250, 850)
         solid = np.zeros(shape, bool)
         solid[0] = solid[-1] = True
         params = FluidParameters(A=0.01, beta=0.7, A_h=0.02, h_min=3, body_force=(1e-6, 0.0))
-        s = ColorGradientSolver(shape, params, solid=solid, arch=arch)
+        s = ColorGradientSolver(shape, params, solid=solid, arch=arch, **chosen)
         return s, emulsion(shape)
     sc = SimpleChannel() if workload == "simple" else TaperedChannel()
     inlet, outlet = sc.boundaries()
@@ -120,6 +122,7 @@ def build(workload, arch):
         solid=sc.solid(),
         outlet=outlet,
         arch=arch,
+        **chosen,
         inlet={"mask": inlet, "ux": ux, "uy": uy, "phi": sc.inlet_phi(0)},
     )
     if workload == "simple":
@@ -172,7 +175,7 @@ def peer_python(path=None) -> pathlib.Path:
     return py
 
 
-def time_step(workload, arch, steps, repeats, peer_kind="bgk", python=None):
+def time_step(workload, arch, steps, repeats, peer_kind="bgk", python=None, kernel="auto"):
     """(solver, MLUPS per repeat, peer MLUPS per repeat, peer): each repeat times the
     two-phase step, then the peer (single-phase BGK or lbmpy) on the same shape.
     ``python``: lbmpy's venv python (``peer_python``), for ``peer_kind`` "lbmpy"."""
@@ -182,7 +185,7 @@ def time_step(workload, arch, steps, repeats, peer_kind="bgk", python=None):
 
     from .bgk_peer import BGKPeer
 
-    s, phi = build(workload, arch)
+    s, phi = build(workload, arch, kernel)
     s.set_state(phi)
     s.step(20)  # compile and warm up
     ti.sync()
@@ -218,6 +221,12 @@ def main(argv=None):
     )
     p.add_argument("--peer-python", help="python of the venv with lbmpy (default .peer-venv/bin/python)")
     p.add_argument("--workloads", nargs="+", choices=WORKLOADS, default=list(WORKLOADS))
+    p.add_argument(
+        "--kernel",
+        choices=("auto", "native", "taichi"),
+        default="auto",
+        help="what steps the lattice: the C kernels, the Taichi ones, or auto (native on a CPU; default)",
+    )
     args = p.parse_args(argv)
     python = peer_python(args.peer_python) if args.peer == "lbmpy" else None  # refused before anything is timed
 
@@ -227,13 +236,16 @@ def main(argv=None):
     bandwidth = memory_bandwidth_gbs(backend.real_type())
     results = []
     for workload in args.workloads:
-        s, rates, peer_rates, peer = time_step(workload, args.arch, args.steps, args.repeats, args.peer, python)
+        s, rates, peer_rates, peer = time_step(
+            workload, args.arch, args.steps, args.repeats, args.peer, python, args.kernel
+        )
         arch, shape = s.arch, s.shape
         med = statistics.median(rates)
         fluid = float((~s.solid).mean())
         r = {
             "workload": workload,
             "arch": arch,
+            "kernel": s.kernel,
             "shape": [shape[1], shape[0]],
             "mlups": round(med, 2),
             "mlups_best": round(max(rates), 2),
@@ -253,7 +265,7 @@ def main(argv=None):
             r["peer_build"], r["peer_builds_tried"] = peer.build, peer.tried
         results.append(r)
         print(
-            f"{workload:8s} {arch} {shape[1]}x{shape[0]}: {med:.1f} MLUPS median ({max(rates):.1f} best, "
+            f"{workload:8s} {arch} {s.kernel} {shape[1]}x{shape[0]}: {med:.1f} MLUPS median ({max(rates):.1f} best, "
             f"{med * fluid:.1f} MFLUPS), "
             f"bandwidth {bandwidth:.1f} GB/s, roofline fraction {r['roofline_fraction']:.2f}; "
             f"{r['peer']} peer {r['peer_mlups']:.1f} MLUPS, ratio {r['ratio_to_peer']:.2f}"

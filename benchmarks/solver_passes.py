@@ -1,9 +1,10 @@
-"""Where the solver's step spends its time: each of its three passes timed alone.
+"""Where the Taichi kernels' step spends its time: each of its three passes timed alone.
 
     python -m benchmarks.solver_passes [--workload simple|tapered|dense] [--steps 100]
 
 The step is one kernel of three parallel loops (moments, collision,
-bounce-back, see ``lbm.kernels``); here each loop runs in a kernel of its
+bounce-back, see ``lbm.kernels``; the native kernel fuses them into one
+sweep); here each loop runs in a kernel of its
 own on the same state, and its rate is given as MLUPS-equivalent and as a
 share of the whole step's time (the shares add up to about 100 %). Median
 of five repeats.
@@ -29,7 +30,7 @@ def main(argv=None) -> int:
     from .lbm import build
 
     backend.init("cpu")
-    s, phi = build(args.workload, "cpu")
+    s, phi = build(args.workload, "cpu", kernel="taichi")  # the passes of the Taichi kernels
     s.set_state(phi)
     s.step(20)
     lat = s._lat

@@ -26,9 +26,12 @@ from .kernels import FLUID, INLET, OUTLET, SOLID
 from .lattice import CX, CY, INV_NORM, B, W
 
 SOURCE = pathlib.Path(__file__).with_name("native_step.c")
-#: -ffast-math without -ffinite-math-only: the near-contact march tests its normal for NaN
+#: compile: -ffast-math without -ffinite-math-only (the near-contact march tests its normal for NaN)
 FLAGS = ("-O3", "-march=native", "-mprefer-vector-width=512", "-ffast-math", "-fno-finite-math-only", "-fopenmp")
-FLAGS += ("-fPIC", "-shared")
+FLAGS += ("-fPIC",)
+#: link, without -ffast-math: linked with it, gcc adds crtfastmath.o, whose constructor would switch the
+#: loading thread (Python's) to flushing denormals, changing numpy's arithmetic in the whole process
+LINK_FLAGS = ("-shared", "-fopenmp")
 CACHE_ENV = "LBTRACK_CACHE"
 last_error: str | None = None
 _loaded: dict[str, ctypes.CDLL | None] = {}
@@ -85,7 +88,9 @@ def build(precision: str = "f32") -> pathlib.Path:
     if cc is None:
         raise RuntimeError("no C compiler found (set CC, or install gcc or clang)")
     source = preamble(precision) + SOURCE.read_text()
-    key = hashlib.sha256("\0".join([source, *FLAGS, cc, _version(cc), platform.machine()]).encode()).hexdigest()[:16]
+    key = hashlib.sha256(
+        "\0".join([source, *FLAGS, *LINK_FLAGS, cc, _version(cc), platform.machine()]).encode()
+    ).hexdigest()[:16]
     target = cache_folder() / f"native_step-{precision}-{key}.so"
     if target.exists():
         return target
@@ -94,7 +99,10 @@ def build(precision: str = "f32") -> pathlib.Path:
         c_file = pathlib.Path(tmp) / "native_step.c"
         c_file.write_text(source)
         out = pathlib.Path(tmp) / target.name
-        done = subprocess.run([cc, *FLAGS, str(c_file), "-o", str(out), "-lm"], capture_output=True, text=True)
+        obj = c_file.with_suffix(".o")
+        done = subprocess.run([cc, *FLAGS, "-c", str(c_file), "-o", str(obj)], capture_output=True, text=True)
+        if done.returncode == 0:
+            done = subprocess.run([cc, *LINK_FLAGS, str(obj), "-o", str(out), "-lm"], capture_output=True, text=True)
         if done.returncode != 0:
             lines = (done.stderr or done.stdout).strip().splitlines() or ["no output"]
             first = next((line for line in lines if "error" in line), lines[0])

@@ -15,15 +15,32 @@ import numpy as np
 
 from lbtrack.resources import cpu_threads
 
-from .kernels import FLUID, STEP_PARAMETERS
+from .kernels import FLUID, SOLID, STEP_PARAMETERS
 from .lattice import CX, CY, Q, W
+
+ALIGNMENT = 64  # bytes: one cache line, one AVX-512 vector
+
+
+def aligned_zeros(shape, dtype) -> np.ndarray:
+    """Zeros whose data start on a 64-byte boundary.
+
+    The compiler may peel the first iterations of a vector loop to align its
+    accesses; with every array aligned alike, which nodes take the peeled
+    (scalar) path is the same in every process, so a run resumed from a
+    checkpoint repeats the uninterrupted one bit for bit.
+    """
+    dtype = np.dtype(dtype)
+    n = int(np.prod(shape))
+    raw = np.zeros(n * dtype.itemsize + ALIGNMENT, np.uint8)
+    start = -raw.ctypes.data % ALIGNMENT
+    return raw[start : start + n * dtype.itemsize].view(dtype).reshape(shape)
 
 
 class HostField:
     """A numpy array with the two methods of a Taichi field the solver uses."""
 
     def __init__(self, shape, dtype):
-        self.array = np.zeros(shape, dtype)
+        self.array = aligned_zeros(shape, dtype)
 
     def to_numpy(self) -> np.ndarray:
         return self.array.copy()
@@ -33,7 +50,7 @@ class HostField:
 
 
 _POINTERS = ("fR0", "fR1", "fB0", "fB1", "phi", "rho", "ux", "uy", "force_x", "force_y", "inlet_ux", "inlet_uy")
-_POINTERS += ("inlet_phi", "flag", "links", "inlet_links", "inlet_share", "runs", "run_start")
+_POINTERS += ("inlet_phi", "flag", "links", "inlet_links", "inlet_share", "runs", "run_start", "solid")
 
 
 def _structure(real) -> type:
@@ -84,6 +101,7 @@ class NativeLattice:
             "inlet_share": np.zeros(0, real) if inlet_share is None else np.ascontiguousarray(inlet_share, real),
         }
         self._arrays["runs"], self._arrays["run_start"] = fluid_runs(flags)
+        self._arrays["solid"] = np.ascontiguousarray(flags == SOLID, np.int32)
         s = _structure(ctypes.c_float if precision == "f32" else ctypes.c_double)()
         s.ny, s.nx, s.threads = ny, nx, cpu_threads() or os.cpu_count() or 1
         fields = {"fR0": self.fR[0], "fR1": self.fR[1], "fB0": self.fB[0], "fB1": self.fB[1], "flag": self.flag}

@@ -27,6 +27,18 @@
 #include <stdint.h>
 #include <stdlib.h>
 
+#if defined(__SSE__)
+#include <xmmintrin.h>
+/* Each thread flushes denormals (FTZ | DAZ) while it steps and restores its own mode after: the results
+ * must not depend on the mode a thread happens to have (a library may have set it in Python's thread),
+ * and denormal arithmetic is slow; the far tails of a colour's populations go to 0 instead of 1e-40. */
+#define FLUSH_DENORMALS unsigned int saved_csr = _mm_getcsr(); _mm_setcsr(saved_csr | 0x8040)
+#define RESTORE_MODE _mm_setcsr(saved_csr)
+#else
+#define FLUSH_DENORMALS
+#define RESTORE_MODE
+#endif
+
 #define R(v) ((REAL)(v))
 #define INLINE static inline __attribute__((always_inline))
 
@@ -49,10 +61,15 @@ typedef struct {
     const REAL *inlet_share;
     const int32_t *runs;         /* (n_runs, 2): x0, x1 of the interior rows' fluid runs, row by row */
     const int32_t *run_start;    /* (ny + 1,): row y's runs are runs[run_start[y] .. run_start[y + 1]) */
+    const int32_t *solid;        /* (ny, nx): 1 at walls (the near-contact search gathers it) */
     int n_links, n_inlet_links;
     REAL omega0, a_nu, b_nu, A, tau_interface, beta, bfx, bfy, wall_phi, outlet_rho, A_h;
     int h_min;
 } Lattice;
+
+/* scratch on a 64-byte boundary, like every array the Python side passes in (see native_lattice.aligned_zeros):
+ * where the compiler peels iterations to align a vector loop, the same nodes are peeled in every process */
+static void *scratch(size_t bytes) { return aligned_alloc(64, (bytes + 63) / 64 * 64); }
 
 INLINE int modulo(int i, int n) {
     int k = i % n;
@@ -176,61 +193,71 @@ static void row_moments(const Lattice *L, int src, int y, REAL *phi, REAL *rho) 
 }
 
 /* ------------------------------------------------------------------------------- near contact */
-/* The rows a march from row y can reach, dy = -H..H: their phase field and flags (wrapped once per row). */
+/* Per-thread scratch of the near-contact search over one row's interface nodes (nx entries each). */
 typedef struct {
-    const REAL **phi;
-    const int8_t **flag;
-    int H;
-} Reach;
+    REAL *contact, *p0, *nxu, *nyu, *pmin;
+    int32_t *x, *state;
+} Search;
 
-INLINE Reach reach(const Lattice *L, PhiRows g, int y, int H, const REAL **phi, const int8_t **flag) {
+/* contact[x] for every node of row y: A_h where the repulsion acts, else 0 (a REAL, not a byte: a byte
+ * in the collision's vector loop would make it 32 lanes wide).
+ *
+ * The search of kernels.py (Lattice.in_near_contact), for all of the row's interface nodes at once:
+ * from an interface node (fluid, |phi| < 0.9, |grad phi|^2 > 1e-6) march to x - k n, k = 1..h_min,
+ * n = grad phi/|grad phi| (nearest node); a wall stops the march; a hit is phi first dropping 0.1
+ * below phi(x), then climbing back above it. The nodes march in step, k by k, each k one vector
+ * loop over them (state 0 marching, 1 hit, -1 stopped), so the gathers along the rays vectorise. */
+static void contact_row(const Lattice *L, PhiRows g, int y, int H, Search w) {
+    int nx = L->nx, ny = L->ny, m = 0;
+    const REAL *restrict phi = phi_row(g, y);
+    const int8_t *restrict flag = L->flag + (size_t)y * nx;
+    int32_t phi_at_dy[2 * H + 1], solid_at_dy[2 * H + 1]; /* offsets of the rows y + dy in ring and lattice */
     for (int d = -H; d <= H; d++) {
-        phi[d + H] = phi_row(g, y + d);
-        flag[d + H] = L->flag + (size_t)modulo(y + d, L->ny) * L->nx;
+        phi_at_dy[d + H] = (int32_t)(phi_row(g, y + d) - g.rows);
+        solid_at_dy[d + H] = modulo(y + d, ny) * nx;
     }
-    Reach r = {phi, flag, H};
-    return r;
-}
-
-/* 1 if the interface at (y, x) faces another droplet's interface closer than h_min (kernels.py:
- * Lattice.in_near_contact): march from x to x - k n, k = 1..h_min, n = grad phi/|grad phi|. */
-static int in_near_contact(const Lattice *L, Reach r, int y, int x, REAL p0, REAL nxu, REAL nyu) {
-    if (!(FABS(nxu) <= R(1) && FABS(nyu) <= R(1))) return 0; /* a non-finite normal: the run has blown up */
-    int nx = L->nx;
-    REAL pmin = p0;
-    for (int k = 1; k <= L->h_min; k++) {
-        int xs = (int)ROUND(x - k * nxu), dy = (int)ROUND(y - k * nyu) - y; /* |dy| <= h_min <= H */
-        xs += xs < 0 ? nx : (xs >= nx ? -nx : 0);
-        if ((unsigned)xs >= (unsigned)nx || dy < -r.H || dy > r.H) return 0;
-        if (r.flag[dy + r.H][xs] == KIND_SOLID) return 0;
-        REAL p = r.phi[dy + r.H][xs];
-        pmin = p < pmin ? p : pmin;
-        if (pmin < p0 - R(0.1) && p > p0) return 1;
+    for (int x = 0; x < nx; x++) {
+        w.contact[x] = R(0);
+        if (flag[x] == KIND_FLUID && FABS(phi[x]) < R(0.9)) w.x[m++] = x;
     }
-    return 0;
-}
-
-/* contact[x] for every node of row y: A_h where the repulsion acts (interface fluid nodes in near contact), else 0
- * (a REAL, not a byte: a byte in the collision's vector loop would make it 32 lanes wide) */
-static void contact_row(const Lattice *L, PhiRows g, int y, int H, REAL *restrict contact) {
-    const REAL *near_phi[2 * H + 1];
-    const int8_t *near_flag[2 * H + 1];
-    Reach r = reach(L, g, y, H, near_phi, near_flag);
-    const REAL *restrict phi = r.phi[H];
-    const int8_t *restrict flag = r.flag[H];
-    int nx = L->nx;
-    for (int x = 0; x < nx; x++) contact[x] = (flag[x] == KIND_FLUID) & (FABS(phi[x]) < R(0.9));
     Stencil row = stencil(L, g, y, 0);
-    for (int x = 0; x < nx; x++) { /* the few interface nodes */
-        if (!contact[x]) continue;
-        REAL gx, gy;
+#pragma omp simd
+    for (int j = 0; j < m; j++) {
+        int x = w.x[j];
         Stencil s = interior(row, x);
         s.xm = x == 0 ? nx - 1 : x - 1;
         s.xp = x == nx - 1 ? 0 : x + 1;
+        REAL gx, gy;
         colour_gradient(s, &gx, &gy);
-        REAL g2 = gx * gx + gy * gy, ig = inverse_norm(g2);
-        contact[x] = g2 > R(1e-6) && in_near_contact(L, r, y, x, phi[x], gx * ig, gy * ig) ? L->A_h : R(0);
+        REAL g2 = gx * gx + gy * gy, ig = inverse_norm(g2), nxu = gx * ig, nyu = gy * ig;
+        w.p0[j] = w.pmin[j] = phi[x];
+        w.nxu[j] = nxu;
+        w.nyu[j] = nyu;
+        /* a non-finite normal (the run has blown up) does not march */
+        w.state[j] = g2 > R(1e-6) && FABS(nxu) <= R(1) && FABS(nyu) <= R(1) ? 0 : -1;
     }
+    const int32_t *solid = L->solid;
+    for (int k = 1; k <= L->h_min; k++) {
+#pragma omp simd
+        for (int j = 0; j < m; j++) {
+            if (w.state[j] != 0) continue;
+            int x = w.x[j];
+            int xs = (int)ROUND(x - k * w.nxu[j]), dy = (int)ROUND(y - k * w.nyu[j]) - y; /* |dy| <= h_min <= H */
+            xs += xs < 0 ? nx : (xs >= nx ? -nx : 0);
+            int inside = (unsigned)xs < (unsigned)nx && dy >= -H && dy <= H;
+            int at = inside ? dy + H : H, col = inside ? xs : x;
+            if (!inside || solid[solid_at_dy[at] + col]) {
+                w.state[j] = -1;
+                continue;
+            }
+            REAL p = g.rows[phi_at_dy[at] + col], p0 = w.p0[j];
+            REAL pmin = p < w.pmin[j] ? p : w.pmin[j];
+            w.pmin[j] = pmin;
+            if (pmin < p0 - R(0.1) && p > p0) w.state[j] = 1;
+        }
+    }
+    for (int j = 0; j < m; j++)
+        if (w.state[j] == 1) w.contact[w.x[j]] = L->A_h;
 }
 
 /* ------------------------------------------------------------------------------------- forces */
@@ -371,13 +398,13 @@ static void collide_row(const Lattice *L, PhiRows g, int src, int dst, int y, co
 
 /* Pull, collide and write dst for rows [y0, y1): the ring holds phi of rows y - H .. y + H. */
 static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int ff, int rep, int visc, int H,
-                       REAL *ring, REAL *contact) {
+                       REAL *ring, Search search) {
     PhiRows g = {ring, 2 * H + 1, L->nx};
     for (int yy = y0 - H; yy < y0 + H; yy++) row_moments(L, src, modulo(yy, L->ny), phi_row(g, yy), NULL);
     for (int y = y0; y < y1; y++) {
         row_moments(L, src, modulo(y + H, L->ny), phi_row(g, y + H), NULL);
-        if (rep) contact_row(L, g, y, H, contact);
-        collide_row(L, g, src, dst, y, contact, ff, rep, visc);
+        if (rep) contact_row(L, g, y, H, search);
+        collide_row(L, g, src, dst, y, search.contact, ff, rep, visc);
     }
 }
 
@@ -395,6 +422,7 @@ void lb_bounce_back(const Lattice *L, int buf) {
 }
 
 void lb_inlet_bounce_back(const Lattice *L, int buf) {
+    FLUSH_DENORMALS;
     size_t N = (size_t)L->ny * L->nx;
     for (int k = 0; k < L->n_inlet_links; k++) {
         const int32_t *l = L->inlet_links + 8 * k;
@@ -406,30 +434,43 @@ void lb_inlet_bounce_back(const Lattice *L, int buf) {
         L->fR[buf][s] = L->fR[buf][f] + mR;
         L->fB[buf][s] = L->fB[buf][f] + (m - mR);
     }
+    RESTORE_MODE;
 }
 
 /* -------------------------------------------------------------------------------- entry points */
+/* The search's arrays of thread t in one block of 7 nx entries per thread. */
+INLINE Search search_of(void *block, int t, int nx) {
+    REAL *r = (REAL *)block + (size_t)7 * nx * t;
+    Search s = {r, r + nx, r + 2 * nx, r + 3 * nx, r + 4 * nx, (int32_t *)(r + 5 * nx), (int32_t *)(r + 6 * nx)};
+    return s;
+}
+
 /* One time step, buffer src -> 1 - src; 0, or -1 if out of memory (nothing written then). */
 int lb_step(const Lattice *L, int src, int force_field) {
     int dst = 1 - src, rep = L->A_h > R(0) && L->h_min > 0, visc = L->b_nu != R(0);
     int H = rep && L->h_min > 1 ? L->h_min : 1, ny = L->ny, nx = L->nx;
     int blocks = 2 * L->threads < ny ? 2 * L->threads : ny; /* of rows; each adds 2 H rows of moments */
     size_t ring_size = (size_t)(2 * H + 1) * nx;
-    REAL *rings = malloc(sizeof(REAL) * ring_size * L->threads);
-    REAL *contacts = malloc(sizeof(REAL) * nx * L->threads);
-    if (rings == NULL || contacts == NULL) {
+    REAL *rings = scratch(sizeof(REAL) * ring_size * L->threads);
+    void *searches = scratch(sizeof(REAL) * 7 * nx * L->threads);
+    if (rings == NULL || searches == NULL) {
         free(rings);
-        free(contacts);
+        free(searches);
         return -1;
     }
-#pragma omp parallel for num_threads(L->threads) schedule(dynamic, 1)
-    for (int b = 0; b < blocks; b++) {
+#pragma omp parallel num_threads(L->threads)
+    {
+        FLUSH_DENORMALS;
+#pragma omp for schedule(dynamic, 1)
+        for (int b = 0; b < blocks; b++) {
         int t = omp_get_thread_num();
         sweep_rows(L, src, dst, b * ny / blocks, (b + 1) * ny / blocks, force_field, rep, visc, H,
-                   rings + t * ring_size, contacts + (size_t)t * nx);
+                   rings + t * ring_size, search_of(searches, t, nx));
+        }
+        RESTORE_MODE;
     }
     free(rings);
-    free(contacts);
+    free(searches);
     lb_bounce_back(L, dst);
     lb_inlet_bounce_back(L, dst);
     return 0;
@@ -464,17 +505,22 @@ static void velocity_node(const Lattice *L, int src, Stencil s, const REAL *cont
 int lb_update_moments(const Lattice *L, int src, int force_field) {
     int ny = L->ny, nx = L->nx, rep = L->A_h > R(0) && L->h_min > 0;
     PhiRows g = {L->phi, ny, nx};
-    REAL *contacts = malloc(sizeof(REAL) * nx * L->threads);
-    if (contacts == NULL) return -1;
-#pragma omp parallel for num_threads(L->threads) schedule(static)
-    for (int y = 0; y < ny; y++) row_moments(L, src, y, L->phi + (size_t)y * nx, L->rho + (size_t)y * nx);
-#pragma omp parallel for num_threads(L->threads) schedule(static)
-    for (int y = 0; y < ny; y++) {
-        REAL *contact = contacts + (size_t)omp_get_thread_num() * nx;
-        if (rep) contact_row(L, g, y, L->h_min, contact);
-        for (int x = 0; x < nx; x++) velocity_node(L, src, stencil(L, g, y, x), contact, force_field, rep);
+    void *searches = scratch(sizeof(REAL) * 7 * nx * L->threads);
+    if (searches == NULL) return -1;
+#pragma omp parallel num_threads(L->threads)
+    {
+        FLUSH_DENORMALS;
+#pragma omp for schedule(static)
+        for (int y = 0; y < ny; y++) row_moments(L, src, y, L->phi + (size_t)y * nx, L->rho + (size_t)y * nx);
+#pragma omp for schedule(static)
+        for (int y = 0; y < ny; y++) {
+        Search search = search_of(searches, omp_get_thread_num(), nx);
+        if (rep) contact_row(L, g, y, L->h_min, search);
+        for (int x = 0; x < nx; x++) velocity_node(L, src, stencil(L, g, y, x), search.contact, force_field, rep);
+        }
+        RESTORE_MODE;
     }
-    free(contacts);
+    free(searches);
     for (int y = 0; y < ny; y++) { /* outlets show their left neighbour's u, inlets the right one's rho */
         size_t first = (size_t)y * nx, last = first + nx - 1;
         if (L->flag[last] == KIND_OUTLET) {

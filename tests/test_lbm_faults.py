@@ -45,15 +45,18 @@ KILLED_FRAMES = 24  # the random-instant kills: a run long enough to hold severa
 @pytest.fixture(scope="module")
 def long_run(tmp_path_factory):
     """The arrays of the uninterrupted run of KILLED_FRAMES frames, and how long a child takes
-    from its first checkpoint to its end (s): the window the random kills fall in."""
-    out = tmp_path_factory.mktemp("timed")
-    proc = _child(out, frames=KILLED_FRAMES)
-    while not (out / "frames.h5").exists() and proc.poll() is None:
-        time.sleep(0.01)
-    start = time.time()
-    proc.communicate(timeout=300)
-    assert proc.returncode == 0
-    return _run_arrays(tmp_path_factory.mktemp("long"), KILLED_FRAMES), time.time() - start
+    from its first checkpoint to its end (s; the shorter of two): the window the random kills fall in."""
+    windows = []
+    for _ in range(2):
+        out = tmp_path_factory.mktemp("timed")
+        proc = _child(out, frames=KILLED_FRAMES)
+        while not (out / "frames.h5").exists() and proc.poll() is None:
+            time.sleep(0.01)
+        start = time.time()
+        proc.communicate(timeout=300)
+        assert proc.returncode == 0
+        windows.append(time.time() - start)
+    return _run_arrays(tmp_path_factory.mktemp("long"), KILLED_FRAMES), min(windows)
 
 
 @pytest.mark.parametrize("kill_at", ["staged:1", "swapping:1", "staged:3", "swapping:3"])
@@ -190,7 +193,7 @@ def test_a_kill_at_a_random_instant_resumes_to_the_uninterrupted_run(tmp_path, l
     while not (tmp_path / "frames.h5").exists() and time.time() < deadline:  # it exists once checkpointed
         time.sleep(0.01)
     # somewhere in the run (stepping, labelling, appending, checkpointing), well before its end
-    time.sleep(rng.uniform(0.0, 0.8 * window))
+    time.sleep(rng.uniform(0.0, 0.7 * window))
     proc.kill()
     proc.communicate(timeout=60)
     assert proc.returncode == -9, "the run ended before the kill: the test killed nothing"

@@ -140,3 +140,17 @@ def test_the_library_is_built_once_and_rebuilt_for_other_source(tmp_path, monkey
     monkeypatch.setattr(native_build, "SOURCE", edited)
     assert native_build.build("f32") != first
     assert [p.name for p in tmp_path.joinpath("native").iterdir() if not p.name.endswith(".so")] == []
+
+
+def test_the_native_step_does_not_depend_on_the_thread_count(monkeypatch):
+    """Rows are split among threads in blocks; each row's update is the same whoever computes it
+    (a sweep runs its points on one thread, a user on all cores: the same frames)."""
+    runs = []
+    for threads in ("1", "2", "3"):
+        monkeypatch.setenv("LBTRACK_CPU_THREADS", threads)
+        s = make("native", "everything")
+        s.step(100)
+        runs.append(s.populations())
+    for other in runs[1:]:
+        for a, b in zip(runs[0], other):
+            np.testing.assert_array_equal(a, b)
