@@ -283,15 +283,15 @@ INLINE void fluid_node(const Lattice *L, int src, int dst, Stencil s, const REAL
                        int repulsion, int viscosity_ratio) {
     size_t N = (size_t)L->ny * L->nx, n = (size_t)s.y * L->nx + s.x;
     REAL f[9], red = 0, blue = 0;
-    double mass_R = 0, mass_B = 0;
+    double rest_R = 0, rest_B = 0; /* each colour's mass, less its moving populations as they are written */
 #pragma GCC unroll 9
     for (int i = 0; i < 9; i++) {
         size_t k = pulled(L, s, i);
         REAL a = L->fR[src][k], b = L->fB[src][k];
         red += a;
         blue += b;
-        mass_R += (double)a;
-        mass_B += (double)b;
+        rest_R += (double)a;
+        rest_B += (double)b;
         f[i] = a + b;
     }
     REAL r = red + blue, p = s.phi_c[s.x]; /* rho and phi as the moments have them */
@@ -315,11 +315,10 @@ INLINE void fluid_node(const Lattice *L, int src, int dst, Stencil s, const REAL
      * The rest populations are not collided: each colour's is the remainder of its mass (below). */
     REAL usq = R(1.5) * (ux * ux + uy * uy);
     REAL guo = R(1) - R(0.5) * omega, uF3 = R(3) * (ux * Fx + uy * Fy);
-    REAL cR = (REAL)mass_R * inv_r;
+    REAL cR = (REAL)rest_R * inv_r;
     REAL g = g2 * inv_g;
     REAL half_A = R(0.5) * L->A * (viscosity_ratio ? L->tau_interface * omega : R(1));
     REAL seg = L->beta * R(0.25) * r * (R(1) - p * p) * inv_g;
-    double sum_R = 0, sum_B = 0;
 #pragma GCC unroll 4
     for (int k = 0; k < 4; k++) {
         int i = pair_i[k], o = pair_o[k];
@@ -341,12 +340,12 @@ INLINE void fluid_node(const Lattice *L, int src, int dst, Stencil s, const REAL
         L->fB[dst][i * N + n] = fbi;
         L->fR[dst][o * N + n] = fro;
         L->fB[dst][o * N + n] = fbo;
-        sum_R += (double)fri + (double)fro;
-        sum_B += (double)fbi + (double)fbo;
+        rest_R -= (double)fri + (double)fro;
+        rest_B -= (double)fbi + (double)fbo;
     }
     /* each colour's rest population is what its moving ones leave of the colour's mass */
-    L->fR[dst][n] = (REAL)(mass_R - sum_R);
-    L->fB[dst][n] = (REAL)(mass_B - sum_B);
+    L->fR[dst][n] = (REAL)rest_R;
+    L->fB[dst][n] = (REAL)rest_B;
 }
 
 /* pressure outlet: equilibrium at outlet_rho with the velocity and colour of the left neighbour */
@@ -449,7 +448,7 @@ INLINE Search search_of(void *block, int t, int nx) {
 int lb_step(const Lattice *L, int src, int force_field) {
     int dst = 1 - src, rep = L->A_h > R(0) && L->h_min > 0, visc = L->b_nu != R(0);
     int H = rep && L->h_min > 1 ? L->h_min : 1, ny = L->ny, nx = L->nx;
-    int blocks = 2 * L->threads < ny ? 2 * L->threads : ny; /* of rows; each adds 2 H rows of moments */
+    int blocks = L->threads < ny ? L->threads : ny; /* of rows, one a thread; each adds 2 H rows of moments */
     size_t ring_size = (size_t)(2 * H + 1) * nx;
     REAL *rings = scratch(sizeof(REAL) * ring_size * L->threads);
     void *searches = scratch(sizeof(REAL) * 7 * nx * L->threads);
@@ -461,7 +460,7 @@ int lb_step(const Lattice *L, int src, int force_field) {
 #pragma omp parallel num_threads(L->threads)
     {
         FLUSH_DENORMALS;
-#pragma omp for schedule(dynamic, 1)
+#pragma omp for schedule(static)
         for (int b = 0; b < blocks; b++) {
         int t = omp_get_thread_num();
         sweep_rows(L, src, dst, b * ny / blocks, (b + 1) * ny / blocks, force_field, rep, visc, H,
