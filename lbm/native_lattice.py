@@ -15,7 +15,7 @@ import numpy as np
 
 from lbtrack.resources import cpu_threads
 
-from .kernels import FLUID, SOLID, STEP_PARAMETERS
+from .kernels import FLUID, OUTLET, SOLID, STEP_PARAMETERS
 from .lattice import CX, CY, Q, W
 
 ALIGNMENT = 64  # bytes: one cache line, one AVX-512 vector
@@ -65,13 +65,19 @@ def _structure(real) -> type:
 
 def fluid_runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The runs of consecutive fluid nodes in the interior rows and columns: (n, 2) int32 (x0, x1),
-    row by row, and (ny + 1,) int32 starts (row y's runs are rows start[y] .. start[y + 1])."""
+    row by row, and (ny + 1,) int32 starts (row y's runs are rows start[y] .. start[y + 1]).
+
+    The left neighbour of an outlet node is left out of the runs: the C code collides it on its
+    own and keeps its velocity, which the outlet takes.
+    """
     ny, nx = flags.shape
     runs, start = [], [0]
     for y in range(ny):
         if 0 < y < ny - 1:
-            fluid = np.concatenate([[False], flags[y, 1 : nx - 1] == FLUID, [False]])
-            edges = np.flatnonzero(np.diff(fluid.astype(np.int8))) + 1
+            fluid = flags[y, 1 : nx - 1] == FLUID
+            if flags[y, nx - 1] == OUTLET:
+                fluid[-1] = False
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], fluid.astype(np.int8), [0]]))) + 1
             runs.extend(zip(edges[::2], edges[1::2]))
         start.append(len(runs))
     return np.array(runs, np.int32).reshape(-1, 2), np.array(start, np.int32)

@@ -59,7 +59,8 @@ typedef struct {
     const int32_t *links;        /* (n_links, 6): ys, xs, j, yf, xf, opp(j) */
     const int32_t *inlet_links;  /* (n_inlet_links, 8): ... cx_j, cy_j */
     const REAL *inlet_share;
-    const int32_t *runs;         /* (n_runs, 2): x0, x1 of the interior rows' fluid runs, row by row */
+    const int32_t *runs;         /* (n_runs, 2): x0, x1 of the interior rows' fluid runs, row by row (an outlet's
+                                    left neighbour is left out: it is collided on its own, storing its u) */
     const int32_t *run_start;    /* (ny + 1,): row y's runs are runs[run_start[y] .. run_start[y + 1]) */
     const int32_t *solid;        /* (ny, nx): 1 at walls (the near-contact search gathers it) */
     int n_links, n_inlet_links;
@@ -179,12 +180,12 @@ static void row_moments(const Lattice *L, int src, int y, REAL *phi, REAL *rho) 
     Stencil row = stencil(&l, none, y, 0);
     int edge = y == 0 || y == l.ny - 1;
     if (!edge) {
-        const int8_t *flag = l.flag + (size_t)y * l.nx;
+        const int32_t *solid_row = l.solid + (size_t)y * l.nx; /* int32, not the int8 flags: 16 lanes, not 64 */
 #pragma omp simd
         for (int x = 1; x < l.nx - 1; x++) {
             REAL r, b;
             pulled_masses(&l, src, interior(row, x), &r, &b);
-            int solid = flag[x] == KIND_SOLID;
+            int solid = solid_row[x];
             phi[x] = solid ? l.wall_phi : (r - b) / (r + b);
             if (rho) rho[x] = solid ? R(1) : r + b;
         }
@@ -280,7 +281,7 @@ INLINE void body_force(const Lattice *L, size_t n, REAL repel, REAL gx, REAL gy,
 /* ---------------------------------------------------------------------------------- collision */
 /* Pull, BGK + Guo + perturbation + recolouring, write both colours to dst (kernels.py: fluid_node). */
 INLINE void fluid_node(const Lattice *L, int src, int dst, Stencil s, const REAL *contact, int force_field,
-                       int repulsion, int viscosity_ratio) {
+                       int repulsion, int viscosity_ratio, int store_u) {
     size_t N = (size_t)L->ny * L->nx, n = (size_t)s.y * L->nx + s.x;
     REAL f[9], red = 0, blue = 0;
     double rest_R = 0, rest_B = 0; /* each colour's mass, less its moving populations as they are written */
@@ -304,8 +305,10 @@ INLINE void fluid_node(const Lattice *L, int src, int dst, Stencil s, const REAL
     REAL jy = f[2] - f[4] + f[5] + f[6] - f[7] - f[8];
     REAL inv_r = R(1) / r;
     REAL ux = (jx + R(0.5) * Fx) * inv_r, uy = (jy + R(0.5) * Fy) * inv_r;
-    L->ux[n] = ux;
-    L->uy[n] = uy;
+    if (store_u) { /* for an outlet to its right only: the read-out recomputes u (lb_update_moments) */
+        L->ux[n] = ux;
+        L->uy[n] = uy;
+    }
     /* omega = 1/tau, 1/nu = a_nu + b_nu phi, tau = 3 nu + 1/2 */
     REAL omega = viscosity_ratio ? R(1) / (R(3) / (L->a_nu + L->b_nu * p) + R(0.5)) : L->omega0;
     /* one pass over the direction pairs (i, opposite(i)), which share the even parts:
@@ -370,7 +373,7 @@ INLINE void collide_runs(const Lattice *L, int src, int dst, Stencil row, const 
     for (int k = l.run_start[row.y]; k < l.run_start[row.y + 1]; k++) {
 #pragma omp simd
         for (int x = l.runs[2 * k]; x < l.runs[2 * k + 1]; x++)
-            fluid_node(&l, src, dst, interior(row, x), contact, force_field, repulsion, viscosity_ratio);
+            fluid_node(&l, src, dst, interior(row, x), contact, force_field, repulsion, viscosity_ratio, 0);
     }
 }
 
@@ -388,11 +391,14 @@ static void collide_row(const Lattice *L, PhiRows g, int src, int dst, int y, co
         default: collide_runs(L, src, dst, row, contact, 1, 1, 1); break;
     }
     int edge = y == 0 || y == L->ny - 1, nx = L->nx;
+    const int8_t *flag = L->flag + (size_t)y * nx;
     for (int x = 0; x < nx; x += edge ? 1 : nx - 1) /* the nodes of the edge rows and columns */
-        if (L->flag[(size_t)y * nx + x] == KIND_FLUID)
-            fluid_node(L, src, dst, stencil(L, g, y, x), contact, ff, rep, visc);
-    if (L->flag[(size_t)y * nx + nx - 1] == KIND_OUTLET) /* after the row's fluid nodes: it reads x - 1's u */
+        if (flag[x] == KIND_FLUID) fluid_node(L, src, dst, stencil(L, g, y, x), contact, ff, rep, visc, 1);
+    if (flag[nx - 1] == KIND_OUTLET) { /* it reads the u of its left neighbour, which the runs leave out */
+        if (!edge && flag[nx - 2] == KIND_FLUID)
+            fluid_node(L, src, dst, stencil(L, g, y, nx - 2), contact, ff, rep, visc, 1);
         outlet_node(L, dst, stencil(L, g, y, nx - 1));
+    }
 }
 
 /* Pull, collide and write dst for rows [y0, y1): the ring holds phi of rows y - H .. y + H. */

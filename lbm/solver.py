@@ -287,6 +287,7 @@ class ColorGradientSolver:
             self._cur = 1 - self._cur
             self.step_count += 1
             if self.step_count % check_every == 0:
+                self._moments()  # u of the current populations (the native step keeps no u)
                 self.check_stability()
         self._moments()
 
