@@ -21,8 +21,9 @@ from .native_lattice import NativeLattice
 from .parameters import FluidParameters, validate_inlet_velocity
 
 #: bytes per node the solver holds: 2 buffers x 2 colours x 9 populations + 9 moment, force and
-#: inlet fields (float32), flags, and the labelling's temporaries (phi, labels, distances)
-SOLVER_BYTES_PER_NODE = 2 * 2 * 9 * 4 + 9 * 4 + 1 + 64
+#: inlet fields (float32), flags, the native kernel's int32 wall mask, and the labelling's
+#: temporaries (phi, labels, distances)
+SOLVER_BYTES_PER_NODE = 2 * 2 * 9 * 4 + 9 * 4 + 1 + 4 + 64
 KERNELS = ("auto", "native", "taichi")
 #: environment variable that chooses the kernel where the code asks for "auto"
 KERNEL_ENV = "LBTRACK_KERNEL"
