@@ -116,6 +116,11 @@ class NativeLattice:
             array = fields[name].array if name in fields else self._arrays[name]
             setattr(s, name, array.ctypes.data)
         s.n_links, s.n_inlet_links = self.n_links, self.n_inlet_links
+        lib.lb_struct_size.restype = ctypes.c_size_t
+        if lib.lb_struct_size() != ctypes.sizeof(s):  # an edit of one side without the other
+            raise RuntimeError(
+                f"native_step.c's Lattice is {lib.lb_struct_size()} bytes, its mirror {ctypes.sizeof(s)}"
+            )
         self._struct = s
         self._ref = ctypes.byref(s)
         for name in ("lb_step", "lb_update_moments", "lb_bounce_back", "lb_inlet_bounce_back"):

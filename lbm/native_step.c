@@ -62,7 +62,7 @@ typedef struct {
     const int32_t *runs;         /* (n_runs, 2): x0, x1 of the interior rows' fluid runs, row by row (an outlet's
                                     left neighbour is left out: it is collided on its own, storing its u) */
     const int32_t *run_start;    /* (ny + 1,): row y's runs are runs[run_start[y] .. run_start[y + 1]) */
-    const int32_t *solid;        /* (ny, nx): 1 at walls (the near-contact search gathers it) */
+    const int32_t *solid;        /* (ny, nx): 1 at walls (int32: the vector loops read it, the search gathers it) */
     int n_links, n_inlet_links;
     REAL omega0, a_nu, b_nu, A, tau_interface, beta, bfx, bfy, wall_phi, outlet_rho, A_h;
     int h_min;
@@ -443,6 +443,9 @@ void lb_inlet_bounce_back(const Lattice *L, int buf) {
 }
 
 /* -------------------------------------------------------------------------------- entry points */
+/* sizeof(Lattice): the Python side checks its ctypes mirror against it */
+size_t lb_struct_size(void) { return sizeof(Lattice); }
+
 /* The search's arrays of thread t in one block of 7 nx entries per thread. */
 INLINE Search search_of(void *block, int t, int nx) {
     REAL *r = (REAL *)block + (size_t)7 * nx * t;

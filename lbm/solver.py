@@ -195,9 +195,11 @@ class ColorGradientSolver:
 
     def _native_library(self, kernel: str, precision: str):
         """The compiled C kernels if ``kernel`` asks for them and they run here, else None (Taichi)."""
-        kernel = os.environ.get(KERNEL_ENV, kernel) if kernel == "auto" else kernel
+        source = "kernel"
+        if kernel == "auto" and os.environ.get(KERNEL_ENV):
+            kernel, source = os.environ[KERNEL_ENV], KERNEL_ENV
         if kernel not in KERNELS:
-            raise ParameterError(f"kernel {kernel!r}: choose one of {', '.join(KERNELS)}")
+            raise ParameterError(f"{source} {kernel!r}: choose one of {', '.join(KERNELS)}")
         if kernel == "taichi" or (kernel == "auto" and self.arch != "cpu"):
             return None
         if self.arch != "cpu":

@@ -115,6 +115,9 @@ def test_the_kernel_is_chosen_by_argument_then_environment(monkeypatch):
     assert make("native", "plain").kernel == "native"  # an explicit choice wins
     with pytest.raises(ParameterError, match="kernel 'fortran'"):
         make("fortran", "plain")
+    monkeypatch.setenv("LBTRACK_KERNEL", "cuda")
+    with pytest.raises(ParameterError, match="LBTRACK_KERNEL 'cuda': choose one of auto, native, taichi"):
+        make("auto", "plain")
 
 
 def test_without_a_compiler_auto_falls_back_to_taichi_and_native_says_why(tmp_path):
