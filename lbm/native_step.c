@@ -13,10 +13,17 @@
  * - the interior of each row is a list of runs of fluid nodes (made once from the flags), and
  *   each run is one `#pragma omp simd` loop over x with no branch in its body: the interface and
  *   the near-contact repulsion are selects, not ifs;
- * - the near-contact search (a march along the normal) visits the interface nodes of a row only
- *   and leaves one byte per node for the collision;
+ * - the near-contact search (a march along the normal) visits the interface nodes of a row only,
+ *   all of them marching k = 1..h_min in step (one vector loop per k), and leaves the repulsion's
+ *   factor (A_h or 0) per node for the collision;
  * - the domain's edge rows and columns (periodic wrap, inlets, outlets) take the same node
- *   function with wrapped neighbour indices, in scalar loops.
+ *   function with wrapped neighbour indices, in scalar loops;
+ * - the step keeps no velocity field (the read-out, lb_update_moments, computes u from the
+ *   populations) except at an outlet's left neighbour, whose u the outlet takes.
+ *
+ * Each colour's rest population is the remainder of its mass, summed in float64 as in the Taichi
+ * kernels (kernels.py: rest_populations): the most expensive part of the collision (BENCHMARKS.md),
+ * and what keeps a float32 run's colour masses exact.
  *
  * The D2Q9 constants (CX, CY, W, B, INV_NORM), REAL with its SQRT, FABS and ROUND, and the node
  * kinds are #defined by lbm/native_build.py from lbm/lattice.py and lbm/kernels.py.
