@@ -7,7 +7,7 @@ update and its C transcription; float32, populations as
 (9, ny, nx) arrays, interior nodes only, 2 threads), timed alternately in
 one process:
 
-* Taichi, one node per loop iteration (as every kernel of ``lbm`` is written);
+* Taichi, one node per loop iteration (as every Taichi kernel of ``lbm/kernels.py`` is written);
 * Taichi, ``--lanes`` consecutive nodes along x per iteration (``ti.static``
   unrolled): independent, identical chains that LLVM's SLP vectoriser could
   pack into vector instructions if Taichi ran it;
