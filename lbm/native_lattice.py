@@ -123,8 +123,8 @@ class NativeLattice:
             )
         self._struct = s
         self._ref = ctypes.byref(s)
-        for name in ("lb_step", "lb_update_moments", "lb_bounce_back", "lb_inlet_bounce_back"):
-            getattr(lib, name).restype = ctypes.c_int if name in ("lb_step", "lb_update_moments") else None
+        lib.lb_step.restype = lib.lb_update_moments.restype = ctypes.c_int  # 0, or -1: out of memory
+        lib.lb_bounce_back.restype = lib.lb_inlet_bounce_back.restype = None
 
     def set_parameters(self, **values) -> None:
         """Set every entry of ``STEP_PARAMETERS`` (floats; h_min an int)."""
@@ -152,7 +152,11 @@ class NativeLattice:
         self.lib.lb_inlet_bounce_back(self._ref, int(buf))
 
     def initialise(self, phi0, ux0, uy0, rho0) -> None:
-        """Buffer 0: f^R = (1+phi)/2 f^eq(rho, u), f^B = (1-phi)/2 f^eq(rho, u) (in the lattice's precision)."""
+        """Buffer 0: f^R = (1+phi)/2 f^eq(rho, u), f^B = (1-phi)/2 f^eq(rho, u).
+
+        Computed in the lattice's precision as ``Lattice.initialise`` does, not with the float64
+        ``lattice.equilibrium``, so that both kernels start from the same populations.
+        """
         real = self.phi.array.dtype.type
         ux, uy, r = (np.asarray(a, real) for a in (ux0, uy0, rho0))
         usq = real(1.5) * (ux * ux + uy * uy)

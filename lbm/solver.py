@@ -285,14 +285,17 @@ class ColorGradientSolver:
     def step(self, n: int = 1) -> None:
         """Advance n time steps. Raises InstabilityError on NaN or |u| too large."""
         check_every = self.params.check_every
+        read = True  # phi, rho, u are of the current populations (nothing stepped yet)
         for _ in range(int(n)):
             self._lat.step(self._cur, self._has_force_field)
             self._cur = 1 - self._cur
             self.step_count += 1
-            if self.step_count % check_every == 0:
+            read = self.step_count % check_every == 0
+            if read:
                 self._moments()  # u of the current populations (the native step keeps no u)
                 self.check_stability()
-        self._moments()
+        if not read:
+            self._moments()
 
     def check_stability(self) -> float:
         """Return max |u| (lu/ts); raise InstabilityError if NaN or above the limit."""
