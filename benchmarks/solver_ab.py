@@ -20,6 +20,8 @@ import statistics
 import sys
 import time
 
+from .lbm import WORKLOADS
+
 
 def _load_other_lbm(checkout: pathlib.Path):
     """The other checkout's ``lbm`` package, imported as ``lbm_other`` beside this one's."""
@@ -38,6 +40,7 @@ def main(argv=None) -> int:
     ap.add_argument("--other", required=True, help="checkout whose solver to compare (its lbm/ folder)")
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--workloads", nargs="+", choices=WORKLOADS, default=list(WORKLOADS))
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     import numpy as np
@@ -47,7 +50,7 @@ def main(argv=None) -> int:
     import lbm.solver
     from lbm import backend
 
-    from .lbm import WORKLOADS, build
+    from .lbm import build
 
     backend.init("cpu")
     try:
@@ -61,7 +64,7 @@ def main(argv=None) -> int:
     other_solver.FluidParameters = lbm.parameters.FluidParameters  # accept this checkout's parameters
     this_class = lbm.solver.ColorGradientSolver
     results = []
-    for workload in WORKLOADS:
+    for workload in args.workloads:
         this, phi = build(workload, "cpu")
         lbm.solver.ColorGradientSolver = other_solver.ColorGradientSolver  # build() imports it by name
         try:

@@ -61,6 +61,7 @@ def preamble(precision: str) -> str:
     maths = ("sqrtf", "fabsf", "roundf") if precision == "f32" else ("sqrt", "fabs", "round")
     lines = [
         f"#define REAL {real}",
+        f"#define REAL_BYTES {4 if precision == 'f32' else 8}",
         *(f"#define {k} {v}" for k, v in zip(("SQRT", "FABS", "ROUND"), maths)),
         f"#define CX {listed(CX)}",
         f"#define CY {listed(CY)}",

@@ -35,7 +35,7 @@
 #include <stdlib.h>
 
 #if defined(__SSE__)
-#include <xmmintrin.h>
+#include <immintrin.h>
 /* Each thread flushes denormals (FTZ | DAZ) while it steps and restores its own mode after: the results
  * must not depend on the mode a thread happens to have (a library may have set it in Python's thread),
  * and denormal arithmetic is slow; the far tails of a colour's populations go to 0 instead of 1e-40. */
@@ -224,10 +224,23 @@ static void contact_row(const Lattice *L, PhiRows g, int y, int H, Search w) {
         phi_at_dy[d + H] = (int32_t)(phi_row(g, y + d) - g.rows);
         solid_at_dy[d + H] = modulo(y + d, ny) * nx;
     }
-    for (int x = 0; x < nx; x++) {
-        w.contact[x] = R(0);
-        if (flag[x] == KIND_FLUID && FABS(phi[x]) < R(0.9)) w.x[m++] = x;
+    for (int x = 0; x < nx; x++) w.contact[x] = R(0);
+    int x = 0;
+#if defined(__AVX512BW__) && defined(__AVX512VL__) && REAL_BYTES == 4
+    /* the interface nodes of 16 columns at a time, by a mask and a compressed store (GCC does not vectorise
+     * the compaction below, and this scan was most of the search's time) */
+    const __m512i lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    for (; x + 16 <= nx; x += 16) {
+        __mmask16 k = _mm512_cmp_ps_mask(_mm512_abs_ps(_mm512_loadu_ps(phi + x)), _mm512_set1_ps(0.9f), _CMP_LT_OQ);
+        k &= _mm_cmpeq_epi8_mask(_mm_loadu_si128((const __m128i *)(flag + x)), _mm_set1_epi8(KIND_FLUID));
+        if (k) {
+            _mm512_mask_compressstoreu_epi32(w.x + m, k, _mm512_add_epi32(lanes, _mm512_set1_epi32(x)));
+            m += __builtin_popcount(k);
+        }
     }
+#endif
+    for (; x < nx; x++)
+        if (flag[x] == KIND_FLUID && FABS(phi[x]) < R(0.9)) w.x[m++] = x;
     Stencil row = stencil(L, g, y, 0);
 #pragma omp simd
     for (int j = 0; j < m; j++) {
