@@ -141,27 +141,59 @@ INLINE void colour_gradient(Stencil s, REAL *gx, REAL *gy) {
 INLINE REAL inverse_norm(REAL g2) { return g2 > R(1e-12) ? R(1) / SQRT(g2) : R(0); }
 
 /* ------------------------------------------------------------------------------------ moments */
-INLINE void pulled_masses(const Lattice *L, int src, Stencil s, REAL *red, REAL *blue) {
+/* What the collision of a row takes from its pulled populations, kept from when the moments of the row
+ * were summed (a few rows earlier, so the populations are pulled once a step): f_i = fR_i + fB_i, rho and
+ * each colour's mass in float64 (the sums in the order of the Taichi kernels). One row of a thread's ring
+ * of H + 1 rows; entries x = 0 .. nx - 1 (only the fluid nodes' are used). */
+typedef struct {
+    REAL *f; /* 9 planes, plane i at f + i * stride */
+    REAL *rho;
+    double *mass_R, *mass_B;
+    size_t stride;
+} Pulled;
+
+/* entries of one pulled row: 10 REAL planes and 2 double planes of stride nx rounded up to 16 */
+INLINE size_t pulled_stride(int nx) { return ((size_t)nx + 15) / 16 * 16; }
+INLINE size_t pulled_row_bytes(int nx) { return pulled_stride(nx) * (10 * sizeof(REAL) + 2 * sizeof(double)); }
+
+/* row k of a ring of pulled rows starting at block (64-byte aligned) */
+INLINE Pulled pulled_row(void *block, int k, int nx) {
+    size_t stride = pulled_stride(nx);
+    char *base = (char *)block + k * pulled_row_bytes(nx);
+    double *masses = (double *)(base + 10 * stride * sizeof(REAL));
+    Pulled p = {(REAL *)base, (REAL *)base + 9 * stride, masses, masses + stride, stride};
+    return p;
+}
+
+INLINE void pull_node(const Lattice *L, int src, Stencil s, Pulled p, REAL *red, REAL *blue) {
     REAL r = 0, b = 0;
+    double mR = 0, mB = 0;
 #pragma GCC unroll 9
     for (int i = 0; i < 9; i++) {
         size_t k = pulled(L, s, i);
-        r += L->fR[src][k];
-        b += L->fB[src][k];
+        REAL fr = L->fR[src][k], fb = L->fB[src][k];
+        r += fr;
+        b += fb;
+        mR += (double)fr;
+        mB += (double)fb;
+        p.f[i * p.stride + s.x] = fr + fb;
     }
+    p.rho[s.x] = r + b;
+    p.mass_R[s.x] = mR;
+    p.mass_B[s.x] = mB;
     *red = r;
     *blue = b;
 }
 
-/* phi and rho of a node the vector loops do not take: pulled with wrap (fluid), imposed (walls,
- * inlets: an inlet's rho is left alone, see lb_update_moments) or its own populations (outlet) */
-static void edge_moments(const Lattice *L, int src, Stencil s, REAL *phi, REAL *rho) {
+/* phi of a node the vector loops do not take: pulled with wrap (fluid), imposed (walls, inlets) or from
+ * its own populations (outlet); rho = 1 at walls, an inlet's is left alone (see lb_update_moments) */
+static void edge_moments(const Lattice *L, int src, Stencil s, REAL *phi, Pulled p) {
     size_t n = (size_t)s.y * L->nx + s.x, N = (size_t)L->ny * L->nx;
     int kind = L->flag[n];
     REAL r = 0, b = 0;
     if (kind == KIND_SOLID) {
         phi[s.x] = L->wall_phi;
-        if (rho) rho[s.x] = R(1);
+        p.rho[s.x] = R(1);
         return;
     }
     if (kind == KIND_INLET) {
@@ -173,15 +205,15 @@ static void edge_moments(const Lattice *L, int src, Stencil s, REAL *phi, REAL *
             r += L->fR[src][i * N + n];
             b += L->fB[src][i * N + n];
         }
+        p.rho[s.x] = r + b;
     } else {
-        pulled_masses(L, src, s, &r, &b);
+        pull_node(L, src, s, p, &r, &b);
     }
     phi[s.x] = (r - b) / (r + b);
-    if (rho) rho[s.x] = r + b;
 }
 
-/* phi (and rho, unless NULL) of domain row y into the row arrays phi, rho (nx each) */
-static void row_moments(const Lattice *L, int src, int y, REAL *phi, REAL *rho) {
+/* phi of domain row y into the row array phi (nx) and its pulled populations into p */
+static void row_moments(const Lattice *L, int src, int y, REAL *phi, Pulled p) {
     const Lattice l = *L; /* a local copy: no store in the loops can change its pointers */
     PhiRows none = {phi, 1, l.nx};
     Stencil row = stencil(&l, none, y, 0);
@@ -191,13 +223,13 @@ static void row_moments(const Lattice *L, int src, int y, REAL *phi, REAL *rho) 
 #pragma omp simd
         for (int x = 1; x < l.nx - 1; x++) {
             REAL r, b;
-            pulled_masses(&l, src, interior(row, x), &r, &b);
+            pull_node(&l, src, interior(row, x), p, &r, &b);
             int solid = solid_row[x];
             phi[x] = solid ? l.wall_phi : (r - b) / (r + b);
-            if (rho) rho[x] = solid ? R(1) : r + b;
+            if (solid) p.rho[x] = R(1);
         }
     }
-    for (int x = 0; x < l.nx; x += edge ? 1 : l.nx - 1) edge_moments(&l, src, stencil(&l, none, y, x), phi, rho);
+    for (int x = 0; x < l.nx; x += edge ? 1 : l.nx - 1) edge_moments(&l, src, stencil(&l, none, y, x), phi, p);
 }
 
 /* ------------------------------------------------------------------------------- near contact */
@@ -299,23 +331,17 @@ INLINE void body_force(const Lattice *L, size_t n, REAL repel, REAL gx, REAL gy,
 }
 
 /* ---------------------------------------------------------------------------------- collision */
-/* Pull, BGK + Guo + perturbation + recolouring, write both colours to dst (kernels.py: fluid_node). */
-INLINE void fluid_node(const Lattice *L, int src, int dst, Stencil s, const REAL *contact, int force_field,
+/* BGK + Guo + perturbation + recolouring of the pulled populations pu, write both colours to dst
+ * (kernels.py: fluid_node). */
+INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const REAL *contact, int force_field,
                        int repulsion, int viscosity_ratio, int store_u) {
     size_t N = (size_t)L->ny * L->nx, n = (size_t)s.y * L->nx + s.x;
-    REAL f[9], red = 0, blue = 0;
-    double rest_R = 0, rest_B = 0; /* each colour's mass, less its moving populations as they are written */
+    REAL f[9];
 #pragma GCC unroll 9
-    for (int i = 0; i < 9; i++) {
-        size_t k = pulled(L, s, i);
-        REAL a = L->fR[src][k], b = L->fB[src][k];
-        red += a;
-        blue += b;
-        rest_R += (double)a;
-        rest_B += (double)b;
-        f[i] = a + b;
-    }
-    REAL r = red + blue, p = s.phi_c[s.x]; /* rho and phi as the moments have them */
+    for (int i = 0; i < 9; i++) f[i] = pu.f[i * pu.stride + s.x];
+    /* each colour's mass, less its moving populations as they are written */
+    double rest_R = pu.mass_R[s.x], rest_B = pu.mass_B[s.x];
+    REAL r = pu.rho[s.x], p = s.phi_c[s.x]; /* rho and phi as the moments have them */
     REAL gx, gy;
     colour_gradient(s, &gx, &gy);
     REAL g2 = gx * gx + gy * gy, inv_g = inverse_norm(g2);
@@ -387,49 +413,51 @@ static void outlet_node(const Lattice *L, int dst, Stencil s) {
 }
 
 /* row y's fluid runs, one vector loop each, with the three switches as compile-time constants */
-INLINE void collide_runs(const Lattice *L, int src, int dst, Stencil row, const REAL *contact, int force_field,
+INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, const REAL *contact, int force_field,
                          int repulsion, int viscosity_ratio) {
     const Lattice l = *L; /* a local copy: no store in the loops can change its pointers */
     for (int k = l.run_start[row.y]; k < l.run_start[row.y + 1]; k++) {
 #pragma omp simd
         for (int x = l.runs[2 * k]; x < l.runs[2 * k + 1]; x++)
-            fluid_node(&l, src, dst, interior(row, x), contact, force_field, repulsion, viscosity_ratio, 0);
+            fluid_node(&l, pu, dst, interior(row, x), contact, force_field, repulsion, viscosity_ratio, 0);
     }
 }
 
-static void collide_row(const Lattice *L, PhiRows g, int src, int dst, int y, const REAL *contact, int ff,
+static void collide_row(const Lattice *L, PhiRows g, Pulled pu, int dst, int y, const REAL *contact, int ff,
                         int rep, int visc) {
     Stencil row = stencil(L, g, y, 0);
     switch (ff * 4 + rep * 2 + visc) {
-        case 0: collide_runs(L, src, dst, row, contact, 0, 0, 0); break;
-        case 1: collide_runs(L, src, dst, row, contact, 0, 0, 1); break;
-        case 2: collide_runs(L, src, dst, row, contact, 0, 1, 0); break;
-        case 3: collide_runs(L, src, dst, row, contact, 0, 1, 1); break;
-        case 4: collide_runs(L, src, dst, row, contact, 1, 0, 0); break;
-        case 5: collide_runs(L, src, dst, row, contact, 1, 0, 1); break;
-        case 6: collide_runs(L, src, dst, row, contact, 1, 1, 0); break;
-        default: collide_runs(L, src, dst, row, contact, 1, 1, 1); break;
+        case 0: collide_runs(L, pu, dst, row, contact, 0, 0, 0); break;
+        case 1: collide_runs(L, pu, dst, row, contact, 0, 0, 1); break;
+        case 2: collide_runs(L, pu, dst, row, contact, 0, 1, 0); break;
+        case 3: collide_runs(L, pu, dst, row, contact, 0, 1, 1); break;
+        case 4: collide_runs(L, pu, dst, row, contact, 1, 0, 0); break;
+        case 5: collide_runs(L, pu, dst, row, contact, 1, 0, 1); break;
+        case 6: collide_runs(L, pu, dst, row, contact, 1, 1, 0); break;
+        default: collide_runs(L, pu, dst, row, contact, 1, 1, 1); break;
     }
     int edge = y == 0 || y == L->ny - 1, nx = L->nx;
     const int8_t *flag = L->flag + (size_t)y * nx;
     for (int x = 0; x < nx; x += edge ? 1 : nx - 1) /* the nodes of the edge rows and columns */
-        if (flag[x] == KIND_FLUID) fluid_node(L, src, dst, stencil(L, g, y, x), contact, ff, rep, visc, 1);
+        if (flag[x] == KIND_FLUID) fluid_node(L, pu, dst, stencil(L, g, y, x), contact, ff, rep, visc, 1);
     if (flag[nx - 1] == KIND_OUTLET) { /* it reads the u of its left neighbour, which the runs leave out */
         if (!edge && flag[nx - 2] == KIND_FLUID)
-            fluid_node(L, src, dst, stencil(L, g, y, nx - 2), contact, ff, rep, visc, 1);
+            fluid_node(L, pu, dst, stencil(L, g, y, nx - 2), contact, ff, rep, visc, 1);
         outlet_node(L, dst, stencil(L, g, y, nx - 1));
     }
 }
 
-/* Pull, collide and write dst for rows [y0, y1): the ring holds phi of rows y - H .. y + H. */
+/* Pull, collide and write dst for rows [y0, y1): the ring holds phi of rows y - H .. y + H, the pulled
+ * rows y .. y + H. */
 static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int ff, int rep, int visc, int H,
-                       REAL *ring, Search search) {
+                       REAL *ring, void *pulled_rows, Search search) {
     PhiRows g = {ring, 2 * H + 1, L->nx};
-    for (int yy = y0 - H; yy < y0 + H; yy++) row_moments(L, src, modulo(yy, L->ny), phi_row(g, yy), NULL);
+    for (int yy = y0 - H; yy < y0 + H; yy++)
+        row_moments(L, src, modulo(yy, L->ny), phi_row(g, yy), pulled_row(pulled_rows, modulo(yy, H + 1), L->nx));
     for (int y = y0; y < y1; y++) {
-        row_moments(L, src, modulo(y + H, L->ny), phi_row(g, y + H), NULL);
+        row_moments(L, src, modulo(y + H, L->ny), phi_row(g, y + H), pulled_row(pulled_rows, (y + H) % (H + 1), L->nx));
         if (rep) contact_row(L, g, y, H, search);
-        collide_row(L, g, src, dst, y, search.contact, ff, rep, visc);
+        collide_row(L, g, pulled_row(pulled_rows, y % (H + 1), L->nx), dst, y, search.contact, ff, rep, visc);
     }
 }
 
@@ -478,11 +506,13 @@ int lb_step(const Lattice *L, int src, int force_field) {
     int dst = 1 - src, rep = L->A_h > R(0) && L->h_min > 0, visc = L->b_nu != R(0);
     int H = rep && L->h_min > 1 ? L->h_min : 1, ny = L->ny, nx = L->nx;
     int blocks = L->threads < ny ? L->threads : ny; /* of rows, one a thread; each adds 2 H rows of moments */
-    size_t ring_size = (size_t)(2 * H + 1) * nx;
+    size_t ring_size = (size_t)(2 * H + 1) * nx, pulled_size = (size_t)(H + 1) * pulled_row_bytes(nx);
     REAL *rings = scratch(sizeof(REAL) * ring_size * L->threads);
+    char *pulled_rows = scratch(pulled_size * L->threads);
     void *searches = scratch(sizeof(REAL) * 7 * nx * L->threads);
-    if (rings == NULL || searches == NULL) {
+    if (rings == NULL || pulled_rows == NULL || searches == NULL) {
         free(rings);
+        free(pulled_rows);
         free(searches);
         return -1;
     }
@@ -493,11 +523,12 @@ int lb_step(const Lattice *L, int src, int force_field) {
         for (int b = 0; b < blocks; b++) {
         int t = omp_get_thread_num();
         sweep_rows(L, src, dst, b * ny / blocks, (b + 1) * ny / blocks, force_field, rep, visc, H,
-                   rings + t * ring_size, search_of(searches, t, nx));
+                   rings + t * ring_size, pulled_rows + t * pulled_size, search_of(searches, t, nx));
         }
         RESTORE_MODE;
     }
     free(rings);
+    free(pulled_rows);
     free(searches);
     lb_bounce_back(L, dst);
     lb_inlet_bounce_back(L, dst);
@@ -534,12 +565,24 @@ int lb_update_moments(const Lattice *L, int src, int force_field) {
     int ny = L->ny, nx = L->nx, rep = L->A_h > R(0) && L->h_min > 0;
     PhiRows g = {L->phi, ny, nx};
     void *searches = scratch(sizeof(REAL) * 7 * nx * L->threads);
-    if (searches == NULL) return -1;
+    char *pulled_rows = scratch(pulled_row_bytes(nx) * L->threads);
+    if (searches == NULL || pulled_rows == NULL) {
+        free(searches);
+        free(pulled_rows);
+        return -1;
+    }
 #pragma omp parallel num_threads(L->threads)
     {
         FLUSH_DENORMALS;
 #pragma omp for schedule(static)
-        for (int y = 0; y < ny; y++) row_moments(L, src, y, L->phi + (size_t)y * nx, L->rho + (size_t)y * nx);
+        for (int y = 0; y < ny; y++) {
+        Pulled p = pulled_row(pulled_rows, omp_get_thread_num(), nx);
+        row_moments(L, src, y, L->phi + (size_t)y * nx, p);
+        const int8_t *flag = L->flag + (size_t)y * nx;
+        REAL *rho = L->rho + (size_t)y * nx;
+        for (int x = 0; x < nx; x++)
+            if (flag[x] != KIND_INLET) rho[x] = p.rho[x];
+        }
 #pragma omp for schedule(static)
         for (int y = 0; y < ny; y++) {
         Search search = search_of(searches, omp_get_thread_num(), nx);
@@ -549,6 +592,7 @@ int lb_update_moments(const Lattice *L, int src, int force_field) {
         RESTORE_MODE;
     }
     free(searches);
+    free(pulled_rows);
     for (int y = 0; y < ny; y++) { /* outlets show their left neighbour's u, inlets the right one's rho */
         size_t first = (size_t)y * nx, last = first + nx - 1;
         if (L->flag[last] == KIND_OUTLET) {
