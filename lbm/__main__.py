@@ -76,7 +76,8 @@ def _simulate(args):
     summary = simulate(scenario, args.out, arch=args.arch, resume=args.resume, save_phase=args.save_phase)
     state = "interrupted (continue with --resume)" if summary["interrupted"] else "done"
     print(
-        f"{state}: {summary['frames']} frames, {summary['truth_rows']} droplet rows, arch {summary['arch']}, "
+        f"{state}: {summary['frames']} frames, {summary['truth_rows']} droplet rows, "
+        f"arch {summary['arch']} ({summary['kernel']} kernel), "
         f"{summary['wall_s']:.0f} s, {summary['mlups']:.1f} MLUPS -> {summary['path']}"
     )
     return 130 if summary["interrupted"] else 0

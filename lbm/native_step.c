@@ -475,8 +475,11 @@ void lb_bounce_back(const Lattice *L, int buf) {
 }
 
 void lb_inlet_bounce_back(const Lattice *L, int buf) {
-    FLUSH_DENORMALS;
     size_t N = (size_t)L->ny * L->nx;
+#pragma omp parallel num_threads(L->threads)
+    {
+    FLUSH_DENORMALS;
+#pragma omp for schedule(static)
     for (int k = 0; k < L->n_inlet_links; k++) {
         const int32_t *l = L->inlet_links + 8 * k;
         size_t node = (size_t)l[0] * L->nx + l[1];
@@ -488,6 +491,7 @@ void lb_inlet_bounce_back(const Lattice *L, int buf) {
         L->fB[buf][s] = L->fB[buf][f] + (m - mR);
     }
     RESTORE_MODE;
+    }
 }
 
 /* -------------------------------------------------------------------------------- entry points */

@@ -205,6 +205,9 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
         solver = load_checkpoint(path, group=group, arch=arch)
         writer = FramesWriter(path, mode="a")
         writer.truncate(n_done)
+        before = writer.h5.attrs.get("kernel")
+        if before is not None and not str(before).endswith(solver.kernel):  # a resume on another kernel says so
+            writer.h5.attrs["kernel"] = f"{before} to frame {n_done}, then {solver.kernel}"
     else:
         inlet, outlet = scenario.boundaries()
         ux, uy = scenario.inlet_velocity()
@@ -224,6 +227,7 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
             "parameters": solver.params.to_json(),
             "steps_per_frame": spf,
             "arch": solver.arch,
+            "kernel": solver.kernel,
             "surface_tension": solver.params.surface_tension,
             "pixel_mapping": "continuous 20, dispersed 230, linear in phi; walls 110",
         }
@@ -303,6 +307,7 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
         "interrupted": interrupted,
         "resumed_at_frame": n_resumed,
         "arch": solver.arch,
+        "kernel": solver.kernel,
         "wall_s": wall,
         "steps": solver.step_count,
         "mlups": (solver.step_count - steps0) * solid.size / max(wall, 1e-9) / 1e6,

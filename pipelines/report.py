@@ -86,7 +86,8 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
         f"<style>{STYLE}</style></head><body>",
         f"<h1>lbtrack validation report: {html.escape(name.replace('_', ' '))}</h1>",
         f"<p>{m['frames']} frames of {m['shape'][1]} x {m['shape'][0]} px, simulated by the colour-gradient "
-        f"lattice Boltzmann solver (arch {html.escape(str(m['arch']['lbm']))}); droplets detected by YOLOv3-tiny "
+        f"lattice Boltzmann solver (arch {html.escape(str(m['arch']['lbm']))}, "
+        f"{html.escape(str(m['arch'].get('lbm_kernel', 'unknown')))} kernel); droplets detected by YOLOv3-tiny "
         f"trained on synthetic images only ({html.escape(m['arch']['detector'])}), linked by DeepSORT "
         f"({html.escape(_tracker_words(m))}); everything scored against the solver's exact phase-field droplets. "
         f"Machine: {html.escape(m['machine'])}. Generated {html.escape(m['created'])}.</p>",

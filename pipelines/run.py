@@ -303,7 +303,11 @@ def simulation_stage(run: Run) -> None:
     run.n = len(run.source)
     run.truth, run.events, run.flicker = read_truth(run.source.h5)
     run.sim.setdefault("arch", run.source.h5.attrs.get("arch", "unknown"))
-    print(f"[1/5] frames: {run.frames_path} ({_how_simulated(run.sim)}, {run.n} frames, lbm arch {run.sim['arch']})")
+    run.sim.setdefault("kernel", run.source.h5.attrs.get("kernel", "unknown"))  # files before 2026-12-15 say none
+    print(
+        f"[1/5] frames: {run.frames_path} ({_how_simulated(run.sim)}, {run.n} frames, "
+        f"lbm arch {run.sim['arch']}, {run.sim['kernel']} kernel)"
+    )
 
 
 def _how_simulated(sim: dict) -> str:
@@ -476,6 +480,7 @@ def _metrics(run: Run) -> dict:
         "association": run.args.association,
         "arch": {
             "lbm": run.sim["arch"],
+            "lbm_kernel": run.sim["kernel"],
             "detector": f"{run.args.backend} on {device}",
             "tracker": f"numpy on CPU; embedder torch on {device}"
             if run.use_embedder

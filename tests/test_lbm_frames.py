@@ -64,6 +64,22 @@ def test_interrupted_then_resumed_run_equals_uninterrupted(tmp_path):
     assert stats["frames"] == 8 and stats["produced"] >= 1 and stats["merges"] == 0
 
 
+def test_the_frames_file_names_its_kernel_and_a_resume_on_another_one(tmp_path, monkeypatch):
+    from lbm import native_build
+
+    if native_build.load() is None:
+        pytest.skip(f"no native kernel here: {native_build.last_error}")
+    monkeypatch.delenv("LBTRACK_KERNEL", raising=False)
+    first = simulate(tiny(), tmp_path, progress=False, max_frames=2)
+    with h5py.File(tmp_path / "frames.h5") as h:
+        assert first["kernel"] == h.attrs["kernel"] == "native"
+    monkeypatch.setenv("LBTRACK_KERNEL", "taichi")
+    rest = simulate(tiny(), tmp_path, progress=False, resume=True)
+    with h5py.File(tmp_path / "frames.h5") as h:
+        assert rest["kernel"] == "taichi"
+        assert h.attrs["kernel"] == f"native to frame {first['frames']}, then taichi"
+
+
 def test_resume_refuses_another_scenario(tmp_path):
     simulate(tiny(), tmp_path, progress=False, max_frames=1)
     with pytest.raises(ValueError, match="holds scenario"):
