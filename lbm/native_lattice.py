@@ -36,11 +36,31 @@ def aligned_zeros(shape, dtype) -> np.ndarray:
     return raw[start : start + n * dtype.itemsize].view(dtype).reshape(shape)
 
 
+def plane_stride(nodes: int, itemsize: int) -> int:
+    """Entries from one population plane to the next: at least ``nodes``, whole cache lines, and
+    PLANE_SHIFT lines on (modulo 64) in the address bits [6, 12) that pick a set of the L1 cache and
+    that the CPU compares to match loads with earlier stores.
+
+    All 36 planes of the two colours and buffers lie one after the other at this stride, so their
+    rows' addresses spread round those 64 lines (39 of 64 is close to the golden ratio, which keeps
+    any two planes apart) whatever the lattice's shape. Planes packed end to end could land together:
+    at 850 x 250 they did not, at 852 x 250 every plane started within 32 bytes of the same 4 KiB
+    offset and the step ran 15 % slower (BENCHMARKS.md).
+    """
+    line = ALIGNMENT // itemsize
+    stride = -(-nodes // line) * line
+    shift = (PLANE_SHIFT - stride // line) % 64
+    return stride + shift * line
+
+
+PLANE_SHIFT = 39
+
+
 class HostField:
     """A numpy array with the two methods of a Taichi field the solver uses."""
 
-    def __init__(self, shape, dtype):
-        self.array = aligned_zeros(shape, dtype)
+    def __init__(self, shape, dtype, array=None):
+        self.array = aligned_zeros(shape, dtype) if array is None else array
 
     def to_numpy(self) -> np.ndarray:
         return self.array.copy()
@@ -56,7 +76,7 @@ _POINTERS += ("inlet_phi", "flag", "links", "inlet_links", "inlet_share", "runs"
 def _structure(real) -> type:
     """ctypes mirror of ``native_step.c``'s Lattice struct (the field order there)."""
     p = ctypes.c_void_p
-    fields = [("ny", ctypes.c_int), ("nx", ctypes.c_int), ("threads", ctypes.c_int)]
+    fields = [("ny", ctypes.c_int), ("nx", ctypes.c_int), ("threads", ctypes.c_int), ("plane", ctypes.c_int)]
     fields += [(name, p) for name in _POINTERS]
     fields += [(n, ctypes.c_int) for n in ("n_links", "n_inlet_links")]
     fields += [(n, real) for n in STEP_PARAMETERS if n != "h_min"] + [("h_min", ctypes.c_int)]
@@ -90,8 +110,13 @@ class NativeLattice:
         ny, nx = shape
         self.lib, self.shape, self.repulsion = lib, (ny, nx), bool(repulsion)
         real = np.float32 if precision == "f32" else np.float64
-        self.fR = [HostField((Q, ny, nx), real) for _ in range(2)]
-        self.fB = [HostField((Q, ny, nx), real) for _ in range(2)]
+        plane = plane_stride(ny * nx, np.dtype(real).itemsize)
+        planes = aligned_zeros((4, Q, plane), real)  # fR0, fB0, fR1, fB1: one block, see plane_stride
+        views = [planes[k, :, : ny * nx].reshape(Q, ny, nx) for k in range(4)]
+        if not all(np.shares_memory(v, planes) for v in views):
+            raise RuntimeError("population planes: numpy copied instead of viewing")
+        self.fR = [HostField((Q, ny, nx), real, views[2 * b]) for b in range(2)]
+        self.fB = [HostField((Q, ny, nx), real, views[2 * b + 1]) for b in range(2)]
         self.flag = HostField((ny, nx), np.int8)
         self.flag.from_numpy(flags)
         names = ("phi", "rho", "ux", "uy", "force_x", "force_y", "inlet_ux", "inlet_uy", "inlet_phi")
@@ -109,7 +134,7 @@ class NativeLattice:
         self._arrays["runs"], self._arrays["run_start"] = fluid_runs(flags)
         self._arrays["solid"] = np.ascontiguousarray(flags == SOLID, np.int32)
         s = _structure(ctypes.c_float if precision == "f32" else ctypes.c_double)()
-        s.ny, s.nx, s.threads = ny, nx, cpu_threads() or os.cpu_count() or 1
+        s.ny, s.nx, s.threads, s.plane = ny, nx, cpu_threads() or os.cpu_count() or 1, plane
         fields = {"fR0": self.fR[0], "fR1": self.fR[1], "fB0": self.fB[0], "fB1": self.fB[1], "flag": self.flag}
         fields.update({name: getattr(self, name) for name in names})
         for name in _POINTERS:

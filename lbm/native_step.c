@@ -60,6 +60,7 @@ static const int pair_o[4] = {3, 4, 7, 8};
 
 typedef struct {
     int ny, nx, threads;
+    int plane;                   /* entries from one population plane to the next (>= ny nx; see native_lattice.py) */
     REAL *fR[2], *fB[2];
     REAL *phi, *rho, *ux, *uy, *force_x, *force_y, *inlet_ux, *inlet_uy, *inlet_phi;
     const int8_t *flag;
@@ -122,7 +123,7 @@ INLINE REAL phi_at(Stencil s, int dy, int dx) {
 
 /* index of direction i's population pulled into the node: from (y - cy_i, x - cx_i) */
 INLINE size_t pulled(const Lattice *L, Stencil s, int i) {
-    return (size_t)i * L->ny * L->nx + (size_t)row_at(s, -cy[i]) * L->nx + col_at(s, -cx[i]);
+    return (size_t)i * L->plane + (size_t)row_at(s, -cy[i]) * L->nx + col_at(s, -cx[i]);
 }
 
 /* grad phi = 3 sum_i w_i c_i phi(x + c_i) */
@@ -188,7 +189,7 @@ INLINE void pull_node(const Lattice *L, int src, Stencil s, Pulled p, REAL *red,
 /* phi of a node the vector loops do not take: pulled with wrap (fluid), imposed (walls, inlets) or from
  * its own populations (outlet); rho = 1 at walls, an inlet's is left alone (see lb_update_moments) */
 static void edge_moments(const Lattice *L, int src, Stencil s, REAL *phi, Pulled p) {
-    size_t n = (size_t)s.y * L->nx + s.x, N = (size_t)L->ny * L->nx;
+    size_t n = (size_t)s.y * L->nx + s.x, N = (size_t)L->plane;
     int kind = L->flag[n];
     REAL r = 0, b = 0;
     if (kind == KIND_SOLID) {
@@ -335,7 +336,7 @@ INLINE void body_force(const Lattice *L, size_t n, REAL repel, REAL gx, REAL gy,
  * (kernels.py: fluid_node). */
 INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const REAL *contact, int force_field,
                        int repulsion, int viscosity_ratio, int store_u) {
-    size_t N = (size_t)L->ny * L->nx, n = (size_t)s.y * L->nx + s.x;
+    size_t N = (size_t)L->plane, n = (size_t)s.y * L->nx + s.x;
     REAL f[9];
 #pragma GCC unroll 9
     for (int i = 0; i < 9; i++) f[i] = pu.f[i * pu.stride + s.x];
@@ -399,7 +400,7 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
 
 /* pressure outlet: equilibrium at outlet_rho with the velocity and colour of the left neighbour */
 static void outlet_node(const Lattice *L, int dst, Stencil s) {
-    size_t N = (size_t)L->ny * L->nx, n = (size_t)s.y * L->nx + s.x;
+    size_t N = (size_t)L->plane, n = (size_t)s.y * L->nx + s.x;
     REAL r = L->outlet_rho, ux = L->ux[n - 1], uy = L->uy[n - 1], cR = R(0.5) * (R(1) + s.phi_c[s.x - 1]);
     L->ux[n] = ux;
     L->uy[n] = uy;
@@ -463,7 +464,7 @@ static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int f
 
 /* -------------------------------------------------------------------------------- bounce-back */
 void lb_bounce_back(const Lattice *L, int buf) {
-    size_t N = (size_t)L->ny * L->nx;
+    size_t N = (size_t)L->plane;
     const int32_t *t = L->links;
 #pragma omp parallel for num_threads(L->threads) schedule(static)
     for (int k = 0; k < L->n_links; k++) {
@@ -475,7 +476,7 @@ void lb_bounce_back(const Lattice *L, int buf) {
 }
 
 void lb_inlet_bounce_back(const Lattice *L, int buf) {
-    size_t N = (size_t)L->ny * L->nx;
+    size_t N = (size_t)L->plane;
 #pragma omp parallel num_threads(L->threads)
     {
     FLUSH_DENORMALS;

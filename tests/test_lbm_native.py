@@ -157,3 +157,30 @@ def test_the_native_step_does_not_depend_on_the_thread_count(monkeypatch):
     for other in runs[1:]:
         for a, b in zip(runs[0], other):
             np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("itemsize", [4, 8])
+def test_population_planes_are_spread_round_the_4k_address_bits(itemsize):
+    from lbm.native_lattice import ALIGNMENT, PLANE_SHIFT, plane_stride
+
+    for nodes in (1, 15, 16, 60 * 123, 250 * 850, 250 * 852, 500 * 950, 1 << 20, (1 << 20) + 1):
+        stride = plane_stride(nodes, itemsize)
+        lines = stride * itemsize // ALIGNMENT
+        assert nodes <= stride < nodes + 65 * ALIGNMENT // itemsize
+        assert stride * itemsize % ALIGNMENT == 0 and lines % 64 == PLANE_SHIFT
+    # 36 consecutive planes (two colours, two buffers) start on 36 different lines of the 64
+    assert len({k * PLANE_SHIFT % 64 for k in range(36)}) == 36
+
+
+def test_the_populations_are_views_of_one_block_at_the_plane_stride():
+    if native_build.load() is None:
+        pytest.skip(f"no native kernel here: {native_build.last_error}")
+    s = make("native", "plain")
+    lat = s._lat
+    arrays = [lat.fR[0].array, lat.fB[0].array, lat.fR[1].array, lat.fB[1].array]
+    stride = lat._struct.plane * arrays[0].itemsize
+    assert all(a.shape == (9, *SHAPE) and a.strides[0] == stride for a in arrays)
+    starts = [a.ctypes.data for a in arrays]
+    assert [b - a for a, b in zip(starts, starts[1:])] == [9 * stride] * 3
+    fR, fB = s.populations()  # and what the solver reads back is the lattice's, plane by plane
+    np.testing.assert_array_equal(fR, lat.fR[s._cur].array)
