@@ -11,13 +11,16 @@ shared machines are noisy):
   emulsion (area fraction 0.6); about a third of its nodes are walls, which
   cost almost nothing, so ``mflups`` (fluid nodes only) is given too;
 * ``dense``: a stress case, a dense emulsion filling a straight 850x250
-  channel with a body force, interface nodes nearly everywhere. In the same run a large
-array copy measures the memory bandwidth B (GB/s, read + write, Taichi kernel
-on the same arch) and the roofline fraction is
-MLUPS * bytes_per_update / B, with bytes_per_update = 144: the compulsory
-traffic of two D2Q9 population sets (18 float32 read + 18 written). The
-implementation actually reads the populations twice (moments pass and
-collision pass), so 1.0 is out of reach by design.
+  channel with a body force, interface nodes nearly everywhere.
+
+In the same run the memory floor B (GB/s, read + write) is measured and
+the roofline fraction is MLUPS * bytes_per_update / B, with
+bytes_per_update = 144: the compulsory traffic of two D2Q9 population sets
+(18 float32 read + 18 written). On a CPU, B is ``benchmarks.memory_floor``:
+the step's own pull of the 18 planes, copied without arithmetic, on the
+workload's shape and threads (a 30-68 MB lattice lives in cache there, so a
+DRAM copy would be the wrong yardstick); on a GPU, a Taichi copy of 2 x 256
+MiB. ``bandwidth_from`` says which.
 
 Because shared machines drift 2-3x from hour to hour, each repeat is
 followed by the same number of steps of a single-phase D2Q9 BGK Taichi
@@ -47,7 +50,8 @@ import time
 
 import numpy as np
 
-BYTES_PER_UPDATE = 144
+from .memory_floor import BYTES_PER_UPDATE, pull_copy_mlups
+
 WORKLOADS = ("simple", "tapered", "dense")
 
 
@@ -233,13 +237,17 @@ def main(argv=None):
     from lbm import backend
 
     arch = backend.init(args.arch)
-    bandwidth = memory_bandwidth_gbs(backend.real_type())
+    dram = None if arch == "cpu" else memory_bandwidth_gbs(backend.real_type())
     results = []
     for workload in args.workloads:
         s, rates, peer_rates, peer = time_step(
             workload, args.arch, args.steps, args.repeats, args.peer, python, args.kernel
         )
         arch, shape = s.arch, s.shape
+        if dram is None:  # a CPU: the lattice lives in cache; its floor is the step's pull, copied (C)
+            bandwidth, floor_from = pull_copy_mlups(shape) * BYTES_PER_UPDATE / 1e3, "pull copy of this shape (C)"
+        else:
+            bandwidth, floor_from = dram, "Taichi copy of 2 x 256 MiB"
         med = statistics.median(rates)
         fluid = float((~s.solid).mean())
         r = {
@@ -252,6 +260,7 @@ def main(argv=None):
             "mflups": round(med * fluid, 2),
             "bytes_per_update": BYTES_PER_UPDATE,
             "bandwidth_gbs": round(bandwidth, 2),
+            "bandwidth_from": floor_from,
             "roofline_fraction": round(med * 1e6 * BYTES_PER_UPDATE / (bandwidth * 1e9), 3),
             "peer": "bgk" if args.peer == "bgk" else "lbmpy-allen-cahn",
             "peer_mlups": round(statistics.median(peer_rates), 2),

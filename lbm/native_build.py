@@ -85,19 +85,24 @@ def _version(cc: str) -> str:
 
 def build(precision: str = "f32") -> pathlib.Path:
     """Path of the compiled library for ``precision``, building it if needed (RuntimeError on failure)."""
+    return compile_library(preamble(precision) + SOURCE.read_text(), f"native_step-{precision}")
+
+
+def compile_library(source: str, name: str) -> pathlib.Path:
+    """Path of C ``source`` compiled into a shared library (the flags above) as ``name-<hash>.so`` in the
+    cache, building it if needed; RuntimeError naming the compiler's first error on failure."""
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (set CC, or install gcc or clang)")
-    source = preamble(precision) + SOURCE.read_text()
     key = hashlib.sha256(
         "\0".join([source, *FLAGS, *LINK_FLAGS, cc, _version(cc), platform.machine()]).encode()
     ).hexdigest()[:16]
-    target = cache_folder() / f"native_step-{precision}-{key}.so"
+    target = cache_folder() / f"{name}-{key}.so"
     if target.exists():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-        c_file = pathlib.Path(tmp) / "native_step.c"
+        c_file = pathlib.Path(tmp) / f"{name}.c"
         c_file.write_text(source)
         out = pathlib.Path(tmp) / target.name
         obj = c_file.with_suffix(".o")
@@ -107,7 +112,7 @@ def build(precision: str = "f32") -> pathlib.Path:
         if done.returncode != 0:
             lines = (done.stderr or done.stdout).strip().splitlines() or ["no output"]
             first = next((line for line in lines if "error" in line), lines[0])
-            raise RuntimeError(f"{os.path.basename(cc)} failed on {SOURCE.name}: {first.split(': ', 1)[-1]}")
+            raise RuntimeError(f"{os.path.basename(cc)} failed on {name}.c: {first.split(': ', 1)[-1]}")
         os.replace(out, target)
     return target
 

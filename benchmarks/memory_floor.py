@@ -1,0 +1,81 @@
+"""The memory floor of the native step: its pull of 18 population planes, copied and nothing else.
+
+    python -m benchmarks.memory_floor [--shape 850 250] [--repeats 7]
+
+``benchmarks/pull_copy.c`` reads the 18 planes of one buffer at each
+interior node's neighbours and writes them to the other buffer, every plane
+of a node in one vector loop, rows over the same threads as the solver, on
+the native lattice's plane layout (``lbm.native_lattice.plane_stride``):
+the step's traffic with no arithmetic, served from wherever the lattice
+lives (on the 2-core development machine, a 30-68 MB lattice lives in its
+480 MiB L3, so a DRAM copy is the wrong yardstick). ``benchmarks.lbm``
+reports the step's MLUPS as a fraction of this copy's on the same shape.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import functools
+import os
+import pathlib
+import time
+
+import numpy as np
+
+SOURCE = pathlib.Path(__file__).with_name("pull_copy.c")
+BYTES_PER_UPDATE = 144  # 18 float32 read + 18 written
+
+
+@functools.cache
+def _library() -> ctypes.CDLL:
+    from lbm import native_build
+
+    lib = ctypes.CDLL(str(native_build.compile_library(SOURCE.read_text(), "pull_copy")))
+    lib.pull_copy.restype = None
+    lib.pull_copy.argtypes = [ctypes.c_void_p, ctypes.c_void_p] + [ctypes.c_int] * 4
+    return lib
+
+
+def pull_copy_mlups(shape, threads=None, steps=50, repeats=7) -> float:
+    """Best MLUPS (lattice nodes a second, ny * nx counted) of the pull copy on ``shape`` = (ny, nx)."""
+    from lbm.native_lattice import aligned_zeros, plane_stride
+
+    from lbtrack.resources import cpu_threads
+
+    ny, nx = shape
+    threads = threads or cpu_threads() or os.cpu_count() or 1
+    plane = plane_stride(ny * nx, 4)
+    planes = aligned_zeros((36, plane), np.float32)  # fR0, fB0 | fR1, fB1, as NativeLattice lays them out
+    planes[:18] = np.random.default_rng(0).random((18, plane), np.float32)
+    src, dst = planes.ctypes.data, planes.ctypes.data + 18 * plane * 4
+    lib = _library()
+    t = time.perf_counter()
+    while time.perf_counter() - t < 0.5:  # warm up: page in both buffers, wake the threads and the cores
+        lib.pull_copy(src, dst, ny, nx, plane, threads)
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for k in range(steps):  # alternate the buffers, as the step does
+            a, b = (src, dst) if k % 2 == 0 else (dst, src)
+            lib.pull_copy(a, b, ny, nx, plane, threads)
+        best = min(best, time.perf_counter() - t)
+    return ny * nx * steps / best / 1e6
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.memory_floor", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--shape", nargs=2, type=int, default=[850, 250], metavar=("NX", "NY"))
+    ap.add_argument("--repeats", type=int, default=7)
+    args = ap.parse_args(argv)
+    nx, ny = args.shape
+    mlups = pull_copy_mlups((ny, nx), repeats=args.repeats)
+    print(
+        f"pull copy {nx}x{ny}: {mlups:.1f} MLUPS, {mlups * BYTES_PER_UPDATE / 1e3:.1f} GB/s "
+        f"({BYTES_PER_UPDATE} B a node: 18 planes read, 18 written), {1e3 / mlups:.2f} ns a node"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
