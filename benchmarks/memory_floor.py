@@ -40,7 +40,6 @@ def _library() -> ctypes.CDLL:
 def pull_copy_mlups(shape, threads=None, steps=50, repeats=7) -> float:
     """Best MLUPS (lattice nodes a second, ny * nx counted) of the pull copy on ``shape`` = (ny, nx)."""
     from lbm.native_lattice import aligned_zeros, plane_stride
-
     from lbtrack.resources import cpu_threads
 
     ny, nx = shape
