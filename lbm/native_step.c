@@ -463,10 +463,12 @@ static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int f
 }
 
 /* -------------------------------------------------------------------------------- bounce-back */
-void lb_bounce_back(const Lattice *L, int buf) {
+/* The links' work shared by the threads of the enclosing parallel region (orphaned omp for; each link
+ * writes its own entry), so that a step forks its threads once. */
+static void bounce_back_links(const Lattice *L, int buf) {
     size_t N = (size_t)L->plane;
     const int32_t *t = L->links;
-#pragma omp parallel for num_threads(L->threads) schedule(static)
+#pragma omp for schedule(static)
     for (int k = 0; k < L->n_links; k++) {
         const int32_t *l = t + 6 * k;
         size_t s = l[2] * N + (size_t)l[0] * L->nx + l[1], f = l[5] * N + (size_t)l[3] * L->nx + l[4];
@@ -475,11 +477,8 @@ void lb_bounce_back(const Lattice *L, int buf) {
     }
 }
 
-void lb_inlet_bounce_back(const Lattice *L, int buf) {
+static void inlet_links(const Lattice *L, int buf) {
     size_t N = (size_t)L->plane;
-#pragma omp parallel num_threads(L->threads)
-    {
-    FLUSH_DENORMALS;
 #pragma omp for schedule(static)
     for (int k = 0; k < L->n_inlet_links; k++) {
         const int32_t *l = L->inlet_links + 8 * k;
@@ -491,7 +490,19 @@ void lb_inlet_bounce_back(const Lattice *L, int buf) {
         L->fR[buf][s] = L->fR[buf][f] + mR;
         L->fB[buf][s] = L->fB[buf][f] + (m - mR);
     }
-    RESTORE_MODE;
+}
+
+void lb_bounce_back(const Lattice *L, int buf) {
+#pragma omp parallel num_threads(L->threads)
+    bounce_back_links(L, buf);
+}
+
+void lb_inlet_bounce_back(const Lattice *L, int buf) {
+#pragma omp parallel num_threads(L->threads)
+    {
+        FLUSH_DENORMALS;
+        inlet_links(L, buf);
+        RESTORE_MODE;
     }
 }
 
@@ -530,13 +541,13 @@ int lb_step(const Lattice *L, int src, int force_field) {
         sweep_rows(L, src, dst, b * ny / blocks, (b + 1) * ny / blocks, force_field, rep, visc, H,
                    rings + t * ring_size, pulled_rows + t * pulled_size, search_of(searches, t, nx));
         }
+        bounce_back_links(L, dst); /* after the sweep's barrier: the fluid nodes' populations are in */
+        inlet_links(L, dst);       /* after the links' barrier, as before (lb_bounce_back, then this) */
         RESTORE_MODE;
     }
     free(rings);
     free(pulled_rows);
     free(searches);
-    lb_bounce_back(L, dst);
-    lb_inlet_bounce_back(L, dst);
     return 0;
 }
 
