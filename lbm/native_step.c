@@ -220,15 +220,22 @@ static void row_moments(const Lattice *L, int src, int y, REAL *phi, Pulled p) {
     Stencil row = stencil(&l, none, y, 0);
     int edge = y == 0 || y == l.ny - 1;
     if (!edge) {
-        const int32_t *solid_row = l.solid + (size_t)y * l.nx; /* int32, not the int8 flags: 16 lanes, not 64 */
-#pragma omp simd
+        /* an interior column is fluid or wall (inlets and outlets are edge columns): walls first, then the
+         * fluid runs pulled (a wall's populations are never pulled: the tapered channel is half walls) */
         for (int x = 1; x < l.nx - 1; x++) {
-            REAL r, b;
-            pull_node(&l, src, interior(row, x), p, &r, &b);
-            int solid = solid_row[x];
-            phi[x] = solid ? l.wall_phi : (r - b) / (r + b);
-            if (solid) p.rho[x] = R(1);
+            phi[x] = l.wall_phi;
+            p.rho[x] = R(1);
         }
+        for (int k = l.run_start[y]; k < l.run_start[y + 1]; k++) {
+#pragma omp simd
+            for (int x = l.runs[2 * k]; x < l.runs[2 * k + 1]; x++) {
+                REAL r, b;
+                pull_node(&l, src, interior(row, x), p, &r, &b);
+                phi[x] = (r - b) / (r + b);
+            }
+        }
+        if (l.flag[(size_t)y * l.nx + l.nx - 1] == KIND_OUTLET) /* its left neighbour is not in the runs */
+            edge_moments(&l, src, stencil(&l, none, y, l.nx - 2), phi, p);
     }
     for (int x = 0; x < l.nx; x += edge ? 1 : l.nx - 1) edge_moments(&l, src, stencil(&l, none, y, x), phi, p);
 }
