@@ -1,15 +1,18 @@
 /* One colour-gradient D2Q9 time step in C, vectorised along x: the CPU twin of lbm/kernels.py.
  *
- * The same model, the same fields (populations (Q, ny, nx) per colour and buffer, image order),
- * the same arithmetic as the Taichi kernels (their docstrings state the model); what differs is
+ * The same model, the same fields (populations (Q, ny, nx) per colour and buffer, image order; the
+ * planes plane entries apart, see native_lattice.plane_stride), the same arithmetic as the Taichi
+ * kernels (their docstrings state the model); what differs is
  * how the loops are laid out, because Taichi's CPU backend emits scalar code for a node update
  * (benchmarks/codegen.py):
  *
  * - one sweep over the rows does the whole step: each thread takes a block of rows and keeps the
  *   phase field of the rows around the one it collides in a small ring of rows, computing row
  *   y + H just before it collides row y (H = max(1, h_min): the colour gradient needs one row
- *   either side, the near-contact march h_min). The moments are summed from populations the
- *   collision pulls a few rows later, while they are still in cache, and phi never goes to memory;
+ *   either side, the near-contact march h_min). Each population is pulled once: the moments of
+ *   row y + H keep what the collision of that row will take (f_i = fR_i + fB_i, rho, each colour's
+ *   float64 mass) in a second ring of H + 1 rows, and phi never goes to memory; only fluid nodes
+ *   are pulled;
  * - the interior of each row is a list of runs of fluid nodes (made once from the flags), and
  *   each run is one `#pragma omp simd` loop over x with no branch in its body: the interface and
  *   the near-contact repulsion are selects, not ifs;
