@@ -31,7 +31,8 @@ BYTES_PER_UPDATE = 144  # 18 float32 read + 18 written
 def _library() -> ctypes.CDLL:
     from lbm import native_build
 
-    lib = ctypes.CDLL(str(native_build.compile_library(SOURCE.read_text(), "pull_copy")))
+    source = native_build.preamble("f32") + SOURCE.read_text()  # the step's lattice constants
+    lib = ctypes.CDLL(str(native_build.compile_library(source, "pull_copy")))
     lib.pull_copy.restype = None
     lib.pull_copy.argtypes = [ctypes.c_void_p, ctypes.c_void_p] + [ctypes.c_int] * 4
     return lib

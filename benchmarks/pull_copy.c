@@ -7,8 +7,9 @@
  */
 #include <stddef.h>
 
-static const int cx[9] = {0, 1, 0, -1, 0, 1, -1, -1, 1};
-static const int cy[9] = {0, 0, 1, 0, -1, 1, 1, -1, -1};
+/* CX and CY: #defined by lbm/native_build.py's preamble, from lbm/lattice.py, as for the step */
+static const int cx[9] = {CX};
+static const int cy[9] = {CY};
 
 void pull_copy(const float *src, float *dst, int ny, int nx, int plane, int threads) {
 #pragma omp parallel for num_threads(threads) schedule(static)
