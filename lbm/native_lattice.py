@@ -41,7 +41,7 @@ def plane_stride(nodes: int, itemsize: int) -> int:
     PLANE_SHIFT lines on (modulo 64) in the address bits [6, 12) that pick a set of the L1 cache and
     that the CPU compares to match loads with earlier stores.
 
-    All 36 planes of the two colours and buffers lie one after the other at this stride, so their
+    The 18 planes of the two colours lie one after the other at this stride, so their
     rows' addresses spread round those 64 lines (39 of 64 is close to the golden ratio, which keeps
     any two planes apart) whatever the lattice's shape. Planes packed end to end could land together:
     at 850 x 250 they did not, at 852 x 250 every plane started within 32 bytes of the same 4 KiB
@@ -111,12 +111,14 @@ class NativeLattice:
         self.lib, self.shape, self.repulsion = lib, (ny, nx), bool(repulsion)
         real = np.float32 if precision == "f32" else np.float64
         plane = plane_stride(ny * nx, np.dtype(real).itemsize)
-        planes = aligned_zeros((4, Q, plane), real)  # fR0, fB0, fR1, fB1: one block, see plane_stride
-        views = [planes[k, :, : ny * nx].reshape(Q, ny, nx) for k in range(4)]
+        # fR, fB: one block, see plane_stride. One buffer: the C step works in place (native_step.c:
+        # prepull_rows), so buffers 0 and 1 are the same planes, and the solver's alternation is moot.
+        planes = aligned_zeros((2, Q, plane), real)
+        views = [planes[k, :, : ny * nx].reshape(Q, ny, nx) for k in range(2)]
         if not all(np.shares_memory(v, planes) for v in views):
             raise RuntimeError("population planes: numpy copied instead of viewing")
-        self.fR = [HostField((Q, ny, nx), real, views[2 * b]) for b in range(2)]
-        self.fB = [HostField((Q, ny, nx), real, views[2 * b + 1]) for b in range(2)]
+        red, blue = (HostField((Q, ny, nx), real, v) for v in views)
+        self.fR, self.fB = [red, red], [blue, blue]
         self.flag = HostField((ny, nx), np.int8)
         self.flag.from_numpy(flags)
         names = ("phi", "rho", "ux", "uy", "force_x", "force_y", "inlet_ux", "inlet_uy", "inlet_phi")

@@ -13,6 +13,11 @@
  *   row y + H keep what the collision of that row will take (f_i = fR_i + fB_i, rho, each colour's
  *   float64 mass) in a second ring of H + 1 rows, and phi never goes to memory; only fluid nodes
  *   are pulled;
+ * - the step is in place, one buffer of populations (the Python side gives both buffer indices the
+ *   same planes): a row's collision overwrites entries that nothing pulls any more, and each block
+ *   of rows pulls the rows at its ends, which the neighbouring blocks write, before any thread writes
+ *   (prepull_rows). Half the populations' memory, and at 850 x 250 (15 MB instead of 31) the
+ *   lattice stays in the L3 cache of a machine with 32 MB (BENCHMARKS.md);
  * - the interior of each row is a list of runs of fluid nodes (made once from the flags), and
  *   each run is one `#pragma omp simd` loop over x with no branch in its body: the interface and
  *   the near-contact repulsion are selects, not ifs;
@@ -36,6 +41,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 
 #if defined(__SSE__)
 #include <immintrin.h>
@@ -277,7 +283,9 @@ static void contact_row(const Lattice *L, PhiRows g, int y, int H, Search w) {
         __mmask16 k = _mm512_cmp_ps_mask(_mm512_abs_ps(_mm512_loadu_ps(phi + x)), _mm512_set1_ps(0.9f), _CMP_LT_OQ);
         k &= _mm_cmpeq_epi8_mask(_mm_loadu_si128((const __m128i *)(flag + x)), _mm_set1_epi8(KIND_FLUID));
         if (k) {
-            _mm512_mask_compressstoreu_epi32(w.x + m, k, _mm512_add_epi32(lanes, _mm512_set1_epi32(x)));
+            /* compressed in a register, then stored whole (m <= x: the 16 entries stay inside w.x): a
+             * compressing store to memory is microcoded on AMD's Zen 4, tens of times slower */
+            _mm512_storeu_si512(w.x + m, _mm512_maskz_compress_epi32(k, _mm512_add_epi32(lanes, _mm512_set1_epi32(x))));
             m += __builtin_popcount(k);
         }
     }
@@ -458,17 +466,58 @@ static void collide_row(const Lattice *L, PhiRows g, Pulled pu, int dst, int y, 
     }
 }
 
-/* Pull, collide and write dst for rows [y0, y1): the ring holds phi of rows y - H .. y + H, the pulled
- * rows y .. y + H. */
-static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int ff, int rep, int visc, int H,
-                       REAL *ring, void *pulled_rows, Search search) {
-    PhiRows g = {ring, 2 * H + 1, L->nx};
+/* A block of rows [y0, y1) is stepped in place (dst may be src): once the collision of row y writes the
+ * row, nothing pulls from it any more, since the rows y - 1 .. y + 1 were pulled before (the moments
+ * run H >= 1 rows ahead). Except at the block's ends, where the neighbouring blocks' threads pull
+ * and write: so before any thread writes (lb_step's barrier), each thread pulls the rows whose pulls
+ * reach outside its block, rows y0 - H .. y0 + H - 1 into its rings (the prologue) and rows
+ * y1 - 1 .. y1 + H - 1 (the epilogue, those of them after the prologue) into a store of H + 1 rows
+ * of phi and pulled populations, which the sweep copies into the rings when it reaches them. */
+typedef struct {
+    REAL *ring;       /* phi of rows y - H .. y + H: 2 H + 1 rows */
+    void *pulled;     /* pulled populations of rows y .. y + H: H + 1 rows */
+    REAL *end_phi;    /* the epilogue: H + 1 rows of phi */
+    void *end_pulled; /* and of pulled populations */
+} Rows;
+
+/* block b's rows in the scratch blocks rings (phi) and pulled_rows (populations) */
+INLINE size_t rows_bytes(int H, int nx) { return sizeof(REAL) * (size_t)(3 * H + 2) * nx; }
+INLINE size_t pulled_rows_bytes(int H, int nx) { return 2 * (size_t)(H + 1) * pulled_row_bytes(nx); }
+INLINE Rows rows_of(char *rings, char *pulled_rows, int b, int H, int nx) {
+    REAL *ring = (REAL *)(rings + b * rows_bytes(H, nx));
+    char *pulled = pulled_rows + b * pulled_rows_bytes(H, nx);
+    Rows r = {ring, pulled, ring + (size_t)(2 * H + 1) * nx, pulled + (H + 1) * pulled_row_bytes(nx)};
+    return r;
+}
+
+INLINE int epilogue_first(int y0, int y1, int H) { return y0 + H > y1 - 1 ? y0 + H : y1 - 1; }
+
+static void prepull_rows(const Lattice *L, int src, int y0, int y1, int H, Rows r) {
+    PhiRows g = {r.ring, 2 * H + 1, L->nx};
     for (int yy = y0 - H; yy < y0 + H; yy++)
-        row_moments(L, src, modulo(yy, L->ny), phi_row(g, yy), pulled_row(pulled_rows, modulo(yy, H + 1), L->nx));
+        row_moments(L, src, modulo(yy, L->ny), phi_row(g, yy), pulled_row(r.pulled, modulo(yy, H + 1), L->nx));
+    for (int yy = epilogue_first(y0, y1, H), k = 0; yy < y1 + H; yy++, k++)
+        row_moments(L, src, modulo(yy, L->ny), r.end_phi + (size_t)k * L->nx, pulled_row(r.end_pulled, k, L->nx));
+}
+
+/* Collide rows [y0, y1) into dst, after prepull_rows: the ring holds phi of rows y - H .. y + H, the
+ * pulled rows y .. y + H. */
+static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int ff, int rep, int visc, int H,
+                       Rows r, Search search) {
+    PhiRows g = {r.ring, 2 * H + 1, L->nx};
+    int nx = L->nx, end = epilogue_first(y0, y1, H);
     for (int y = y0; y < y1; y++) {
-        row_moments(L, src, modulo(y + H, L->ny), phi_row(g, y + H), pulled_row(pulled_rows, (y + H) % (H + 1), L->nx));
+        int yy = y + H;
+        Pulled next = pulled_row(r.pulled, yy % (H + 1), nx);
+        if (yy < end) {
+            row_moments(L, src, modulo(yy, L->ny), phi_row(g, yy), next);
+        } else {
+            int k = yy - end;
+            memcpy(phi_row(g, yy), r.end_phi + (size_t)k * nx, sizeof(REAL) * nx);
+            memcpy(next.f, pulled_row(r.end_pulled, k, nx).f, pulled_row_bytes(nx));
+        }
         if (rep) contact_row(L, g, y, H, search);
-        collide_row(L, g, pulled_row(pulled_rows, y % (H + 1), L->nx), dst, y, search.contact, ff, rep, visc);
+        collide_row(L, g, pulled_row(r.pulled, y % (H + 1), nx), dst, y, search.contact, ff, rep, visc);
     }
 }
 
@@ -527,14 +576,14 @@ INLINE Search search_of(void *block, int t, int nx) {
     return s;
 }
 
-/* One time step, buffer src -> 1 - src; 0, or -1 if out of memory (nothing written then). */
+/* One time step, buffer src -> 1 - src (the Python side passes the same planes for both: the step is
+ * in place, see prepull_rows); 0, or -1 if out of memory (nothing written then). */
 int lb_step(const Lattice *L, int src, int force_field) {
     int dst = 1 - src, rep = L->A_h > R(0) && L->h_min > 0, visc = L->b_nu != R(0);
     int H = rep && L->h_min > 1 ? L->h_min : 1, ny = L->ny, nx = L->nx;
-    int blocks = L->threads < ny ? L->threads : ny; /* of rows, one a thread; each adds 2 H rows of moments */
-    size_t ring_size = (size_t)(2 * H + 1) * nx, pulled_size = (size_t)(H + 1) * pulled_row_bytes(nx);
-    REAL *rings = scratch(sizeof(REAL) * ring_size * L->threads);
-    char *pulled_rows = scratch(pulled_size * L->threads);
+    int blocks = L->threads < ny ? L->threads : ny; /* of rows, one a thread; each adds 3 H + 1 rows of moments */
+    char *rings = scratch(rows_bytes(H, nx) * blocks);
+    char *pulled_rows = scratch(pulled_rows_bytes(H, nx) * blocks);
     void *searches = scratch(sizeof(REAL) * 7 * nx * L->threads);
     if (rings == NULL || pulled_rows == NULL || searches == NULL) {
         free(rings);
@@ -545,11 +594,17 @@ int lb_step(const Lattice *L, int src, int force_field) {
 #pragma omp parallel num_threads(L->threads)
     {
         FLUSH_DENORMALS;
+        /* each block's rows are in its own scratch; the same static schedule keeps them on one thread */
 #pragma omp for schedule(static)
         for (int b = 0; b < blocks; b++) {
-        int t = omp_get_thread_num();
+        prepull_rows(L, src, b * ny / blocks, (b + 1) * ny / blocks, H, rows_of(rings, pulled_rows, b, H, nx));
+        }
+        /* (the loop's barrier: every block's edge rows pulled before any row is written) */
+#pragma omp for schedule(static)
+        for (int b = 0; b < blocks; b++) {
         sweep_rows(L, src, dst, b * ny / blocks, (b + 1) * ny / blocks, force_field, rep, visc, H,
-                   rings + t * ring_size, pulled_rows + t * pulled_size, search_of(searches, t, nx));
+                   rows_of(rings, pulled_rows, b, H, nx),
+                   search_of(searches, omp_get_thread_num(), nx));
         }
         bounce_back_links(L, dst); /* after the sweep's barrier: the fluid nodes' populations are in */
         inlet_links(L, dst);       /* after the links' barrier, as before (lb_bounce_back, then this) */

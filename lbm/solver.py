@@ -20,7 +20,8 @@ from .lattice import CX, CY, OPPOSITE, Q, W
 from .native_lattice import NativeLattice
 from .parameters import FluidParameters, validate_inlet_velocity
 
-#: bytes per node the solver holds: 2 buffers x 2 colours x 9 populations + 9 moment, force and
+#: bytes per node the solver holds: 2 buffers x 2 colours x 9 populations (the Taichi kernels; the
+#: native one steps one buffer in place) + 9 moment, force and
 #: inlet fields (float32), flags, the native kernel's int32 wall mask, and the labelling's
 #: temporaries (phi, labels, distances)
 SOLVER_BYTES_PER_NODE = 2 * 2 * 9 * 4 + 9 * 4 + 1 + 4 + 64

@@ -147,9 +147,12 @@ def test_the_library_is_built_once_and_rebuilt_for_other_source(tmp_path, monkey
 
 def test_the_native_step_does_not_depend_on_the_thread_count(monkeypatch):
     """Rows are split among threads in blocks; each row's update is the same whoever computes it
-    (a sweep runs its points on one thread, a user on all cores: the same frames)."""
+    (a sweep runs its points on one thread, a user on all cores: the same frames). The step is in
+    place, each block pulling the rows at its ends before any thread writes: 9 threads give blocks
+    of 6-7 rows (the prologue and epilogue of h_min = 3 meet), 25 threads blocks of 2-3 rows
+    (shorter than the rows pulled ahead), 60 threads one row each."""
     runs = []
-    for threads in ("1", "2", "3"):
+    for threads in ("1", "2", "3", "9", "25", "60"):
         monkeypatch.setenv("LBTRACK_CPU_THREADS", threads)
         s = make("native", "everything")
         s.step(100)
@@ -168,8 +171,8 @@ def test_population_planes_are_spread_round_the_4k_address_bits(itemsize):
         lines = stride * itemsize // ALIGNMENT
         assert nodes <= stride < nodes + 65 * ALIGNMENT // itemsize
         assert stride * itemsize % ALIGNMENT == 0 and lines % 64 == PLANE_SHIFT
-    # 36 consecutive planes (two colours, two buffers) start on 36 different lines of the 64
-    assert len({k * PLANE_SHIFT % 64 for k in range(36)}) == 36
+    # 18 consecutive planes (two colours) start on 18 different lines of the 64
+    assert len({k * PLANE_SHIFT % 64 for k in range(18)}) == 18
 
 
 def test_the_populations_are_views_of_one_block_at_the_plane_stride():
@@ -177,10 +180,12 @@ def test_the_populations_are_views_of_one_block_at_the_plane_stride():
         pytest.skip(f"no native kernel here: {native_build.last_error}")
     s = make("native", "plain")
     lat = s._lat
-    arrays = [lat.fR[0].array, lat.fB[0].array, lat.fR[1].array, lat.fB[1].array]
+    arrays = [lat.fR[0].array, lat.fB[0].array]
     stride = lat._struct.plane * arrays[0].itemsize
     assert all(a.shape == (9, *SHAPE) and a.strides[0] == stride for a in arrays)
-    starts = [a.ctypes.data for a in arrays]
-    assert [b - a for a, b in zip(starts, starts[1:])] == [9 * stride] * 3
+    assert lat.fB[0].array.ctypes.data - lat.fR[0].array.ctypes.data == 9 * stride
+    # one buffer: the step is in place, both buffer indices name the same planes
+    assert lat.fR[1] is lat.fR[0] and lat.fB[1] is lat.fB[0]
+    assert lat._struct.fR0 == lat._struct.fR1 and lat._struct.fB0 == lat._struct.fB1
     fR, fB = s.populations()  # and what the solver reads back is the lattice's, plane by plane
     np.testing.assert_array_equal(fR, lat.fR[s._cur].array)
