@@ -17,10 +17,10 @@ In the same run the memory floor B (GB/s, read + write) is measured and
 the roofline fraction is MLUPS * bytes_per_update / B, with
 bytes_per_update = 144: the compulsory traffic of two D2Q9 population sets
 (18 float32 read + 18 written). On a CPU, B is ``benchmarks.memory_floor``:
-the step's own pull of the 18 planes, copied without arithmetic, on the
-workload's shape and threads (a 30-68 MB lattice lives in cache there, so a
-DRAM copy would be the wrong yardstick); on a GPU, a Taichi copy of 2 x 256
-MiB. ``bandwidth_from`` says which.
+the step's own pull of the 18 planes, copied in place without arithmetic,
+on the workload's shape and threads (a 15-34 MB lattice lives partly in
+cache there, so a DRAM copy would be the wrong yardstick); on a GPU, a
+Taichi copy of 2 x 256 MiB. ``bandwidth_from`` says which.
 
 Because shared machines drift 2-3x from hour to hour, each repeat is
 followed by the same number of steps of a single-phase D2Q9 BGK Taichi
@@ -245,7 +245,7 @@ def main(argv=None):
         )
         arch, shape = s.arch, s.shape
         if dram is None:  # a CPU: the lattice lives in cache; its floor is the step's pull, copied (C)
-            bandwidth, floor_from = pull_copy_mlups(shape) * BYTES_PER_UPDATE / 1e3, "pull copy of this shape (C)"
+            bandwidth, floor_from = pull_copy_mlups(shape) * BYTES_PER_UPDATE / 1e3, "pull copy of this shape in place (C)"
         else:
             bandwidth, floor_from = dram, "Taichi copy of 2 x 256 MiB"
         med = statistics.median(rates)

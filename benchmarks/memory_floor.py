@@ -2,14 +2,17 @@
 
     python -m benchmarks.memory_floor [--shape 850 250] [--repeats 7]
 
-``benchmarks/pull_copy.c`` reads the 18 planes of one buffer at each
-interior node's neighbours and writes them to the other buffer, every plane
-of a node in one vector loop, rows over the same threads as the solver, on
-the native lattice's plane layout (``lbm.native_lattice.plane_stride``):
-the step's traffic with no arithmetic, served from wherever the lattice
-lives (on the 2-core development machine, a 30-68 MB lattice lives in its
-480 MiB L3, so a DRAM copy is the wrong yardstick). ``benchmarks.lbm``
-reports the step's MLUPS as a fraction of this copy's on the same shape.
+``benchmarks/pull_copy.c`` reads the 18 planes at each interior node's
+neighbours and writes them back, every plane of a node in one vector loop,
+rows over the same threads as the solver, on the native lattice's plane
+layout (``lbm.native_lattice.plane_stride``): the step's traffic with no
+arithmetic, served from wherever the lattice lives. Like the step, the copy
+works in place, in one buffer (it then reads rows it has partly rewritten:
+the values are no copy, the traffic is the step's); ``--two-buffers`` times
+it from one buffer to another, as the step ran before it was in place (at
+850 x 250 on the AMD EPYC development machine: 31 MB against 15 MB, which
+its 32 MB L3 holds). ``benchmarks.lbm`` reports the step's MLUPS as a
+fraction of the in-place copy's on the same shape.
 """
 
 from __future__ import annotations
@@ -38,8 +41,9 @@ def _library() -> ctypes.CDLL:
     return lib
 
 
-def pull_copy_mlups(shape, threads=None, steps=50, repeats=7) -> float:
-    """Best MLUPS (lattice nodes a second, ny * nx counted) of the pull copy on ``shape`` = (ny, nx)."""
+def pull_copy_mlups(shape, threads=None, steps=50, repeats=7, in_place=True) -> float:
+    """Best MLUPS (lattice nodes a second, ny * nx counted) of the pull copy on ``shape`` = (ny, nx), in
+    one buffer (``in_place``) or alternating between two."""
     from lbm.native_lattice import aligned_zeros, plane_stride
     from lbtrack.resources import cpu_threads
 
@@ -48,15 +52,16 @@ def pull_copy_mlups(shape, threads=None, steps=50, repeats=7) -> float:
     plane = plane_stride(ny * nx, 4)
     planes = aligned_zeros((36, plane), np.float32)  # fR0, fB0 | fR1, fB1, as NativeLattice lays them out
     planes[:18] = np.random.default_rng(0).random((18, plane), np.float32)
-    src, dst = planes.ctypes.data, planes.ctypes.data + 18 * plane * 4
+    src = planes.ctypes.data
+    dst = src if in_place else src + 18 * plane * 4
     lib = _library()
     t = time.perf_counter()
-    while time.perf_counter() - t < 0.5:  # warm up: page in both buffers, wake the threads and the cores
+    while time.perf_counter() - t < 0.5:  # warm up: page in the buffers, wake the threads and the cores
         lib.pull_copy(src, dst, ny, nx, plane, threads)
     best = float("inf")
     for _ in range(repeats):
         t = time.perf_counter()
-        for k in range(steps):  # alternate the buffers, as the step does
+        for k in range(steps):  # alternate the buffers (in place: the same)
             a, b = (src, dst) if k % 2 == 0 else (dst, src)
             lib.pull_copy(a, b, ny, nx, plane, threads)
         best = min(best, time.perf_counter() - t)
@@ -67,11 +72,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.memory_floor", description=__doc__.split("\n\n")[0])
     ap.add_argument("--shape", nargs=2, type=int, default=[850, 250], metavar=("NX", "NY"))
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--two-buffers", action="store_true", help="copy between two buffers, not in place")
     args = ap.parse_args(argv)
     nx, ny = args.shape
-    mlups = pull_copy_mlups((ny, nx), repeats=args.repeats)
+    mlups = pull_copy_mlups((ny, nx), repeats=args.repeats, in_place=not args.two_buffers)
+    where = "two buffers" if args.two_buffers else "in place"
     print(
-        f"pull copy {nx}x{ny}: {mlups:.1f} MLUPS, {mlups * BYTES_PER_UPDATE / 1e3:.1f} GB/s "
+        f"pull copy {nx}x{ny}, {where}: {mlups:.1f} MLUPS, {mlups * BYTES_PER_UPDATE / 1e3:.1f} GB/s "
         f"({BYTES_PER_UPDATE} B a node: 18 planes read, 18 written), {1e3 / mlups:.2f} ns a node"
     )
     return 0

@@ -29,6 +29,10 @@ SOURCE = pathlib.Path(__file__).with_name("native_step.c")
 #: compile: -ffast-math without -ffinite-math-only (the near-contact march tests its normal for NaN)
 FLAGS = ("-O3", "-march=native", "-mprefer-vector-width=512", "-ffast-math", "-fno-finite-math-only", "-fopenmp")
 FLAGS += ("-fPIC",)
+#: GCC only: its scheduler before register allocation, register pressure in mind (off by default on x86). The
+#: collision's loop body is a few hundred instructions long, longer than the CPU's reorder window, so the order
+#: the compiler gives it is the order it runs in: 1.06-1.08x on the AMD EPYC Zen 4 (BENCHMARKS.md)
+GCC_FLAGS = ("-fschedule-insns", "-fsched-pressure")
 #: link, without -ffast-math: linked with it, gcc adds crtfastmath.o, whose constructor would switch the
 #: loading thread (Python's) to flushing denormals, changing numpy's arithmetic in the whole process
 LINK_FLAGS = ("-shared", "-fopenmp")
@@ -94,8 +98,10 @@ def compile_library(source: str, name: str) -> pathlib.Path:
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (set CC, or install gcc or clang)")
+    version = _version(cc)
+    flags = FLAGS + (() if "clang" in version.lower() else GCC_FLAGS)
     key = hashlib.sha256(
-        "\0".join([source, *FLAGS, *LINK_FLAGS, cc, _version(cc), platform.machine()]).encode()
+        "\0".join([source, *flags, *LINK_FLAGS, cc, version, platform.machine()]).encode()
     ).hexdigest()[:16]
     target = cache_folder() / f"{name}-{key}.so"
     if target.exists():
@@ -106,7 +112,7 @@ def compile_library(source: str, name: str) -> pathlib.Path:
         c_file.write_text(source)
         out = pathlib.Path(tmp) / target.name
         obj = c_file.with_suffix(".o")
-        done = subprocess.run([cc, *FLAGS, "-c", str(c_file), "-o", str(obj)], capture_output=True, text=True)
+        done = subprocess.run([cc, *flags, "-c", str(c_file), "-o", str(obj)], capture_output=True, text=True)
         if done.returncode == 0:
             done = subprocess.run([cc, *LINK_FLAGS, str(obj), "-o", str(out), "-lm"], capture_output=True, text=True)
         if done.returncode != 0:

@@ -80,6 +80,7 @@ typedef struct {
                                     left neighbour is left out: it is collided on its own, storing its u) */
     const int32_t *run_start;    /* (ny + 1,): row y's runs are runs[run_start[y] .. run_start[y + 1]) */
     const int32_t *solid;        /* (ny, nx): 1 at walls (int32: the vector loops read it, the search gathers it) */
+    double *row_cost;            /* (ny,): seconds each row's update took, averaged over the last steps */
     int n_links, n_inlet_links;
     REAL omega0, a_nu, b_nu, A, tau_interface, beta, bfx, bfy, wall_phi, outlet_rho, A_h;
     int h_min;
@@ -506,6 +507,7 @@ static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int f
                        Rows r, Search search) {
     PhiRows g = {r.ring, 2 * H + 1, L->nx};
     int nx = L->nx, end = epilogue_first(y0, y1, H);
+    double clock = omp_get_wtime();
     for (int y = y0; y < y1; y++) {
         int yy = y + H;
         Pulled next = pulled_row(r.pulled, yy % (H + 1), nx);
@@ -518,6 +520,29 @@ static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int f
         }
         if (rep) contact_row(L, g, y, H, search);
         collide_row(L, g, pulled_row(r.pulled, y % (H + 1), nx), dst, y, search.contact, ff, rep, visc);
+        double now = omp_get_wtime();
+        L->row_cost[y] += 0.25 * (now - clock - L->row_cost[y]);
+        clock = now;
+    }
+}
+
+/* Rows split into blocks of equal cost (split[b] .. split[b + 1]), each of at least one row: the rows'
+ * costs differ (walls cost next to nothing, interfaces most) and so may the cores' speeds, and the step
+ * waits for its slowest block. Before any cost is measured, blocks of equal rows. Which thread updates
+ * a row changes nothing in it (tests/test_lbm_native.py), so the split may follow the timings. */
+static void balance_rows(const Lattice *L, int blocks, int *split) {
+    int ny = L->ny;
+    double total = 0;
+    for (int y = 0; y < ny; y++) total += L->row_cost[y];
+    split[0] = 0;
+    split[blocks] = ny;
+    double sum = 0;
+    for (int b = 1, y = 0; b < blocks; b++) {
+        double goal = total * b / blocks;
+        while (y < ny && sum + L->row_cost[y] <= goal) sum += L->row_cost[y++];
+        int at = total > 0 ? y : b * ny / blocks;
+        int lo = split[b - 1] + 1, hi = ny - (blocks - b); /* room for one row in each block */
+        split[b] = at < lo ? lo : (at > hi ? hi : at);
     }
 }
 
@@ -582,6 +607,8 @@ int lb_step(const Lattice *L, int src, int force_field) {
     int dst = 1 - src, rep = L->A_h > R(0) && L->h_min > 0, visc = L->b_nu != R(0);
     int H = rep && L->h_min > 1 ? L->h_min : 1, ny = L->ny, nx = L->nx;
     int blocks = L->threads < ny ? L->threads : ny; /* of rows, one a thread; each adds 3 H + 1 rows of moments */
+    int split[blocks + 1];
+    balance_rows(L, blocks, split);
     char *rings = scratch(rows_bytes(H, nx) * blocks);
     char *pulled_rows = scratch(pulled_rows_bytes(H, nx) * blocks);
     void *searches = scratch(sizeof(REAL) * 7 * nx * L->threads);
@@ -597,12 +624,12 @@ int lb_step(const Lattice *L, int src, int force_field) {
         /* each block's rows are in its own scratch; the same static schedule keeps them on one thread */
 #pragma omp for schedule(static)
         for (int b = 0; b < blocks; b++) {
-        prepull_rows(L, src, b * ny / blocks, (b + 1) * ny / blocks, H, rows_of(rings, pulled_rows, b, H, nx));
+        prepull_rows(L, src, split[b], split[b + 1], H, rows_of(rings, pulled_rows, b, H, nx));
         }
         /* (the loop's barrier: every block's edge rows pulled before any row is written) */
 #pragma omp for schedule(static)
         for (int b = 0; b < blocks; b++) {
-        sweep_rows(L, src, dst, b * ny / blocks, (b + 1) * ny / blocks, force_field, rep, visc, H,
+        sweep_rows(L, src, dst, split[b], split[b + 1], force_field, rep, visc, H,
                    rows_of(rings, pulled_rows, b, H, nx),
                    search_of(searches, omp_get_thread_num(), nx));
         }

@@ -189,3 +189,26 @@ def test_the_populations_are_views_of_one_block_at_the_plane_stride():
     assert lat._struct.fR0 == lat._struct.fR1 and lat._struct.fB0 == lat._struct.fB1
     fR, fB = s.populations()  # and what the solver reads back is the lattice's, plane by plane
     np.testing.assert_array_equal(fR, lat.fR[s._cur].array)
+
+
+def test_the_rows_split_by_their_timings_change_nothing(monkeypatch):
+    """The step splits the rows into blocks of equal measured cost (native_step.c: balance_rows), so the
+    blocks move from step to step; whatever the timings say, the populations are those of one thread."""
+    if native_build.load() is None:
+        pytest.skip(f"no native kernel here: {native_build.last_error}")
+    monkeypatch.setenv("LBTRACK_CPU_THREADS", "1")
+    one = make("native", "everything")
+    one.step(60)
+    monkeypatch.setenv("LBTRACK_CPU_THREADS", "4")
+    s = make("native", "everything")
+    cost = s._lat._arrays["row_cost"]
+    rng = np.random.default_rng(7)
+    splits = set()
+    for _ in range(60):
+        cost[:] = rng.pareto(0.7, cost.size)  # heavy tails: some blocks of one row, one of most rows
+        cost[rng.integers(cost.size)] = 0.0
+        splits.add(tuple(np.searchsorted(np.cumsum(cost), np.arange(1, 4) / 4 * cost.sum())))
+        s.step(1)
+    assert len(splits) > 50  # the rows were split differently nearly every step
+    for a, b in zip(one.populations(), s.populations()):
+        np.testing.assert_array_equal(a, b)

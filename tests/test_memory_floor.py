@@ -26,3 +26,4 @@ def test_the_pull_copy_pulls_every_plane_from_its_neighbour():
         expected = np.roll(src[k], (CY[i], CX[i]), axis=(0, 1))  # f(y, x) = src(y - cy, x - cx)
         np.testing.assert_array_equal(dst[k, 1:-1, 1:-1], expected[1:-1, 1:-1])
     assert pull_copy_mlups((ny, nx), steps=2, repeats=1) > 0
+    assert pull_copy_mlups((ny, nx), steps=2, repeats=1, in_place=False) > 0
