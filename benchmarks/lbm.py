@@ -245,7 +245,8 @@ def main(argv=None):
         )
         arch, shape = s.arch, s.shape
         if dram is None:  # a CPU: the lattice lives in cache; its floor is the step's pull, copied (C)
-            bandwidth, floor_from = pull_copy_mlups(shape) * BYTES_PER_UPDATE / 1e3, "pull copy of this shape in place (C)"
+            bandwidth = pull_copy_mlups(shape) * BYTES_PER_UPDATE / 1e3
+            floor_from = "pull copy of this shape in place (C)"
         else:
             bandwidth, floor_from = dram, "Taichi copy of 2 x 256 MiB"
         med = statistics.median(rates)
