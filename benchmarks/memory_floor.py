@@ -50,7 +50,7 @@ def pull_copy_mlups(shape, threads=None, steps=50, repeats=7, in_place=True) -> 
     ny, nx = shape
     threads = threads or cpu_threads() or os.cpu_count() or 1
     plane = plane_stride(ny * nx, 4)
-    planes = aligned_zeros((36, plane), np.float32)  # fR0, fB0 | fR1, fB1, as NativeLattice lays them out
+    planes = aligned_zeros((36, plane), np.float32)  # fR, fB as NativeLattice lays them out | a second buffer
     planes[:18] = np.random.default_rng(0).random((18, plane), np.float32)
     src = planes.ctypes.data
     dst = src if in_place else src + 18 * plane * 4

@@ -148,9 +148,10 @@ def test_the_library_is_built_once_and_rebuilt_for_other_source(tmp_path, monkey
 def test_the_native_step_does_not_depend_on_the_thread_count(monkeypatch):
     """Rows are split among threads in blocks; each row's update is the same whoever computes it
     (a sweep runs its points on one thread, a user on all cores: the same frames). The step is in
-    place, each block pulling the rows at its ends before any thread writes: 9 threads give blocks
-    of 6-7 rows (the prologue and epilogue of h_min = 3 meet), 25 threads blocks of 2-3 rows
-    (shorter than the rows pulled ahead), 60 threads one row each."""
+    place, each block pulling the rows at its ends before any thread writes: in the first step 9
+    threads give blocks of 6-7 rows (the prologue and epilogue of h_min = 3 meet), 25 threads blocks
+    of 2-3 rows (shorter than the rows pulled ahead), 60 threads one row each; later steps split the
+    rows by their timings."""
     runs = []
     for threads in ("1", "2", "3", "9", "25", "60"):
         monkeypatch.setenv("LBTRACK_CPU_THREADS", threads)
