@@ -606,7 +606,7 @@ INLINE Search search_of(void *block, int t, int nx) {
 int lb_step(const Lattice *L, int src, int force_field) {
     int dst = 1 - src, rep = L->A_h > R(0) && L->h_min > 0, visc = L->b_nu != R(0);
     int H = rep && L->h_min > 1 ? L->h_min : 1, ny = L->ny, nx = L->nx;
-    int blocks = L->threads < ny ? L->threads : ny; /* of rows, one a thread; each adds 3 H + 1 rows of moments */
+    int blocks = L->threads < ny ? L->threads : ny; /* of rows, one a thread; each adds 2 H rows of moments */
     int split[blocks + 1];
     balance_rows(L, blocks, split);
     char *rings = scratch(rows_bytes(H, nx) * blocks);
