@@ -164,7 +164,7 @@ class NativeLattice:
             setattr(self._struct, k, v)
 
     def step(self, src: int, force_field: bool) -> None:
-        """One time step, buffer ``src`` -> buffer ``1 - src``."""
+        """One time step, buffer ``src`` -> buffer ``1 - src`` (the same planes: the step is in place)."""
         if self.lib.lb_step(self._ref, int(src), int(bool(force_field))):
             raise MemoryError("out of memory for the solver's row buffers")
 
