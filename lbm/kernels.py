@@ -52,6 +52,10 @@ from .lattice import CX, CY, INV_NORM, B, Q, W
 FLUID, SOLID, INLET, OUTLET = 0, 1, 2, 3
 # direction pairs (i, opposite(i)) with c_opp = -c_i
 PAIRS = ((1, 3), (2, 4), (5, 7), (6, 8))
+#: float32 lattices sum each colour's mass in int32 counts of 2^-MASS_BITS (Lattice.to_mass): a node's nine
+#: populations (each |f| < 4, their sum below 4) fit in 2^31 counts, and a count is 1.9e-9 of a population
+MASS_BITS = 29
+MASS_SCALE = float(2**MASS_BITS)
 #: The scalar parameters of a step (lattice units): name -> meaning.
 STEP_PARAMETERS = {
     "omega0": "1/tau of the continuous phase (all nodes when the viscosities are equal)",
@@ -376,8 +380,8 @@ class Lattice:
         if prm.b_nu != 0.0:
             half_A *= prm.tau_interface * omega
         seg = prm.beta * 0.25 * r * (1.0 - p * p) * inv_g
-        sum_R = ti.f64(0.0)
-        sum_B = ti.f64(0.0)
+        sum_R = self.no_mass()
+        sum_B = self.no_mass()
         for k in ti.static(range(4)):
             i, o = ti.static(PAIRS[k])
             cg = CX[i] * gx + CY[i] * gy
@@ -393,8 +397,8 @@ class Lattice:
             self.fB[dst][i, y, x] = fbi
             self.fR[dst][o, y, x] = fro
             self.fB[dst][o, y, x] = fbo
-            sum_R += ti.cast(fri, ti.f64) + ti.cast(fro, ti.f64)
-            sum_B += ti.cast(fbi, ti.f64) + ti.cast(fbo, ti.f64)
+            sum_R += self.to_mass(fri) + self.to_mass(fro)
+            sum_B += self.to_mass(fbi) + self.to_mass(fbo)
         self.rest_populations(dst, y, x, mass_R, mass_B, sum_R, sum_B)
 
     @ti.func
@@ -406,26 +410,61 @@ class Lattice:
         cancel in pairs, sum_i S_i = 0); taking f^k_0 as the remainder keeps
         their float32 rounding (the colour fraction, the pair sums) from
         drifting the masses, node by node and step by step. The node's mass
-        and the moving populations are summed in float64 and the remainder
-        rounded once: in float32 sums the same rounding repeats every step
-        of a steady flow and adds up (1.1e-6 of a droplet's mass in 10^4
-        steps, against 2e-7; BENCHMARKS.md).
+        and the moving populations are summed exactly (``to_mass``) and the
+        remainder rounded once: in float32 sums the same rounding repeats
+        every step of a steady flow and adds up (1.1e-6 of a droplet's mass
+        in 10^4 steps, against 2e-7; BENCHMARKS.md).
         """
-        self.fR[dst][0, y, x] = ti.cast(mass_R - sum_R, self.real)
-        self.fB[dst][0, y, x] = ti.cast(mass_B - sum_B, self.real)
+        self.fR[dst][0, y, x] = self.from_mass(mass_R - sum_R)
+        self.fB[dst][0, y, x] = self.from_mass(mass_B - sum_B)
+
+    @ti.func
+    def to_mass(self, v):
+        """A population in the units of the colour-mass sums, which add without rounding.
+
+        float64 lattices: float64 (a float32 or float64 population is exact
+        in it, sums of nine nearly so). float32 lattices: an int32 count of
+        2^-MASS_BITS, truncated, so integer sums (associative, exact, and
+        cheaper than float64 in vectors: 1.15x the native step, BENCHMARKS.md).
+        Truncation loses no mass: a moving population written at step t is
+        pulled at t + 1 as the same float and truncated alike, so its
+        truncation cancels in the lattice's sum; the rest population is a
+        count rounded to float32, a whole count again. The error left is
+        the rest population's rounding, as in float64.
+        """
+        if ti.static(self.real == ti.f32):
+            return ti.cast(v * MASS_SCALE, ti.i32)
+        else:
+            return ti.cast(v, ti.f64)
+
+    @ti.func
+    def from_mass(self, m):
+        """A colour-mass sum (``to_mass``) as a population, rounded once."""
+        if ti.static(self.real == ti.f32):
+            return ti.cast(m, ti.f32) * (1.0 / MASS_SCALE)
+        else:
+            return ti.cast(m, self.real)
+
+    @ti.func
+    def no_mass(self):
+        """Zero in the units of the colour-mass sums."""
+        if ti.static(self.real == ti.f32):
+            return 0
+        else:
+            return ti.f64(0.0)
 
     @ti.func
     def split_colours(self, dst: ti.template(), y, x, f: ti.template(), cR, mass_R, mass_B):
         """Away from interfaces: each colour takes its share cR = rho_R/rho of every population."""
-        sum_R = ti.f64(0.0)
-        sum_B = ti.f64(0.0)
+        sum_R = self.no_mass()
+        sum_B = self.no_mass()
         for i in ti.static(range(1, Q)):
             fr = cR * f[i]
             fb = f[i] - fr
             self.fR[dst][i, y, x] = fr
             self.fB[dst][i, y, x] = fb
-            sum_R += ti.cast(fr, ti.f64)
-            sum_B += ti.cast(fb, ti.f64)
+            sum_R += self.to_mass(fr)
+            sum_B += self.to_mass(fb)
         self.rest_populations(dst, y, x, mass_R, mass_B, sum_R, sum_B)
 
     @ti.func
@@ -433,12 +472,12 @@ class Lattice:
         self, src: ti.template(), dst: ti.template(), y, x, periodic: ti.template(), force_field: ti.template()
     ):
         f = ti.Vector([0.0] * Q)
-        mass_R = ti.f64(0.0)
-        mass_B = ti.f64(0.0)
+        mass_R = self.no_mass()
+        mass_B = self.no_mass()
         for i in ti.static(range(Q)):
             a, b = self.pull(src, i, y, x, periodic)
-            mass_R += ti.cast(a, ti.f64)
-            mass_B += ti.cast(b, ti.f64)
+            mass_R += self.to_mass(a)
+            mass_B += self.to_mass(b)
             f[i] = a + b
         r = self.rho[y, x]
         p = self.phi[y, x]
@@ -466,7 +505,7 @@ class Lattice:
             self.guo_source(f, ux, uy, Fx, Fy, omega)
         # colour fraction rho_R/rho from the red mass itself: 0.5 (1 + phi)
         # cancels catastrophically where phi ~ -1
-        cR = ti.cast(mass_R, self.real) * inv_r
+        cR = self.from_mass(mass_R) * inv_r
         if g2 > 1e-12:
             self.perturb_and_recolour(dst, y, x, f, r, p, cR, mass_R, mass_B, gx, gy, g2, inv_g, omega)
         else:

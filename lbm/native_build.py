@@ -22,7 +22,7 @@ import shutil
 import subprocess
 import tempfile
 
-from .kernels import FLUID, INLET, OUTLET, SOLID
+from .kernels import FLUID, INLET, MASS_SCALE, OUTLET, SOLID
 from .lattice import CX, CY, INV_NORM, B, W
 
 SOURCE = pathlib.Path(__file__).with_name("native_step.c")
@@ -72,6 +72,7 @@ def preamble(precision: str) -> str:
         f"#define W {listed(W, True)}",
         f"#define B {listed(B, True)}",
         f"#define INV_NORM {listed(INV_NORM, True)}",
+        f"#define MASS_SCALE {MASS_SCALE!r}f",
         *(
             f"#define KIND_{k} {v}"
             for k, v in (("FLUID", FLUID), ("SOLID", SOLID), ("INLET", INLET), ("OUTLET", OUTLET))

@@ -11,7 +11,7 @@
  *   y + H just before it collides row y (H = max(1, h_min): the colour gradient needs one row
  *   either side, the near-contact march h_min). Each population is pulled once: the moments of
  *   row y + H keep what the collision of that row will take (f_i = fR_i + fB_i, rho, each colour's
- *   float64 mass) in a second ring of H + 1 rows, and phi never goes to memory; only fluid nodes
+ *   mass) in a second ring of H + 1 rows, and phi never goes to memory; only fluid nodes
  *   are pulled;
  * - the step is in place, one buffer of populations (the Python side gives both buffer indices the
  *   same planes): a row's collision overwrites entries that nothing pulls any more, and each block
@@ -29,9 +29,8 @@
  * - the step keeps no velocity field (the read-out, lb_update_moments, computes u from the
  *   populations) except at an outlet's left neighbour, whose u the outlet takes.
  *
- * Each colour's rest population is the remainder of its mass, summed in float64 as in the Taichi
- * kernels (kernels.py: rest_populations): the most expensive part of the collision (BENCHMARKS.md),
- * and what keeps a float32 run's colour masses exact.
+ * Each colour's rest population is the remainder of its mass, summed exactly as in the Taichi kernels
+ * (kernels.py: rest_populations, to_mass): what keeps a float32 run's colour masses exact.
  *
  * The D2Q9 constants (CX, CY, W, B, INV_NORM), REAL with its SQRT, FABS and ROUND, and the node
  * kinds are #defined by lbm/native_build.py from lbm/lattice.py and lbm/kernels.py.
@@ -56,6 +55,18 @@
 #endif
 
 #define R(v) ((REAL)(v))
+/* Each colour's mass is summed exactly (kernels.py: Lattice.to_mass): float32 lattices in int32 counts
+ * of 1/MASS_SCALE, truncated (integer sums: associative whatever -ffast-math does, one vector register
+ * for 16 nodes where float64 takes two, 1.15x the step; BENCHMARKS.md), float64 ones in float64 */
+#if REAL_BYTES == 4
+typedef int32_t MASS;
+#define TO_MASS(v) ((int32_t)((v) * MASS_SCALE))
+#define FROM_MASS(m) ((REAL)(m) * (1.0f / MASS_SCALE))
+#else
+typedef double MASS;
+#define TO_MASS(v) ((double)(v))
+#define FROM_MASS(m) ((REAL)(m))
+#endif
 #define INLINE static inline __attribute__((always_inline))
 
 static const int cx[9] = {CX};
@@ -154,39 +165,39 @@ INLINE REAL inverse_norm(REAL g2) { return g2 > R(1e-12) ? R(1) / SQRT(g2) : R(0
 /* ------------------------------------------------------------------------------------ moments */
 /* What the collision of a row takes from its pulled populations, kept from when the moments of the row
  * were summed (a few rows earlier, so the populations are pulled once a step): f_i = fR_i + fB_i, rho and
- * each colour's mass in float64 (the sums in the order of the Taichi kernels). One row of a thread's ring
+ * each colour's mass (TO_MASS, the sums in the order of the Taichi kernels). One row of a thread's ring
  * of H + 1 rows; entries x = 0 .. nx - 1 (only the fluid nodes' are used). */
 typedef struct {
     REAL *f; /* 9 planes, plane i at f + i * stride */
     REAL *rho;
-    double *mass_R, *mass_B;
+    MASS *mass_R, *mass_B;
     size_t stride;
 } Pulled;
 
-/* entries of one pulled row: 10 REAL planes and 2 double planes of stride nx rounded up to 16 */
+/* entries of one pulled row: 10 REAL planes and 2 MASS planes of stride nx rounded up to 16 */
 INLINE size_t pulled_stride(int nx) { return ((size_t)nx + 15) / 16 * 16; }
-INLINE size_t pulled_row_bytes(int nx) { return pulled_stride(nx) * (10 * sizeof(REAL) + 2 * sizeof(double)); }
+INLINE size_t pulled_row_bytes(int nx) { return pulled_stride(nx) * (10 * sizeof(REAL) + 2 * sizeof(MASS)); }
 
 /* row k of a ring of pulled rows starting at block (64-byte aligned) */
 INLINE Pulled pulled_row(void *block, int k, int nx) {
     size_t stride = pulled_stride(nx);
     char *base = (char *)block + k * pulled_row_bytes(nx);
-    double *masses = (double *)(base + 10 * stride * sizeof(REAL));
+    MASS *masses = (MASS *)(base + 10 * stride * sizeof(REAL));
     Pulled p = {(REAL *)base, (REAL *)base + 9 * stride, masses, masses + stride, stride};
     return p;
 }
 
 INLINE void pull_node(const Lattice *L, int src, Stencil s, Pulled p, REAL *red, REAL *blue) {
     REAL r = 0, b = 0;
-    double mR = 0, mB = 0;
+    MASS mR = 0, mB = 0;
 #pragma GCC unroll 9
     for (int i = 0; i < 9; i++) {
         size_t k = pulled(L, s, i);
         REAL fr = L->fR[src][k], fb = L->fB[src][k];
         r += fr;
         b += fb;
-        mR += (double)fr;
-        mB += (double)fb;
+        mR += TO_MASS(fr);
+        mB += TO_MASS(fb);
         p.f[i * p.stride + s.x] = fr + fb;
     }
     p.rho[s.x] = r + b;
@@ -360,7 +371,7 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
 #pragma GCC unroll 9
     for (int i = 0; i < 9; i++) f[i] = pu.f[i * pu.stride + s.x];
     /* each colour's mass, less its moving populations as they are written */
-    double rest_R = pu.mass_R[s.x], rest_B = pu.mass_B[s.x];
+    MASS rest_R = pu.mass_R[s.x], rest_B = pu.mass_B[s.x];
     REAL r = pu.rho[s.x], p = s.phi_c[s.x]; /* rho and phi as the moments have them */
     REAL gx, gy;
     colour_gradient(s, &gx, &gy);
@@ -384,7 +395,7 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
      * The rest populations are not collided: each colour's is the remainder of its mass (below). */
     REAL usq = R(1.5) * (ux * ux + uy * uy);
     REAL guo = R(1) - R(0.5) * omega, uF3 = R(3) * (ux * Fx + uy * Fy);
-    REAL cR = (REAL)rest_R * inv_r;
+    REAL cR = FROM_MASS(rest_R) * inv_r;
     REAL g = g2 * inv_g;
     REAL half_A = R(0.5) * L->A * (viscosity_ratio ? L->tau_interface * omega : R(1));
     REAL seg = L->beta * R(0.25) * r * (R(1) - p * p) * inv_g;
@@ -409,12 +420,12 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
         L->fB[dst][i * N + n] = fbi;
         L->fR[dst][o * N + n] = fro;
         L->fB[dst][o * N + n] = fbo;
-        rest_R -= (double)fri + (double)fro;
-        rest_B -= (double)fbi + (double)fbo;
+        rest_R -= TO_MASS(fri) + TO_MASS(fro);
+        rest_B -= TO_MASS(fbi) + TO_MASS(fbo);
     }
     /* each colour's rest population is what its moving ones leave of the colour's mass */
-    L->fR[dst][n] = (REAL)rest_R;
-    L->fB[dst][n] = (REAL)rest_B;
+    L->fR[dst][n] = FROM_MASS(rest_R);
+    L->fB[dst][n] = FROM_MASS(rest_B);
 }
 
 /* pressure outlet: equilibrium at outlet_rho with the velocity and colour of the left neighbour */
