@@ -425,7 +425,7 @@ class Lattice:
         float64 lattices: float64 (a float32 or float64 population is exact
         in it, sums of nine nearly so). float32 lattices: an int32 count of
         2^-MASS_BITS, truncated, so integer sums (associative, exact, and
-        cheaper than float64 in vectors: 1.15x the native step, BENCHMARKS.md).
+        cheaper than float64 in vectors: 1.05-1.15x the native step, BENCHMARKS.md).
         Truncation loses no mass: a moving population written at step t is
         pulled at t + 1 as the same float and truncated alike, so its
         truncation cancels in the lattice's sum; the rest population is a

@@ -57,7 +57,7 @@
 #define R(v) ((REAL)(v))
 /* Each colour's mass is summed exactly (kernels.py: Lattice.to_mass): float32 lattices in int32 counts
  * of 1/MASS_SCALE, truncated (integer sums: associative whatever -ffast-math does, one vector register
- * for 16 nodes where float64 takes two, 1.15x the step; BENCHMARKS.md), float64 ones in float64 */
+ * for 16 nodes where float64 takes two, 1.05-1.15x the step; BENCHMARKS.md), float64 ones in float64 */
 #if REAL_BYTES == 4
 typedef int32_t MASS;
 #define TO_MASS(v) ((int32_t)((v) * MASS_SCALE))
