@@ -223,15 +223,13 @@ class Lattice:
                 b += self.fB[src][i, y, x]
             self.rho[y, x] = r + b
             self.phi[y, x] = (r - b) / (r + b)
-        else:  # each colour's density is its mass sum (to_mass), which its rest population keeps
-            mass_R = self.no_mass()
-            mass_B = self.no_mass()
+        else:
+            r = 0.0
+            b = 0.0
             for i in ti.static(range(Q)):
                 a, c = self.pull(src, i, y, x, periodic)
-                mass_R += self.to_mass(a)
-                mass_B += self.to_mass(c)
-            r = self.from_mass(mass_R)
-            b = self.from_mass(mass_B)
+                r += a
+                b += c
             self.rho[y, x] = r + b
             self.phi[y, x] = (r - b) / (r + b)
 

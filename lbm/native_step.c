@@ -168,7 +168,7 @@ INLINE REAL inverse_norm(REAL g2) { return g2 > R(1e-12) ? R(1) / SQRT(g2) : R(0
  * each colour's mass (TO_MASS, the sums in the order of the Taichi kernels). One row of a thread's ring
  * of H + 1 rows; entries x = 0 .. nx - 1 (only the fluid nodes' are used). */
 typedef struct {
-    REAL *f; /* 9 planes, plane i at f + i * stride (plane 0 unused) */
+    REAL *f; /* 9 planes, plane i at f + i * stride */
     REAL *rho;
     MASS *mass_R, *mass_B;
     size_t stride;
@@ -187,19 +187,19 @@ INLINE Pulled pulled_row(void *block, int k, int nx) {
     return p;
 }
 
-/* each colour's density is its mass sum (kernels.py: moments_node); f_0 is not kept: the collision takes
- * the rest populations from the masses */
 INLINE void pull_node(const Lattice *L, int src, Stencil s, Pulled p, REAL *red, REAL *blue) {
+    REAL r = 0, b = 0;
     MASS mR = 0, mB = 0;
 #pragma GCC unroll 9
     for (int i = 0; i < 9; i++) {
         size_t k = pulled(L, s, i);
         REAL fr = L->fR[src][k], fb = L->fB[src][k];
+        r += fr;
+        b += fb;
         mR += TO_MASS(fr);
         mB += TO_MASS(fb);
-        if (i > 0) p.f[i * p.stride + s.x] = fr + fb;
+        p.f[i * p.stride + s.x] = fr + fb;
     }
-    REAL r = FROM_MASS(mR), b = FROM_MASS(mB);
     p.rho[s.x] = r + b;
     p.mass_R[s.x] = mR;
     p.mass_B[s.x] = mB;
@@ -367,9 +367,9 @@ INLINE void body_force(const Lattice *L, size_t n, REAL repel, REAL gx, REAL gy,
 INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const REAL *contact, int force_field,
                        int repulsion, int viscosity_ratio, int store_u) {
     size_t N = (size_t)L->plane, n = (size_t)s.y * L->nx + s.x;
-    REAL f[9]; /* f[0] is not needed: the rest populations are the masses' remainders */
-#pragma GCC unroll 8
-    for (int i = 1; i < 9; i++) f[i] = pu.f[i * pu.stride + s.x];
+    REAL f[9];
+#pragma GCC unroll 9
+    for (int i = 0; i < 9; i++) f[i] = pu.f[i * pu.stride + s.x];
     /* each colour's mass, less its moving populations as they are written */
     MASS rest_R = pu.mass_R[s.x], rest_B = pu.mass_B[s.x];
     REAL r = pu.rho[s.x], p = s.phi_c[s.x]; /* rho and phi as the moments have them */
