@@ -12,7 +12,11 @@ Layout (``../shared/DESIGN.md``)::
     /checkpoint                   latest solver state for --resume (lbm.checkpoint)
 
 Frames are appended one at a time and flushed, chunked per frame and
-gzip-compressed, so an interrupted file stays readable.
+gzip-compressed, so an interrupted file stays readable. The truth and
+events rows are not compressed: appending to a compressed chunk rewrites
+the whole chunk, rows already written included, and a kill in the middle
+of that write left a chunk that no longer decompresses (the checkpointed
+rows lost with it); an uncompressed chunk takes the new rows' bytes only.
 """
 
 from __future__ import annotations
@@ -77,8 +81,8 @@ class FramesWriter:
                 )
             h.create_dataset("solid", data=np.asarray(solid, bool), compression="gzip")
             h.create_dataset("time", (0,), np.int64, maxshape=(None,), chunks=(1024,))
-            h.create_dataset("truth", (0,), TRUTH_DTYPE, maxshape=(None,), chunks=(4096,), compression="gzip")
-            h.create_dataset("events", (0,), EVENT_DTYPE, maxshape=(None,), chunks=(1024,), compression="gzip")
+            h.create_dataset("truth", (0,), TRUTH_DTYPE, maxshape=(None,), chunks=(4096,))
+            h.create_dataset("events", (0,), EVENT_DTYPE, maxshape=(None,), chunks=(1024,))
             attrs = dict(attrs or {})
             attrs.setdefault("version", __version__)
             attrs.setdefault("git_revision", git_revision())
@@ -106,18 +110,30 @@ class FramesWriter:
                 h[name][n:] = rows
         h.flush()
 
-    def truncate(self, n_frames: int) -> None:
-        """Drop frames (and their truth and events) from index n_frames on (for --resume)."""
+    def row_counts(self) -> dict:
+        """Rows of truth and events written so far (a checkpoint keeps them, for ``truncate``)."""
+        return {name: int(self.h5[name].shape[0]) for name in ("truth", "events")}
+
+    def truncate(self, n_frames: int, rows: dict | None = None) -> None:
+        """Drop frames (and their truth and events) from index n_frames on (for --resume).
+
+        ``rows``: the truth and events row counts of the first n_frames frames (``row_counts`` at the
+        checkpoint); the rows after them are dropped unread, since a kill may have left them half
+        written. Without it (older files keep no counts) the rows' frame numbers decide.
+        """
         h = self.h5
         for name in ("frames", "phase", "time"):
             if name in h:
                 h[name].resize(n_frames, axis=0)
         for name in ("truth", "events"):
+            if rows is not None:
+                h[name].resize(rows[name], axis=0)
+                continue
             keep = h[name]["frame"] < n_frames if h[name].shape[0] else np.zeros(0, bool)
-            rows = h[name][()][keep]
-            h[name].resize(len(rows), axis=0)
-            if len(rows):
-                h[name][:] = rows
+            kept = h[name][()][keep]
+            h[name].resize(len(kept), axis=0)
+            if len(kept):
+                h[name][:] = kept
         h.flush()
 
     def close(self):

@@ -91,10 +91,13 @@ def checkpoint_group(h5) -> str | None:
     return STAGING if STAGING in h5 else None
 
 
-def _write_checkpoint(h5, solver, tracker, frames_done: int) -> None:
-    """Stage the new checkpoint beside the old one, flush, then swap it in."""
+def _write_checkpoint(h5, solver, tracker, frames_done: int, rows: dict) -> None:
+    """Stage the new checkpoint beside the old one, flush, then swap it in. ``rows``: the truth and
+    events rows of the frames done (FramesWriter.row_counts), which a resume keeps unread."""
     save_checkpoint(solver, h5, group=STAGING)  # replaces a partial one left by a kill
     h5[STAGING].attrs["frames_done"] = frames_done
+    for name, n in rows.items():
+        h5[STAGING].attrs[f"{name}_rows"] = n
     _save_tracker(h5[STAGING], tracker)
     h5.flush()
     _fault_point("staged")
@@ -202,9 +205,11 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
                 )
             tracker = _load_tracker(h5[group])
             n_done = int(h5[group].attrs["frames_done"])
+            attrs = h5[group].attrs  # row counts: checkpoints since 2026-12-20
+            rows = {k: int(attrs[f"{k}_rows"]) for k in ("truth", "events")} if "truth_rows" in attrs else None
         solver = load_checkpoint(path, group=group, arch=arch)
         writer = FramesWriter(path, mode="a")
-        writer.truncate(n_done)
+        writer.truncate(n_done, rows)
         before = writer.h5.attrs.get("kernel")
         if before is not None and not str(before).endswith(solver.kernel):  # a resume on another kernel says so
             writer.h5.attrs["kernel"] = f"{before} to frame {n_done}, then {solver.kernel}"
@@ -251,7 +256,7 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
         )
 
     def checkpoint():
-        _write_checkpoint(writer.h5, solver, tracker, writer.n_frames)
+        _write_checkpoint(writer.h5, solver, tracker, writer.n_frames, writer.row_counts())
 
     total_steps = (scenario.frames - 1) * spf
     interrupted = False

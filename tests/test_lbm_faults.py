@@ -77,6 +77,46 @@ def test_a_kill_inside_a_checkpoint_write_resumes_to_the_uninterrupted_run(tmp_p
         assert "checkpoint" in h and "checkpoint.next" not in h
 
 
+def test_rows_half_written_after_the_checkpoint_are_dropped_unread_on_resume(tmp_path, uninterrupted):
+    # killed once the third checkpoint is staged: the resumable one holds 4 frames, the file 6
+    proc = _child(tmp_path, kill_at="staged:3")
+    proc.communicate(timeout=300)
+    assert proc.returncode == -9
+    path = tmp_path / "frames.h5"
+    torn = []
+    with h5py.File(path) as h:
+        for name in ("truth", "events"):
+            kept, rows = int(h["checkpoint"].attrs[f"{name}_rows"]), h[name].shape[0]
+            if rows > kept:  # what a kill inside their write leaves: the rows' bytes garbage
+                info, size = h[name].id.get_chunk_info(0), h[name].dtype.itemsize
+                assert h[name].compression is None and info.size == h[name].chunks[0] * size
+                torn.append((info.byte_offset + kept * size, (rows - kept) * size))
+    assert torn, "no rows after the checkpoint: the test tears nothing"
+    with open(path, "r+b") as f:
+        for offset, n in torn:
+            f.seek(offset)
+            f.write(b"\xff" * n)
+    simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
+    with h5py.File(path) as h:
+        for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
+            np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
+
+
+def test_a_file_whose_checkpoint_keeps_no_row_counts_still_resumes(tmp_path, uninterrupted):
+    # files written before the checkpoints kept their row counts: the rows' frame numbers decide
+    proc = _child(tmp_path, kill_at="staged:3")
+    proc.communicate(timeout=300)
+    assert proc.returncode == -9
+    with h5py.File(tmp_path / "frames.h5", "r+") as h:
+        for name in ("truth", "events"):
+            del h["checkpoint"].attrs[f"{name}_rows"]
+        assert h["truth"]["frame"].max() > h["checkpoint"].attrs["frames_done"] - 1  # rows to drop
+    simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
+    with h5py.File(tmp_path / "frames.h5") as h:
+        for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
+            np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
+
+
 def test_a_second_simulation_of_a_folder_is_refused_and_the_first_file_survives(tmp_path):
     first = _child(tmp_path, frames=40)
     deadline = time.time() + 120
