@@ -173,8 +173,13 @@ def lock_exclusive(fd: int) -> None:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
 
 
-def read_frames_file(path):
-    """Open a frames file for reading; raises ValueError with one clear line if it is not one."""
+def read_frames_file(path, complete: bool = True):
+    """Open a frames file for reading; raises ValueError with one clear line if it is not one.
+
+    ``complete=False`` (a file to resume): frames the file declares but does not store are
+    accepted, since a kill between growing /frames and writing the frame leaves one; the resume
+    drops every frame after its checkpoint, unread.
+    """
     path = pathlib.Path(path)
     if not path.exists():
         raise ValueError(f"{path}: no such file")
@@ -188,7 +193,7 @@ def read_frames_file(path):
         h5.close()
         raise ValueError(f"{path}: HDF5 file without /frames (not a frames file)")
     try:
-        _check_frames(path, h5["frames"])
+        _check_frames(path, h5["frames"], complete)
     except ValueError:
         h5.close()
         raise
@@ -201,14 +206,15 @@ MAX_FRAME_PIXELS = 1 << 26
 TRUTH_FIELDS = ("frame", "droplet_id", "cx", "cy", "x", "y", "w", "h")
 
 
-def _check_frames(path, frames) -> None:
-    """Sizes declared by a file are checked against what it stores before anyone allocates them."""
+def _check_frames(path, frames, complete: bool = True) -> None:
+    """Sizes declared by a file are checked against what it stores before anyone allocates them
+    (``complete=False``: the frame size only)."""
     if frames.ndim != 3:
         raise ValueError(f"{path}: /frames has shape {frames.shape}, expected (T, ny, nx)")
     t, ny, nx = frames.shape
     if ny * nx > MAX_FRAME_PIXELS:
         raise ValueError(f"{path}: frames of {nx} x {ny} px; at most {MAX_FRAME_PIXELS} px per frame are supported")
-    if t == 0:
+    if t == 0 or not complete:
         return
     if frames.chunks is None:
         stored = frames.id.get_storage_size() >= frames.size * frames.dtype.itemsize

@@ -191,7 +191,7 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
         if not path.exists():
             before = " (it was stopped before its first checkpoint: simulate again)" if _partial(path).exists() else ""
             raise ValueError(f"{path}: nothing to resume{before}")
-        with read_frames_file(path) as h5:
+        with read_frames_file(path, complete=False) as h5:  # its last frame may be declared, unwritten
             group = checkpoint_group(h5)
             if group is None:
                 raise ValueError(f"{path}: no checkpoint to resume from")

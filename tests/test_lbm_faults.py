@@ -102,6 +102,23 @@ def test_rows_half_written_after_the_checkpoint_are_dropped_unread_on_resume(tmp
             np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
 
 
+def test_a_frame_declared_but_not_yet_written_is_dropped_on_resume(tmp_path, uninterrupted):
+    # a kill between growing /frames and writing the frame into it (found by random kills:
+    # "/frames declares 15 frames ... but does not store them" on resume)
+    proc = _child(tmp_path, kill_at="staged:3")
+    proc.communicate(timeout=300)
+    assert proc.returncode == -9
+    with h5py.File(tmp_path / "frames.h5", "r+") as h:
+        h["frames"].resize(h["frames"].shape[0] + 1, axis=0)
+        assert h["frames"].id.get_num_chunks() < h["frames"].shape[0]
+    with pytest.raises(ValueError, match="does not store them"):  # a reader still refuses it
+        read_frames_file(tmp_path / "frames.h5").close()
+    simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
+    with h5py.File(tmp_path / "frames.h5") as h:
+        for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
+            np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
+
+
 def test_a_file_whose_checkpoint_keeps_no_row_counts_still_resumes(tmp_path, uninterrupted):
     # files written before the checkpoints kept their row counts: the rows' frame numbers decide
     proc = _child(tmp_path, kill_at="staged:3")
