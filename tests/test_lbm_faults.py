@@ -241,7 +241,7 @@ def test_a_full_disk_stops_the_run_between_writes_and_resume_completes_it(
             subprocess.run(["umount", str(disk)], capture_output=True)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", range(8))
 def test_a_kill_at_a_random_instant_resumes_to_the_uninterrupted_run(tmp_path, long_run, seed):
     rng = np.random.default_rng(seed)
     expected_arrays, window = long_run
