@@ -4,6 +4,8 @@ The library is built for this CPU (``-march=native``) with OpenMP and
 cached under ``~/.cache/lbtrack/native`` (``LBTRACK_CACHE`` overrides the
 folder), keyed by a hash of the source, the constants, the flags and the
 compiler, so an edit or another machine sharing a home folder rebuilds.
+Each new build removes the builds of the same library older than
+STALE_DAYS, so the cache does not grow by one with every upgrade.
 The build writes to a temporary name and renames it into place, so
 concurrent processes (a sweep's workers) never load a half-written file.
 
@@ -21,6 +23,7 @@ import platform
 import shutil
 import subprocess
 import tempfile
+import time
 
 from .kernels import FLUID, INLET, MASS_SCALE, OUTLET, SOLID
 from .lattice import CX, CY, INV_NORM, B, W
@@ -37,6 +40,8 @@ GCC_FLAGS = ("-fschedule-insns", "-fsched-pressure")
 #: loading thread (Python's) to flushing denormals, changing numpy's arithmetic in the whole process
 LINK_FLAGS = ("-shared", "-fopenmp")
 CACHE_ENV = "LBTRACK_CACHE"
+#: builds of a library this old (days since they were built) go when another build of it is made
+STALE_DAYS = 30
 last_error: str | None = None
 _loaded: dict[str, ctypes.CDLL | None] = {}
 
@@ -121,7 +126,22 @@ def compile_library(source: str, name: str) -> pathlib.Path:
             first = next((line for line in lines if "error" in line), lines[0])
             raise RuntimeError(f"{os.path.basename(cc)} failed on {name}.c: {first.split(': ', 1)[-1]}")
         os.replace(out, target)
+    _remove_stale_builds(target)
     return target
+
+
+def _remove_stale_builds(kept: pathlib.Path) -> None:
+    """Remove the builds of ``kept``'s library (other sources, flags or compilers) built more than
+    STALE_DAYS ago. A process that has one loaded keeps its mapped copy; a checkout that needs one
+    again builds it again (seconds)."""
+    prefix = kept.name.rsplit("-", 1)[0] + "-"
+    limit = time.time() - STALE_DAYS * 86400
+    for old in kept.parent.glob(prefix + "*.so"):
+        try:
+            if old != kept and old.stat().st_mtime < limit:
+                old.unlink()
+        except OSError:  # removed by another process meanwhile, or not ours to remove
+            pass
 
 
 def load(precision: str = "f32") -> ctypes.CDLL | None:

@@ -15,6 +15,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -143,6 +144,25 @@ def test_the_library_is_built_once_and_rebuilt_for_other_source(tmp_path, monkey
     monkeypatch.setattr(native_build, "SOURCE", edited)
     assert native_build.build("f32") != first
     assert [p.name for p in tmp_path.joinpath("native").iterdir() if not p.name.endswith(".so")] == []
+
+
+def test_a_new_build_removes_the_stale_builds_of_its_library_only(tmp_path, monkeypatch):
+    monkeypatch.setenv("LBTRACK_CACHE", str(tmp_path))
+    folder = tmp_path / "native"
+    folder.mkdir()
+    old = time.time() - (native_build.STALE_DAYS + 10) * 86400
+    recent = time.time() - (native_build.STALE_DAYS - 10) * 86400
+    files = {"native_step-f32-0000000000000000.so": old, "native_step-f32-1111111111111111.so": recent}
+    files |= {"native_step-f64-2222222222222222.so": old, "other-3333333333333333.so": old}
+    for name, stamp in files.items():
+        (folder / name).write_bytes(b"")
+        os.utime(folder / name, (stamp, stamp))
+    edited = tmp_path / "native_step.c"
+    edited.write_text(native_build.SOURCE.read_text() + "\n/* another version */\n")
+    monkeypatch.setattr(native_build, "SOURCE", edited)
+    built = native_build.build("f32")
+    left = sorted(p.name for p in folder.iterdir())
+    assert left == sorted([built.name, *list(files)[1:]])  # only the stale f32 build went
 
 
 def test_the_native_step_does_not_depend_on_the_thread_count(monkeypatch):
