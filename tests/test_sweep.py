@@ -232,12 +232,22 @@ def test_sweep_on_an_external_scheduler_survives_a_killed_worker(tmp_path, one_b
             text=True,
         )
         victim = procs[1]
-        done = lambda: len(list((out / "points").glob("*/result.json"))) if (out / "points").exists() else 0  # noqa: E731
-        # late in the sweep, so that the survivor has little left to do alone
-        wait_for(lambda: done() >= 1 and len(children_running(victim.pid)) >= 1, 300, "a later point on a worker")
-        time.sleep(3)  # the point is simulating
-        child = children_running(victim.pid)[0]
-        folder = pathlib.Path(child.cmdline()[-1])
+        simulating = []
+
+        def a_point_simulating_on_the_victim():
+            # its frames file there and no detections yet: seconds before the point could end (a fixed
+            # wait after the point started let a fast point reach its end, where the orphan's last
+            # write may still land before the watchdog ends it)
+            for c in children_running(victim.pid):
+                folder = pathlib.Path(c.cmdline()[-1])
+                frames = (folder / "frames.h5").exists() or (folder / "frames.h5.partial").exists()
+                if frames and not (folder / "detections.csv").exists():
+                    simulating[:] = [c, folder]
+                    return True
+            return False
+
+        wait_for(a_point_simulating_on_the_victim, 300, "a point simulating on a worker")
+        child, folder = simulating
         victim.kill()  # the worker, without a nanny to restart it: gone for good
         stdout, stderr = sweep.communicate(timeout=600)
         assert sweep.returncode == 0, stderr
