@@ -28,10 +28,27 @@ def _child(out, frames=8, kill_at=None):
     return subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
+ARRAYS = ("frames", "time", "truth", "events")  # what a resumed run must repeat bit for bit
+
+
 def _run_arrays(out, frames=8):
     simulate(tiny_channel(frames), out, progress=False, checkpoint_every=2)
     with h5py.File(out / "frames.h5") as h:
-        return h["frames"][()], h["time"][()], h["truth"][()], h["events"][()]
+        return tuple(h[name][()] for name in ARRAYS)
+
+
+def _assert_same_arrays(path, expected) -> None:
+    with h5py.File(path) as h:
+        for name, arrays in zip(ARRAYS, expected):
+            np.testing.assert_array_equal(h[name][()], arrays, err_msg=name)
+
+
+def _killed_by_the_fault_hook(out, kill_at="staged:3") -> None:
+    """A child run SIGKILLed at ``kill_at`` (by default once the third checkpoint is staged: the
+    resumable checkpoint then holds 4 frames, the file 6)."""
+    proc = _child(out, kill_at=kill_at)
+    proc.communicate(timeout=300)
+    assert proc.returncode == -9  # really killed, mid-write
 
 
 @pytest.fixture(scope="module")
@@ -61,9 +78,7 @@ def long_run(tmp_path_factory):
 
 @pytest.mark.parametrize("kill_at", ["staged:1", "swapping:1", "staged:3", "swapping:3"])
 def test_a_kill_inside_a_checkpoint_write_resumes_to_the_uninterrupted_run(tmp_path, uninterrupted, kill_at):
-    proc = _child(tmp_path, kill_at=kill_at)
-    proc.communicate(timeout=300)
-    assert proc.returncode == -9  # really killed, mid-write
+    _killed_by_the_fault_hook(tmp_path, kill_at)
     if kill_at.endswith(":1"):  # inside the first checkpoint: the file is still frames.h5.partial
         assert not (tmp_path / "frames.h5").exists() and (tmp_path / "frames.h5.partial").exists()
         with pytest.raises(ValueError, match="stopped before its first checkpoint"):
@@ -71,17 +86,13 @@ def test_a_kill_inside_a_checkpoint_write_resumes_to_the_uninterrupted_run(tmp_p
         simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2)  # starts again
     else:
         simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
+    _assert_same_arrays(tmp_path / "frames.h5", uninterrupted)
     with h5py.File(tmp_path / "frames.h5") as h:
-        for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
-            np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
         assert "checkpoint" in h and "checkpoint.next" not in h
 
 
 def test_rows_half_written_after_the_checkpoint_are_dropped_unread_on_resume(tmp_path, uninterrupted):
-    # killed once the third checkpoint is staged: the resumable one holds 4 frames, the file 6
-    proc = _child(tmp_path, kill_at="staged:3")
-    proc.communicate(timeout=300)
-    assert proc.returncode == -9
+    _killed_by_the_fault_hook(tmp_path)
     path = tmp_path / "frames.h5"
     torn = []
     with h5py.File(path) as h:
@@ -97,41 +108,31 @@ def test_rows_half_written_after_the_checkpoint_are_dropped_unread_on_resume(tmp
             f.seek(offset)
             f.write(b"\xff" * n)
     simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
-    with h5py.File(path) as h:
-        for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
-            np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
+    _assert_same_arrays(path, uninterrupted)
 
 
 def test_a_frame_declared_but_not_yet_written_is_dropped_on_resume(tmp_path, uninterrupted):
     # a kill between growing /frames and writing the frame into it (found by random kills:
     # "/frames declares 15 frames ... but does not store them" on resume)
-    proc = _child(tmp_path, kill_at="staged:3")
-    proc.communicate(timeout=300)
-    assert proc.returncode == -9
+    _killed_by_the_fault_hook(tmp_path)
     with h5py.File(tmp_path / "frames.h5", "r+") as h:
         h["frames"].resize(h["frames"].shape[0] + 1, axis=0)
         assert h["frames"].id.get_num_chunks() < h["frames"].shape[0]
     with pytest.raises(ValueError, match="does not store them"):  # a reader still refuses it
         read_frames_file(tmp_path / "frames.h5").close()
     simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
-    with h5py.File(tmp_path / "frames.h5") as h:
-        for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
-            np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
+    _assert_same_arrays(tmp_path / "frames.h5", uninterrupted)
 
 
 def test_a_file_whose_checkpoint_keeps_no_row_counts_still_resumes(tmp_path, uninterrupted):
     # files written before the checkpoints kept their row counts: the rows' frame numbers decide
-    proc = _child(tmp_path, kill_at="staged:3")
-    proc.communicate(timeout=300)
-    assert proc.returncode == -9
+    _killed_by_the_fault_hook(tmp_path)
     with h5py.File(tmp_path / "frames.h5", "r+") as h:
         for name in ("truth", "events"):
             del h["checkpoint"].attrs[f"{name}_rows"]
         assert h["truth"]["frame"].max() > h["checkpoint"].attrs["frames_done"] - 1  # rows to drop
     simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
-    with h5py.File(tmp_path / "frames.h5") as h:
-        for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
-            np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
+    _assert_same_arrays(tmp_path / "frames.h5", uninterrupted)
 
 
 def test_a_second_simulation_of_a_folder_is_refused_and_the_first_file_survives(tmp_path):
@@ -233,9 +234,7 @@ def test_a_full_disk_stops_the_run_between_writes_and_resume_completes_it(
         else:
             monkeypatch.undo()
         simulate(tiny_channel(), disk / "run", progress=False, checkpoint_every=2, resume=True)
-        with h5py.File(disk / "run" / "frames.h5") as h:
-            for name, expected in zip(("frames", "time", "truth", "events"), uninterrupted):
-                np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
+        _assert_same_arrays(disk / "run" / "frames.h5", uninterrupted)
     finally:
         if mounted:
             subprocess.run(["umount", str(disk)], capture_output=True)
@@ -255,6 +254,4 @@ def test_a_kill_at_a_random_instant_resumes_to_the_uninterrupted_run(tmp_path, l
     proc.communicate(timeout=60)
     assert proc.returncode == -9, "the run ended before the kill: the test killed nothing"
     simulate(tiny_channel(KILLED_FRAMES), tmp_path, progress=False, checkpoint_every=2, resume=True)
-    with h5py.File(tmp_path / "frames.h5") as h:
-        for name, expected in zip(("frames", "time", "truth", "events"), expected_arrays):
-            np.testing.assert_array_equal(h[name][()], expected, err_msg=name)
+    _assert_same_arrays(tmp_path / "frames.h5", expected_arrays)
