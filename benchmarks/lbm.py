@@ -269,6 +269,8 @@ def main(argv=None):
             "ratio_to_peer": round(statistics.median(r / q for r, q in zip(rates, peer_rates)), 3),
             "machine": f"{platform.processor() or platform.machine()}",
         }
+        if hasattr(s._lat, "bulk_nodes"):  # the native kernel: the share of nodes its last step took as bulk
+            r["bulk_fraction"] = round(s._lat.bulk_nodes / (shape[0] * shape[1]), 3)
         if args.peer == "bgk":
             r["peer_bgk_mlups"] = r["peer_mlups"]
         else:

@@ -71,6 +71,7 @@ class HostField:
 
 _POINTERS = ("fR0", "fR1", "fB0", "fB1", "phi", "rho", "ux", "uy", "force_x", "force_y", "inlet_ux", "inlet_uy")
 _POINTERS += ("inlet_phi", "flag", "links", "inlet_links", "inlet_share", "runs", "run_start", "solid", "row_cost")
+_POINTERS += ("bulk_nodes",)
 
 
 def _structure(real) -> type:
@@ -80,6 +81,7 @@ def _structure(real) -> type:
     fields += [(name, p) for name in _POINTERS]
     fields += [(n, ctypes.c_int) for n in ("n_links", "n_inlet_links")]
     fields += [(n, real) for n in STEP_PARAMETERS if n != "h_min"] + [("h_min", ctypes.c_int)]
+    fields += [("bulk_update", ctypes.c_int)]
     return type("LatticeStruct", (ctypes.Structure,), {"_fields_": fields})
 
 
@@ -136,6 +138,7 @@ class NativeLattice:
         self._arrays["runs"], self._arrays["run_start"] = fluid_runs(flags)
         self._arrays["solid"] = np.ascontiguousarray(flags == SOLID, np.int32)
         self._arrays["row_cost"] = np.zeros(ny, np.float64)  # the step's timings, for its split into blocks
+        self._arrays["bulk_nodes"] = np.zeros(ny, np.int32)
         s = _structure(ctypes.c_float if precision == "f32" else ctypes.c_double)()
         s.ny, s.nx, s.threads, s.plane = ny, nx, cpu_threads() or os.cpu_count() or 1, plane
         fields = {"fR0": self.fR[0], "fR1": self.fR[1], "fB0": self.fB[0], "fB1": self.fB[1], "flag": self.flag}
@@ -144,6 +147,7 @@ class NativeLattice:
             array = fields[name].array if name in fields else self._arrays[name]
             setattr(s, name, array.ctypes.data)
         s.n_links, s.n_inlet_links = self.n_links, self.n_inlet_links
+        s.bulk_update = 1
         lib.lb_struct_size.restype = ctypes.c_size_t
         if lib.lb_struct_size() != ctypes.sizeof(s):  # an edit of one side without the other
             raise RuntimeError(
@@ -153,6 +157,22 @@ class NativeLattice:
         self._ref = ctypes.byref(s)
         lib.lb_step.restype = lib.lb_update_moments.restype = ctypes.c_int  # 0, or -1: out of memory
         lib.lb_bounce_back.restype = lib.lb_inlet_bounce_back.restype = None
+
+    @property
+    def bulk_update(self) -> bool:
+        """Whether the step's bulk vectors (no colour gradient, no force) take the node update without
+        the terms that vanish there (default); off, every node takes the full update. The populations
+        are the same either way (tests/test_lbm_native.py); the short update is faster."""
+        return bool(self._struct.bulk_update)
+
+    @property
+    def bulk_nodes(self) -> int:
+        """Nodes the last step updated as bulk (the short update; see ``bulk_update``)."""
+        return int(self._arrays["bulk_nodes"].sum())
+
+    @bulk_update.setter
+    def bulk_update(self, on: bool) -> None:
+        self._struct.bulk_update = int(bool(on))
 
     def set_parameters(self, **values) -> None:
         """Set every entry of ``STEP_PARAMETERS`` (floats; h_min an int)."""

@@ -69,6 +69,7 @@ typedef double MASS;
 #endif
 #define INLINE static inline __attribute__((always_inline))
 
+
 static const int cx[9] = {CX};
 static const int cy[9] = {CY};
 static const REAL w[9] = {W};
@@ -92,9 +93,11 @@ typedef struct {
     const int32_t *run_start;    /* (ny + 1,): row y's runs are runs[run_start[y] .. run_start[y + 1]) */
     const int32_t *solid;        /* (ny, nx): 1 at walls (int32: the vector loops read it, the search gathers it) */
     double *row_cost;            /* (ny,): seconds each row's update took, averaged over the last steps */
+    int32_t *bulk_nodes;         /* (ny,): nodes of each row the last step updated as bulk (collide_runs) */
     int n_links, n_inlet_links;
     REAL omega0, a_nu, b_nu, A, tau_interface, beta, bfx, bfy, wall_phi, outlet_rho, A_h;
     int h_min;
+    int bulk_update; /* 1: bulk vectors take the short node update (collide_runs); 0: the full one everywhere */
 } Lattice;
 
 /* scratch on a 64-byte boundary, like every array the Python side passes in (see native_lattice.aligned_zeros):
@@ -363,9 +366,10 @@ INLINE void body_force(const Lattice *L, size_t n, REAL repel, REAL gx, REAL gy,
 
 /* ---------------------------------------------------------------------------------- collision */
 /* BGK + Guo + perturbation + recolouring of the pulled populations pu, write both colours to dst
- * (kernels.py: fluid_node). */
+ * (kernels.py: fluid_node). bulk: a node with no colour gradient and no force (collide_runs), whose update
+ * leaves out the terms that vanish there. */
 INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const REAL *contact, int force_field,
-                       int repulsion, int viscosity_ratio, int store_u) {
+                       int repulsion, int viscosity_ratio, int store_u, int bulk) {
     size_t N = (size_t)L->plane, n = (size_t)s.y * L->nx + s.x;
     REAL f[9];
 #pragma GCC unroll 9
@@ -373,11 +377,15 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
     /* each colour's mass, less its moving populations as they are written */
     MASS rest_R = pu.mass_R[s.x], rest_B = pu.mass_B[s.x];
     REAL r = pu.rho[s.x], p = s.phi_c[s.x]; /* rho and phi as the moments have them */
-    REAL gx, gy;
-    colour_gradient(s, &gx, &gy);
-    REAL g2 = gx * gx + gy * gy, inv_g = inverse_norm(g2);
-    REAL Fx, Fy;
-    body_force(L, n, repulsion ? contact[s.x] : R(0), gx, gy, force_field, repulsion, &Fx, &Fy);
+    /* bulk: no colour gradient and no force (collide_runs), so inv_g = 0 and F = 0 */
+    REAL gx = 0, gy = 0, g2 = 0, inv_g = 0;
+    if (!bulk) {
+        colour_gradient(s, &gx, &gy);
+        g2 = gx * gx + gy * gy;
+        inv_g = inverse_norm(g2);
+    }
+    REAL Fx = 0, Fy = 0;
+    if (!bulk) body_force(L, n, repulsion ? contact[s.x] : R(0), gx, gy, force_field, repulsion, &Fx, &Fy);
     REAL jx = f[1] - f[3] + f[5] - f[6] - f[7] + f[8];
     REAL jy = f[2] - f[4] + f[5] + f[6] - f[7] - f[8];
     REAL inv_r = R(1) / r;
@@ -405,15 +413,20 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
         REAL cu = cx[i] * ux + cy[i] * uy, wr = w[i] * r;
         REAL even = wr * (R(1) + R(4.5) * cu * cu - usq), odd = R(3) * wr * cu;
         REAL fi = f[i] + omega * (even + odd - f[i]), fo = f[o] + omega * (even - odd - f[o]);
-        REAL cF = cx[i] * Fx + cy[i] * Fy, gw = guo * w[i];
-        REAL even_s = gw * (R(9) * cu * cF - uF3), odd_s = R(3) * gw * cF;
-        fi += even_s + odd_s;
-        fo += even_s - odd_s;
-        REAL cg = cx[i] * gx + cy[i] * gy;
-        REAL pert = half_A * (w[i] * cg * cg * inv_g - bw[i] * g);
-        REAL rec = seg * w[i] * inv_norm[i] * cg;
-        fi += pert;
-        fo += pert;
+        if (!bulk) {
+            REAL cF = cx[i] * Fx + cy[i] * Fy, gw = guo * w[i];
+            REAL even_s = gw * (R(9) * cu * cF - uF3), odd_s = R(3) * gw * cF;
+            fi += even_s + odd_s;
+            fo += even_s - odd_s;
+        }
+        REAL rec = 0;
+        if (!bulk) {
+            REAL cg = cx[i] * gx + cy[i] * gy;
+            REAL pert = half_A * (w[i] * cg * cg * inv_g - bw[i] * g);
+            rec = seg * w[i] * inv_norm[i] * cg;
+            fi += pert;
+            fo += pert;
+        }
         REAL fri = cR * fi + rec, fro = cR * fo - rec;
         REAL fbi = fi - fri, fbo = fo - fro;
         L->fR[dst][i * N + n] = fri;
@@ -443,37 +456,89 @@ static void outlet_node(const Lattice *L, int dst, Stencil s) {
     }
 }
 
-/* row y's fluid runs, one vector loop each, with the three switches as compile-time constants */
-INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, const REAL *contact, int force_field,
-                         int repulsion, int viscosity_ratio) {
-    const Lattice l = *L; /* a local copy: no store in the loops can change its pointers */
-    for (int k = l.run_start[row.y]; k < l.run_start[row.y + 1]; k++) {
-#pragma omp simd
-        for (int x = l.runs[2 * k]; x < l.runs[2 * k + 1]; x++)
-            fluid_node(&l, pu, dst, interior(row, x), contact, force_field, repulsion, viscosity_ratio, 0);
-    }
+/* 1 if any of the 16 flags from a is set (the flags are padded with 0 to a whole vector) */
+INLINE int any_of_16(const int32_t *a) {
+    int32_t any = 0;
+#pragma omp simd reduction(| : any)
+    for (int j = 0; j < 16; j++) any |= a[j];
+    return any != 0;
 }
 
-static void collide_row(const Lattice *L, PhiRows g, Pulled pu, int dst, int y, const REAL *contact, int ff,
-                        int rep, int visc) {
+/* Below this |grad phi|^2 at all of its nodes a 16-node vector is bulk (collide_runs): a quarter of
+ * inverse_norm's threshold. The full node update sums the gradient again, in the order -ffast-math gives
+ * it there, and near the bulk the sum cancels to a few float32 roundings (~1e-7 in |grad phi|), so the
+ * margin keeps the bulk vectors where the full update finds no gradient either. */
+#define GRADIENT_FLOOR R(0.25e-12)
+
+/* Row y's fluid runs, with the three switches as compile-time constants. Where no force acts, a run goes in
+ * 16-node vectors from its first node, and each stretch of like vectors is one vector loop: a bulk vector
+ * (no colour gradient at any node: |grad phi|^2 <= GRADIENT_FLOOR, so inv_g = 0 and no repulsion) takes the
+ * node update without the terms that vanish there (Guo's, the perturbation, the recolouring but each
+ * colour's share), 0.58 of the full update's instructions. The populations are the full update's, to the
+ * rounding of sums done in another order (tests/test_lbm_native.py; the channels' are bit for bit the same).
+ * Most of a channel's vectors are bulk (BENCHMARKS.md). The flags go in the search's scratch, free once the
+ * contact is out. */
+INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, Search w, int force_field, int repulsion,
+                         int viscosity_ratio) {
+    const Lattice l = *L; /* a local copy: no store in the loops can change its pointers */
+    int32_t *gradient = w.state; /* 1 where |grad phi|^2 > GRADIENT_FLOOR, nx + 16 entries */
+    int forceless = !force_field && l.bfx == R(0) && l.bfy == R(0) && l.bulk_update, bulk_nodes = 0;
+    for (int k = l.run_start[row.y]; k < l.run_start[row.y + 1]; k++) {
+        int x0 = l.runs[2 * k], x1 = l.runs[2 * k + 1];
+        int32_t *at = gradient - x0;
+        if (!forceless) { /* every vector takes the full update */
+#pragma omp simd
+            for (int x = x0; x < x1; x++)
+                fluid_node(&l, pu, dst, interior(row, x), w.contact, force_field, repulsion, viscosity_ratio, 0, 0);
+            continue;
+        }
+#pragma omp simd
+        for (int x = x0; x < x1; x++) {
+            REAL gx, gy;
+            colour_gradient(interior(row, x), &gx, &gy);
+            at[x] = gx * gx + gy * gy > GRADIENT_FLOOR;
+        }
+        for (int x = x1; x < x1 + 16; x++) at[x] = 0;
+        for (int a = x0, b; a < x1; a = b) {
+            int bulk = !any_of_16(at + a);
+            for (b = a + 16; b < x1 && !any_of_16(at + b) == bulk; b += 16) {}
+            b = b < x1 ? b : x1;
+            if (bulk) {
+                bulk_nodes += b - a;
+#pragma omp simd
+                for (int x = a; x < b; x++)
+                    fluid_node(&l, pu, dst, interior(row, x), w.contact, 0, 0, viscosity_ratio, 0, 1);
+            } else {
+#pragma omp simd
+                for (int x = a; x < b; x++)
+                    fluid_node(&l, pu, dst, interior(row, x), w.contact, force_field, repulsion, viscosity_ratio, 0, 0);
+            }
+        }
+    }
+    l.bulk_nodes[row.y] = bulk_nodes;
+}
+
+static void collide_row(const Lattice *L, PhiRows g, Pulled pu, int dst, int y, Search w, int ff, int rep,
+                        int visc) {
+    const REAL *contact = w.contact;
     Stencil row = stencil(L, g, y, 0);
     switch (ff * 4 + rep * 2 + visc) {
-        case 0: collide_runs(L, pu, dst, row, contact, 0, 0, 0); break;
-        case 1: collide_runs(L, pu, dst, row, contact, 0, 0, 1); break;
-        case 2: collide_runs(L, pu, dst, row, contact, 0, 1, 0); break;
-        case 3: collide_runs(L, pu, dst, row, contact, 0, 1, 1); break;
-        case 4: collide_runs(L, pu, dst, row, contact, 1, 0, 0); break;
-        case 5: collide_runs(L, pu, dst, row, contact, 1, 0, 1); break;
-        case 6: collide_runs(L, pu, dst, row, contact, 1, 1, 0); break;
-        default: collide_runs(L, pu, dst, row, contact, 1, 1, 1); break;
+        case 0: collide_runs(L, pu, dst, row, w, 0, 0, 0); break;
+        case 1: collide_runs(L, pu, dst, row, w, 0, 0, 1); break;
+        case 2: collide_runs(L, pu, dst, row, w, 0, 1, 0); break;
+        case 3: collide_runs(L, pu, dst, row, w, 0, 1, 1); break;
+        case 4: collide_runs(L, pu, dst, row, w, 1, 0, 0); break;
+        case 5: collide_runs(L, pu, dst, row, w, 1, 0, 1); break;
+        case 6: collide_runs(L, pu, dst, row, w, 1, 1, 0); break;
+        default: collide_runs(L, pu, dst, row, w, 1, 1, 1); break;
     }
     int edge = y == 0 || y == L->ny - 1, nx = L->nx;
     const int8_t *flag = L->flag + (size_t)y * nx;
     for (int x = 0; x < nx; x += edge ? 1 : nx - 1) /* the nodes of the edge rows and columns */
-        if (flag[x] == KIND_FLUID) fluid_node(L, pu, dst, stencil(L, g, y, x), contact, ff, rep, visc, 1);
+        if (flag[x] == KIND_FLUID) fluid_node(L, pu, dst, stencil(L, g, y, x), contact, ff, rep, visc, 1, 0);
     if (flag[nx - 1] == KIND_OUTLET) { /* it reads the u of its left neighbour, which the runs leave out */
         if (!edge && flag[nx - 2] == KIND_FLUID)
-            fluid_node(L, pu, dst, stencil(L, g, y, nx - 2), contact, ff, rep, visc, 1);
+            fluid_node(L, pu, dst, stencil(L, g, y, nx - 2), contact, ff, rep, visc, 1, 0);
         outlet_node(L, dst, stencil(L, g, y, nx - 1));
     }
 }
@@ -530,7 +595,7 @@ static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int f
             memcpy(next.f, pulled_row(r.end_pulled, k, nx).f, pulled_row_bytes(nx));
         }
         if (rep) contact_row(L, g, y, H, search);
-        collide_row(L, g, pulled_row(r.pulled, y % (H + 1), nx), dst, y, search.contact, ff, rep, visc);
+        collide_row(L, g, pulled_row(r.pulled, y % (H + 1), nx), dst, y, search, ff, rep, visc);
         double now = omp_get_wtime();
         L->row_cost[y] += 0.25 * (now - clock - L->row_cost[y]);
         clock = now;
@@ -605,10 +670,14 @@ void lb_inlet_bounce_back(const Lattice *L, int buf) {
 /* sizeof(Lattice): the Python side checks its ctypes mirror against it */
 size_t lb_struct_size(void) { return sizeof(Lattice); }
 
-/* The search's arrays of thread t in one block of 7 nx entries per thread. */
+/* The search's arrays of thread t in one block of SEARCH_ARRAYS arrays of search_stride entries per thread
+ * (nx + 16 at least: collide_runs pads its flags in state to a whole vector). */
+#define SEARCH_ARRAYS 7
+INLINE size_t search_stride(int nx) { return pulled_stride(nx) + 16; }
 INLINE Search search_of(void *block, int t, int nx) {
-    REAL *r = (REAL *)block + (size_t)7 * nx * t;
-    Search s = {r, r + nx, r + 2 * nx, r + 3 * nx, r + 4 * nx, (int32_t *)(r + 5 * nx), (int32_t *)(r + 6 * nx)};
+    size_t n = search_stride(nx);
+    REAL *r = (REAL *)block + SEARCH_ARRAYS * n * t;
+    Search s = {r, r + n, r + 2 * n, r + 3 * n, r + 4 * n, (int32_t *)(r + 5 * n), (int32_t *)(r + 6 * n)};
     return s;
 }
 
@@ -622,7 +691,7 @@ int lb_step(const Lattice *L, int src, int force_field) {
     balance_rows(L, blocks, split);
     char *rings = scratch(rows_bytes(H, nx) * blocks);
     char *pulled_rows = scratch(pulled_rows_bytes(H, nx) * blocks);
-    void *searches = scratch(sizeof(REAL) * 7 * nx * L->threads);
+    void *searches = scratch(sizeof(REAL) * SEARCH_ARRAYS * search_stride(nx) * L->threads);
     if (rings == NULL || pulled_rows == NULL || searches == NULL) {
         free(rings);
         free(pulled_rows);
@@ -683,7 +752,7 @@ static void velocity_node(const Lattice *L, int src, Stencil s, const REAL *cont
 int lb_update_moments(const Lattice *L, int src, int force_field) {
     int ny = L->ny, nx = L->nx, rep = L->A_h > R(0) && L->h_min > 0;
     PhiRows g = {L->phi, ny, nx};
-    void *searches = scratch(sizeof(REAL) * 7 * nx * L->threads);
+    void *searches = scratch(sizeof(REAL) * SEARCH_ARRAYS * search_stride(nx) * L->threads);
     char *pulled_rows = scratch(pulled_row_bytes(nx) * L->threads);
     if (searches == NULL || pulled_rows == NULL) {
         free(searches);

@@ -233,3 +233,34 @@ def test_the_rows_split_by_their_timings_change_nothing(monkeypatch):
     assert len(splits) > 50  # the rows were split differently nearly every step
     for a, b in zip(one.populations(), s.populations()):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("case", ["plain", "viscosity ratio", "repulsion", "inlet and outlet"])
+def test_the_bulk_short_update_gives_the_full_updates_populations(case):
+    """Where no force acts, the 16-node vectors with no colour gradient take the node update without the
+    terms that vanish there (native_step.c: collide_runs). The populations are the full update's to the
+    rounding of float32 sums done in another order: measured 0 to 7e-7 after 300 steps (phi 3e-6, each
+    colour's mass 8e-9), where the two kernels differ by 1e-5 (test above)."""
+    if native_build.load() is None:
+        pytest.skip(f"no native kernel here: {native_build.last_error}")
+    short, full = make("native", case), make("native", case)
+    full._lat.bulk_update = False
+    bulk = []
+    for _ in range(12):
+        short.step(25)
+        full.step(25)
+        bulk.append(short._lat.bulk_nodes / short.flags.size)
+        assert full._lat.bulk_nodes == 0
+    assert min(bulk) > 0.1  # the short update took part in every stretch of steps
+    (ra, ba), (rb, bb) = short.populations(), full.populations()
+    assert max(np.abs(ra - rb).max(), np.abs(ba - bb).max()) < 5e-6
+    assert np.abs(short.phi - full.phi).max() < 2e-5
+    assert all(abs(p - q) / p < 1e-7 for p, q in zip(short.colour_masses(), full.colour_masses()))
+
+
+def test_a_force_keeps_every_node_on_the_full_update():
+    if native_build.load() is None:
+        pytest.skip(f"no native kernel here: {native_build.last_error}")
+    s = make("native", "everything")  # a uniform and a per-node force
+    s.step(10)
+    assert s._lat.bulk_nodes == 0
