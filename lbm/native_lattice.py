@@ -56,6 +56,16 @@ def plane_stride(nodes: int, itemsize: int) -> int:
 PLANE_SHIFT = 39
 
 
+def row_pitch(nx: int, itemsize: int) -> tuple[int, int]:
+    """(pitch, first): entries from one population row to the next (nx rounded up to whole cache
+    lines) and where in its plane row 0 starts (one line less one entry on), so that node x = 1 of
+    every row, where the interior's runs of fluid nodes mostly start, starts a line. The C step's
+    vector loops then store whole lines (a store across two lines costs two: 1.06x the step at
+    848 x 250, BENCHMARKS.md)."""
+    line = ALIGNMENT // itemsize
+    return -(-nx // line) * line, line - 1
+
+
 class HostField:
     """A numpy array with the two methods of a Taichi field the solver uses."""
 
@@ -78,6 +88,7 @@ def _structure(real) -> type:
     """ctypes mirror of ``native_step.c``'s Lattice struct (the field order there)."""
     p = ctypes.c_void_p
     fields = [("ny", ctypes.c_int), ("nx", ctypes.c_int), ("threads", ctypes.c_int), ("plane", ctypes.c_int)]
+    fields += [("pitch", ctypes.c_int)]
     fields += [(name, p) for name in _POINTERS]
     fields += [(n, ctypes.c_int) for n in ("n_links", "n_inlet_links")]
     fields += [(n, real) for n in STEP_PARAMETERS if n != "h_min"] + [("h_min", ctypes.c_int)]
@@ -112,11 +123,13 @@ class NativeLattice:
         ny, nx = shape
         self.lib, self.shape, self.repulsion = lib, (ny, nx), bool(repulsion)
         real = np.float32 if precision == "f32" else np.float64
-        plane = plane_stride(ny * nx, np.dtype(real).itemsize)
-        # fR, fB: one block, see plane_stride. One buffer: the C step works in place (native_step.c:
-        # prepull_rows), so buffers 0 and 1 are the same planes, and the solver's alternation is moot.
+        pitch, first = row_pitch(nx, np.dtype(real).itemsize)
+        plane = plane_stride(first + ny * pitch, np.dtype(real).itemsize)
+        # fR, fB: one block, see plane_stride and row_pitch. One buffer: the C step works in place
+        # (native_step.c: prepull_rows), so buffers 0 and 1 are the same planes, and the solver's
+        # alternation is moot.
         planes = aligned_zeros((2, Q, plane), real)
-        views = [planes[k, :, : ny * nx].reshape(Q, ny, nx) for k in range(2)]
+        views = [planes[k, :, first : first + ny * pitch].reshape(Q, ny, pitch)[:, :, :nx] for k in range(2)]
         if not all(np.shares_memory(v, planes) for v in views):
             raise RuntimeError("population planes: numpy copied instead of viewing")
         red, blue = (HostField((Q, ny, nx), real, v) for v in views)
@@ -140,7 +153,7 @@ class NativeLattice:
         self._arrays["row_cost"] = np.zeros(ny, np.float64)  # the step's timings, for its split into blocks
         self._arrays["bulk_nodes"] = np.zeros(ny, np.int32)
         s = _structure(ctypes.c_float if precision == "f32" else ctypes.c_double)()
-        s.ny, s.nx, s.threads, s.plane = ny, nx, cpu_threads() or os.cpu_count() or 1, plane
+        s.ny, s.nx, s.threads, s.plane, s.pitch = ny, nx, cpu_threads() or os.cpu_count() or 1, plane, pitch
         fields = {"fR0": self.fR[0], "fR1": self.fR[1], "fB0": self.fB[0], "fB1": self.fB[1], "flag": self.flag}
         fields.update({name: getattr(self, name) for name in names})
         for name in _POINTERS:

@@ -81,7 +81,9 @@ static const int pair_o[4] = {3, 4, 7, 8};
 
 typedef struct {
     int ny, nx, threads;
-    int plane;                   /* entries from one population plane to the next (>= ny nx; see native_lattice.py) */
+    int plane;                   /* entries from one population plane to the next (see native_lattice.py) */
+    int pitch;                   /* entries from one population row to the next: nx rounded up to whole lines, the
+                                    planes placed so that node x = 1 starts a line (native_lattice.py) */
     REAL *fR[2], *fB[2];
     REAL *phi, *rho, *ux, *uy, *force_x, *force_y, *inlet_ux, *inlet_uy, *inlet_phi;
     const int8_t *flag;
@@ -145,9 +147,12 @@ INLINE REAL phi_at(Stencil s, int dy, int dx) {
     return (dy == 0 ? s.phi_c : (dy > 0 ? s.phi_p : s.phi_m))[col_at(s, dx)];
 }
 
+/* index of the node's own populations in a plane */
+INLINE size_t population(const Lattice *L, Stencil s) { return (size_t)s.y * L->pitch + s.x; }
+
 /* index of direction i's population pulled into the node: from (y - cy_i, x - cx_i) */
 INLINE size_t pulled(const Lattice *L, Stencil s, int i) {
-    return (size_t)i * L->plane + (size_t)row_at(s, -cy[i]) * L->nx + col_at(s, -cx[i]);
+    return (size_t)i * L->plane + (size_t)row_at(s, -cy[i]) * L->pitch + col_at(s, -cx[i]);
 }
 
 /* grad phi = 3 sum_i w_i c_i phi(x + c_i) */
@@ -177,8 +182,12 @@ typedef struct {
     size_t stride;
 } Pulled;
 
-/* entries of one pulled row: 10 REAL planes and 2 MASS planes of stride nx rounded up to 16 */
-INLINE size_t pulled_stride(int nx) { return ((size_t)nx + 15) / 16 * 16; }
+/* The pulled rows' entry x lies RING_SHIFT entries on, so that x = 1, where the interior runs mostly start,
+ * starts a line as it does in the lattice (pitch): a vector loop over a run then stores whole lines (a store
+ * across two lines costs two). One pulled row: 10 REAL planes and 2 MASS planes of stride nx + RING_SHIFT
+ * rounded up to 16. */
+#define RING_SHIFT (64 / (int)sizeof(REAL) - 1)
+INLINE size_t pulled_stride(int nx) { return ((size_t)nx + RING_SHIFT + 15) / 16 * 16; }
 INLINE size_t pulled_row_bytes(int nx) { return pulled_stride(nx) * (10 * sizeof(REAL) + 2 * sizeof(MASS)); }
 
 /* row k of a ring of pulled rows starting at block (64-byte aligned) */
@@ -186,7 +195,8 @@ INLINE Pulled pulled_row(void *block, int k, int nx) {
     size_t stride = pulled_stride(nx);
     char *base = (char *)block + k * pulled_row_bytes(nx);
     MASS *masses = (MASS *)(base + 10 * stride * sizeof(REAL));
-    Pulled p = {(REAL *)base, (REAL *)base + 9 * stride, masses, masses + stride, stride};
+    Pulled p = {(REAL *)base + RING_SHIFT, (REAL *)base + 9 * stride + RING_SHIFT, masses + RING_SHIFT,
+                masses + stride + RING_SHIFT, stride};
     return p;
 }
 
@@ -227,8 +237,8 @@ static void edge_moments(const Lattice *L, int src, Stencil s, REAL *phi, Pulled
     }
     if (kind == KIND_OUTLET) {
         for (int i = 0; i < 9; i++) {
-            r += L->fR[src][i * N + n];
-            b += L->fB[src][i * N + n];
+            r += L->fR[src][i * N + population(L, s)];
+            b += L->fB[src][i * N + population(L, s)];
         }
         p.rho[s.x] = r + b;
     } else {
@@ -370,7 +380,7 @@ INLINE void body_force(const Lattice *L, size_t n, REAL repel, REAL gx, REAL gy,
  * leaves out the terms that vanish there. */
 INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const REAL *contact, int force_field,
                        int repulsion, int viscosity_ratio, int store_u, int bulk) {
-    size_t N = (size_t)L->plane, n = (size_t)s.y * L->nx + s.x;
+    size_t N = (size_t)L->plane, n = (size_t)s.y * L->nx + s.x, m = population(L, s);
     REAL f[9];
 #pragma GCC unroll 9
     for (int i = 0; i < 9; i++) f[i] = pu.f[i * pu.stride + s.x];
@@ -429,21 +439,21 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
         }
         REAL fri = cR * fi + rec, fro = cR * fo - rec;
         REAL fbi = fi - fri, fbo = fo - fro;
-        L->fR[dst][i * N + n] = fri;
-        L->fB[dst][i * N + n] = fbi;
-        L->fR[dst][o * N + n] = fro;
-        L->fB[dst][o * N + n] = fbo;
+        L->fR[dst][i * N + m] = fri;
+        L->fB[dst][i * N + m] = fbi;
+        L->fR[dst][o * N + m] = fro;
+        L->fB[dst][o * N + m] = fbo;
         rest_R -= TO_MASS(fri) + TO_MASS(fro);
         rest_B -= TO_MASS(fbi) + TO_MASS(fbo);
     }
     /* each colour's rest population is what its moving ones leave of the colour's mass */
-    L->fR[dst][n] = FROM_MASS(rest_R);
-    L->fB[dst][n] = FROM_MASS(rest_B);
+    L->fR[dst][m] = FROM_MASS(rest_R);
+    L->fB[dst][m] = FROM_MASS(rest_B);
 }
 
 /* pressure outlet: equilibrium at outlet_rho with the velocity and colour of the left neighbour */
 static void outlet_node(const Lattice *L, int dst, Stencil s) {
-    size_t N = (size_t)L->plane, n = (size_t)s.y * L->nx + s.x;
+    size_t N = (size_t)L->plane, n = (size_t)s.y * L->nx + s.x, m = population(L, s);
     REAL r = L->outlet_rho, ux = L->ux[n - 1], uy = L->uy[n - 1], cR = R(0.5) * (R(1) + s.phi_c[s.x - 1]);
     L->ux[n] = ux;
     L->uy[n] = uy;
@@ -451,8 +461,8 @@ static void outlet_node(const Lattice *L, int dst, Stencil s) {
     for (int i = 0; i < 9; i++) {
         REAL cu = cx[i] * ux + cy[i] * uy;
         REAL feq = w[i] * r * (R(1) + R(3) * cu + R(4.5) * cu * cu - usq);
-        L->fR[dst][i * N + n] = cR * feq;
-        L->fB[dst][i * N + n] = feq - cR * feq;
+        L->fR[dst][i * N + m] = cR * feq;
+        L->fB[dst][i * N + m] = feq - cR * feq;
     }
 }
 
@@ -592,7 +602,7 @@ static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int f
         } else {
             int k = yy - end;
             memcpy(phi_row(g, yy), r.end_phi + (size_t)k * nx, sizeof(REAL) * nx);
-            memcpy(next.f, pulled_row(r.end_pulled, k, nx).f, pulled_row_bytes(nx));
+            memcpy(next.f - RING_SHIFT, pulled_row(r.end_pulled, k, nx).f - RING_SHIFT, pulled_row_bytes(nx));
         }
         if (rep) contact_row(L, g, y, H, search);
         collide_row(L, g, pulled_row(r.pulled, y % (H + 1), nx), dst, y, search, ff, rep, visc);
@@ -631,7 +641,7 @@ static void bounce_back_links(const Lattice *L, int buf) {
 #pragma omp for schedule(static)
     for (int k = 0; k < L->n_links; k++) {
         const int32_t *l = t + 6 * k;
-        size_t s = l[2] * N + (size_t)l[0] * L->nx + l[1], f = l[5] * N + (size_t)l[3] * L->nx + l[4];
+        size_t s = l[2] * N + (size_t)l[0] * L->pitch + l[1], f = l[5] * N + (size_t)l[3] * L->pitch + l[4];
         L->fR[buf][s] = L->fR[buf][f];
         L->fB[buf][s] = L->fB[buf][f];
     }
@@ -643,7 +653,7 @@ static void inlet_links(const Lattice *L, int buf) {
     for (int k = 0; k < L->n_inlet_links; k++) {
         const int32_t *l = L->inlet_links + 8 * k;
         size_t node = (size_t)l[0] * L->nx + l[1];
-        size_t s = l[2] * N + node, f = l[5] * N + (size_t)l[3] * L->nx + l[4];
+        size_t s = l[2] * N + (size_t)l[0] * L->pitch + l[1], f = l[5] * N + (size_t)l[3] * L->pitch + l[4];
         REAL cu = l[6] * L->inlet_ux[node] + l[7] * L->inlet_uy[node];
         REAL m = L->inlet_share[k] * cu; /* rho0 = 1 */
         REAL mR = R(0.5) * (R(1) + L->inlet_phi[node]) * m;

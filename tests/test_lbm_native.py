@@ -205,6 +205,10 @@ def test_the_populations_are_views_of_one_block_at_the_plane_stride():
     stride = lat._struct.plane * arrays[0].itemsize
     assert all(a.shape == (9, *SHAPE) and a.strides[0] == stride for a in arrays)
     assert lat.fB[0].array.ctypes.data - lat.fR[0].array.ctypes.data == 9 * stride
+    # rows a whole number of lines apart, node x = 1 of every row at the start of a line
+    pitch = lat._struct.pitch
+    assert SHAPE[1] <= pitch < SHAPE[1] + 16 and all(a.strides[1] == pitch * a.itemsize for a in arrays)
+    assert all(a[i, y, 1:].ctypes.data % 64 == 0 for a in arrays for i in range(9) for y in range(SHAPE[0]))
     # one buffer: the step is in place, both buffer indices name the same planes
     assert lat.fR[1] is lat.fR[0] and lat.fB[1] is lat.fB[0]
     assert lat._struct.fR0 == lat._struct.fR1 and lat._struct.fB0 == lat._struct.fB1
