@@ -175,17 +175,17 @@ class NativeLattice:
     def bulk_update(self) -> bool:
         """Whether the step's bulk vectors (no colour gradient, no force) take the node update without
         the terms that vanish there (default); off, every node takes the full update. The populations
-        are the same either way (tests/test_lbm_native.py); the short update is faster."""
+        agree to rounding (tests/test_lbm_native.py); the short update is faster (BENCHMARKS.md)."""
         return bool(self._struct.bulk_update)
+
+    @bulk_update.setter
+    def bulk_update(self, on: bool) -> None:
+        self._struct.bulk_update = int(bool(on))
 
     @property
     def bulk_nodes(self) -> int:
         """Nodes the last step updated as bulk (the short update; see ``bulk_update``)."""
         return int(self._arrays["bulk_nodes"].sum())
-
-    @bulk_update.setter
-    def bulk_update(self, on: bool) -> None:
-        self._struct.bulk_update = int(bool(on))
 
     def set_parameters(self, **values) -> None:
         """Set every entry of ``STEP_PARAMETERS`` (floats; h_min an int)."""

@@ -69,7 +69,6 @@ typedef double MASS;
 #endif
 #define INLINE static inline __attribute__((always_inline))
 
-
 static const int cx[9] = {CX};
 static const int cy[9] = {CY};
 static const REAL w[9] = {W};
@@ -485,8 +484,8 @@ INLINE int any_of_16(const int32_t *a) {
  * (no colour gradient at any node: |grad phi|^2 <= GRADIENT_FLOOR, so inv_g = 0 and no repulsion) takes the
  * node update without the terms that vanish there (Guo's, the perturbation, the recolouring but each
  * colour's share), 0.58 of the full update's instructions. The populations are the full update's, to the
- * rounding of sums done in another order (tests/test_lbm_native.py; the channels' are bit for bit the same).
- * Most of a channel's vectors are bulk (BENCHMARKS.md). The flags go in the search's scratch, free once the
+ * rounding of sums done in another order (tests/test_lbm_native.py). Most of a channel's vectors are bulk
+ * (BENCHMARKS.md). The flags go in the search's scratch, free once the
  * contact is out. */
 INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, Search w, int force_field, int repulsion,
                          int viscosity_ratio) {
