@@ -81,7 +81,7 @@ class HostField:
 
 _POINTERS = ("fR0", "fR1", "fB0", "fB1", "phi", "rho", "ux", "uy", "force_x", "force_y", "inlet_ux", "inlet_uy")
 _POINTERS += ("inlet_phi", "flag", "links", "inlet_links", "inlet_share", "runs", "run_start", "solid", "row_cost")
-_POINTERS += ("bulk_nodes",)
+_POINTERS += ("bulk_nodes", "row_walls")
 
 
 def _structure(real) -> type:
@@ -152,6 +152,7 @@ class NativeLattice:
         self._arrays["solid"] = np.ascontiguousarray(flags == SOLID, np.int32)
         self._arrays["row_cost"] = np.zeros(ny, np.float64)  # the step's timings, for its split into blocks
         self._arrays["bulk_nodes"] = np.zeros(ny, np.int32)
+        self._arrays["row_walls"] = np.ascontiguousarray((flags == SOLID).sum(axis=1), np.int32)
         s = _structure(ctypes.c_float if precision == "f32" else ctypes.c_double)()
         s.ny, s.nx, s.threads, s.plane, s.pitch = ny, nx, cpu_threads() or os.cpu_count() or 1, plane, pitch
         fields = {"fR0": self.fR[0], "fR1": self.fR[1], "fB0": self.fB[0], "fB1": self.fB[1], "flag": self.flag}

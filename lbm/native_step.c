@@ -95,6 +95,7 @@ typedef struct {
     const int32_t *solid;        /* (ny, nx): 1 at walls (int32: the vector loops read it, the search gathers it) */
     double *row_cost;            /* (ny,): seconds each row's update took, averaged over the last steps */
     int32_t *bulk_nodes;         /* (ny,): nodes of each row the last step updated as bulk (collide_runs) */
+    const int32_t *row_walls;    /* (ny,): wall nodes in each row */
     int n_links, n_inlet_links;
     REAL omega0, a_nu, b_nu, A, tau_interface, beta, bfx, bfy, wall_phi, outlet_rho, A_h;
     int h_min;
@@ -280,6 +281,33 @@ typedef struct {
     int32_t *x, *state;
 } Search;
 
+/* The march of contact_row, k = 1 .. h_min, of its m interface nodes (w.state 0 marching, 1 hit, -1 stopped);
+ * walls: whether any of the rows it can reach has a wall (a compile-time constant) */
+INLINE void march_rays(const Lattice *L, PhiRows g, int y, int H, Search w, int m, const int32_t *phi_at_dy,
+                       const int32_t *solid_at_dy, int walls) {
+    const int32_t *solid = L->solid;
+    int nx = L->nx;
+    for (int k = 1; k <= L->h_min; k++) {
+#pragma omp simd
+        for (int j = 0; j < m; j++) {
+            if (w.state[j] != 0) continue;
+            int x = w.x[j];
+            int xs = (int)ROUND(x - k * w.nxu[j]), dy = (int)ROUND(y - k * w.nyu[j]) - y; /* |dy| <= h_min <= H */
+            xs += xs < 0 ? nx : (xs >= nx ? -nx : 0);
+            int inside = (unsigned)xs < (unsigned)nx && dy >= -H && dy <= H;
+            int at = inside ? dy + H : H, col = inside ? xs : x;
+            if (!inside || (walls && solid[solid_at_dy[at] + col])) {
+                w.state[j] = -1;
+                continue;
+            }
+            REAL p = g.rows[phi_at_dy[at] + col], p0 = w.p0[j];
+            REAL pmin = p < w.pmin[j] ? p : w.pmin[j];
+            w.pmin[j] = pmin;
+            if (pmin < p0 - R(0.1) && p > p0) w.state[j] = 1;
+        }
+    }
+}
+
 /* contact[x] for every node of row y: A_h where the repulsion acts, else 0 (a REAL, not a byte: a byte
  * in the collision's vector loop would make it 32 lanes wide).
  *
@@ -332,26 +360,14 @@ static void contact_row(const Lattice *L, PhiRows g, int y, int H, Search w) {
         /* a non-finite normal (the run has blown up) does not march */
         w.state[j] = g2 > R(1e-6) && FABS(nxu) <= R(1) && FABS(nyu) <= R(1) ? 0 : -1;
     }
-    const int32_t *solid = L->solid;
-    for (int k = 1; k <= L->h_min; k++) {
-#pragma omp simd
-        for (int j = 0; j < m; j++) {
-            if (w.state[j] != 0) continue;
-            int x = w.x[j];
-            int xs = (int)ROUND(x - k * w.nxu[j]), dy = (int)ROUND(y - k * w.nyu[j]) - y; /* |dy| <= h_min <= H */
-            xs += xs < 0 ? nx : (xs >= nx ? -nx : 0);
-            int inside = (unsigned)xs < (unsigned)nx && dy >= -H && dy <= H;
-            int at = inside ? dy + H : H, col = inside ? xs : x;
-            if (!inside || solid[solid_at_dy[at] + col]) {
-                w.state[j] = -1;
-                continue;
-            }
-            REAL p = g.rows[phi_at_dy[at] + col], p0 = w.p0[j];
-            REAL pmin = p < w.pmin[j] ? p : w.pmin[j];
-            w.pmin[j] = pmin;
-            if (pmin < p0 - R(0.1) && p > p0) w.state[j] = 1;
-        }
-    }
+    /* a wall stops a ray: where rows y - H .. y + H have none (most of a channel's rows), the march looks
+     * for none (one gather a step of the march instead of two) */
+    int walls = 0;
+    for (int d = -H; d <= H; d++) walls |= L->row_walls[modulo(y + d, L->ny)] != 0;
+    if (walls)
+        march_rays(L, g, y, H, w, m, phi_at_dy, solid_at_dy, 1);
+    else
+        march_rays(L, g, y, H, w, m, phi_at_dy, solid_at_dy, 0);
     for (int j = 0; j < m; j++)
         if (w.state[j] == 1) w.contact[w.x[j]] = L->A_h;
 }
