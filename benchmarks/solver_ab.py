@@ -71,6 +71,13 @@ def main(argv=None) -> int:
             other, _ = build(workload, "cpu")
         finally:
             lbm.solver.ColorGradientSolver = this_class
+        if this.kernel != other.kernel:  # a native build that failed falls back to Taichi: no comparison
+            print(
+                f"error: {workload}: this checkout steps with the {this.kernel} kernel, the other with "
+                f"{other.kernel} (a native build failed? see lbm.native_build.last_error)",
+                file=sys.stderr,
+            )
+            return 2
         for s in (other, this):
             s.set_state(phi)
             s.step(20)
@@ -96,10 +103,11 @@ def main(argv=None) -> int:
             "ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
             "steps": this.step_count,
             "identical": identical,
+            "kernel": this.kernel,
         }
         results.append(row)
         print(
-            f"{workload:8s} this {row['this_mlups']:.1f} MLUPS, other {row['other_mlups']:.1f} MLUPS, "
+            f"{workload:8s} ({this.kernel}) this {row['this_mlups']:.1f} MLUPS, other {row['other_mlups']:.1f} MLUPS, "
             f"this/other {row['ratio']:.3f} ({row['ratio_range'][0]:.2f}-{row['ratio_range'][1]:.2f}); "
             f"populations after {row['steps']} steps {'identical' if identical else 'DIFFER'}"
         )
