@@ -152,7 +152,7 @@ class NativeLattice:
         self._arrays["solid"] = np.ascontiguousarray(flags == SOLID, np.int32)
         self._arrays["row_cost"] = np.zeros(ny, np.float64)  # the step's timings, for its split into blocks
         self._arrays["bulk_nodes"] = np.zeros(ny, np.int32)
-        self._arrays["row_walls"] = np.ascontiguousarray((flags == SOLID).sum(axis=1), np.int32)
+        self._arrays["row_walls"] = self._arrays["solid"].sum(axis=1, dtype=np.int32)
         s = _structure(ctypes.c_float if precision == "f32" else ctypes.c_double)()
         s.ny, s.nx, s.threads, s.plane, s.pitch = ny, nx, cpu_threads() or os.cpu_count() or 1, plane, pitch
         fields = {"fR0": self.fR[0], "fR1": self.fR[1], "fB0": self.fB[0], "fB1": self.fB[1], "flag": self.flag}

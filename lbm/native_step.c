@@ -236,9 +236,10 @@ static void edge_moments(const Lattice *L, int src, Stencil s, REAL *phi, Pulled
         return;
     }
     if (kind == KIND_OUTLET) {
+        size_t m = population(L, s);
         for (int i = 0; i < 9; i++) {
-            r += L->fR[src][i * N + population(L, s)];
-            b += L->fB[src][i * N + population(L, s)];
+            r += L->fR[src][i * N + m];
+            b += L->fB[src][i * N + m];
         }
         p.rho[s.x] = r + b;
     } else {
@@ -403,14 +404,13 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
     MASS rest_R = pu.mass_R[s.x], rest_B = pu.mass_B[s.x];
     REAL r = pu.rho[s.x], p = s.phi_c[s.x]; /* rho and phi as the moments have them */
     /* bulk: no colour gradient and no force (collide_runs), so inv_g = 0 and F = 0 */
-    REAL gx = 0, gy = 0, g2 = 0, inv_g = 0;
+    REAL gx = 0, gy = 0, g2 = 0, inv_g = 0, Fx = 0, Fy = 0;
     if (!bulk) {
         colour_gradient(s, &gx, &gy);
         g2 = gx * gx + gy * gy;
         inv_g = inverse_norm(g2);
+        body_force(L, n, repulsion ? contact[s.x] : R(0), gx, gy, force_field, repulsion, &Fx, &Fy);
     }
-    REAL Fx = 0, Fy = 0;
-    if (!bulk) body_force(L, n, repulsion ? contact[s.x] : R(0), gx, gy, force_field, repulsion, &Fx, &Fy);
     REAL jx = f[1] - f[3] + f[5] - f[6] - f[7] + f[8];
     REAL jy = f[2] - f[4] + f[5] + f[6] - f[7] - f[8];
     REAL inv_r = R(1) / r;
@@ -438,14 +438,12 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
         REAL cu = cx[i] * ux + cy[i] * uy, wr = w[i] * r;
         REAL even = wr * (R(1) + R(4.5) * cu * cu - usq), odd = R(3) * wr * cu;
         REAL fi = f[i] + omega * (even + odd - f[i]), fo = f[o] + omega * (even - odd - f[o]);
+        REAL rec = 0;
         if (!bulk) {
             REAL cF = cx[i] * Fx + cy[i] * Fy, gw = guo * w[i];
             REAL even_s = gw * (R(9) * cu * cF - uF3), odd_s = R(3) * gw * cF;
             fi += even_s + odd_s;
             fo += even_s - odd_s;
-        }
-        REAL rec = 0;
-        if (!bulk) {
             REAL cg = cx[i] * gx + cy[i] * gy;
             REAL pert = half_A * (w[i] * cg * cg * inv_g - bw[i] * g);
             rec = seg * w[i] * inv_norm[i] * cg;
@@ -501,17 +499,16 @@ INLINE int any_of_16(const int32_t *a) {
  * node update without the terms that vanish there (Guo's, the perturbation, the recolouring but each
  * colour's share), 0.58 of the full update's instructions. The populations are the full update's, to the
  * rounding of sums done in another order (tests/test_lbm_native.py). Most of a channel's vectors are bulk
- * (BENCHMARKS.md). The flags go in the search's scratch, free once the
- * contact is out. */
+ * (BENCHMARKS.md). The flags go in the search's scratch, free once the contact is out. */
 INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, Search w, int force_field, int repulsion,
                          int viscosity_ratio) {
     const Lattice l = *L; /* a local copy: no store in the loops can change its pointers */
     int32_t *gradient = w.state; /* 1 where |grad phi|^2 > GRADIENT_FLOOR, nx + 16 entries */
-    int forceless = !force_field && l.bfx == R(0) && l.bfy == R(0) && l.bulk_update, bulk_nodes = 0;
+    int bulk_allowed = l.bulk_update && !force_field && l.bfx == R(0) && l.bfy == R(0), bulk_nodes = 0;
     for (int k = l.run_start[row.y]; k < l.run_start[row.y + 1]; k++) {
         int x0 = l.runs[2 * k], x1 = l.runs[2 * k + 1];
         int32_t *at = gradient - x0;
-        if (!forceless) { /* every vector takes the full update */
+        if (!bulk_allowed) { /* a force acts (or bulk_update is off): every vector takes the full update */
 #pragma omp simd
             for (int x = x0; x < x1; x++)
                 fluid_node(&l, pu, dst, interior(row, x), w.contact, force_field, repulsion, viscosity_ratio, 0, 0);
