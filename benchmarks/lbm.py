@@ -271,8 +271,6 @@ def main(argv=None):
         }
         if hasattr(s._lat, "bulk_nodes"):  # the native kernel: the share of nodes its last step took as bulk
             r["bulk_fraction"] = round(s._lat.bulk_nodes / (shape[0] * shape[1]), 3)
-        if hasattr(s._lat, "pure_nodes"):  # and the share it took as continuous phase with no red to pull
-            r["pure_fraction"] = round(s._lat.pure_nodes / (shape[0] * shape[1]), 3)
         if args.peer == "bgk":
             r["peer_bgk_mlups"] = r["peer_mlups"]
         else:

@@ -81,7 +81,7 @@ class HostField:
 
 _POINTERS = ("fR0", "fR1", "fB0", "fB1", "phi", "rho", "ux", "uy", "force_x", "force_y", "inlet_ux", "inlet_uy")
 _POINTERS += ("inlet_phi", "flag", "links", "inlet_links", "inlet_share", "runs", "run_start", "solid", "row_cost")
-_POINTERS += ("bulk_nodes", "row_walls", "red_free", "pure_nodes")
+_POINTERS += ("bulk_nodes", "row_walls")
 
 
 def _structure(real) -> type:
@@ -92,33 +92,8 @@ def _structure(real) -> type:
     fields += [(name, p) for name in _POINTERS]
     fields += [(n, ctypes.c_int) for n in ("n_links", "n_inlet_links")]
     fields += [(n, real) for n in STEP_PARAMETERS if n != "h_min"] + [("h_min", ctypes.c_int)]
-    fields += [("bulk_update", ctypes.c_int), ("pure_update", ctypes.c_int)]
+    fields += [("bulk_update", ctypes.c_int)]
     return type("LatticeStruct", (ctypes.Structure,), {"_fields_": fields})
-
-
-TILE = 16  # columns: native_step.c's tiles of red-free populations
-
-
-def red_free_tiles(red: np.ndarray) -> np.ndarray:
-    """(ny, ceil(nx / TILE)) uint8 from red populations (Q, ny, nx): 1 where every red population of the
-    tile's nodes is 0 (native_step.c: red_free), which the step's pulls then need not read."""
-    _, ny, nx = red.shape
-    free = np.ones((ny, -(-nx // TILE) * TILE), bool)
-    free[:, :nx] = (red == 0).all(axis=0)
-    return free.reshape(ny, -1, TILE).all(axis=2).astype(np.uint8)
-
-
-class PopulationField(HostField):
-    """A colour's population planes: a write from the Python side calls ``written`` (the red colour's
-    keeps the step's red-free tiles true to them)."""
-
-    def __init__(self, shape, dtype, array, written):
-        super().__init__(shape, dtype, array)
-        self.written = written
-
-    def from_numpy(self, values) -> None:
-        super().from_numpy(values)
-        self.written()
 
 
 def fluid_runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -157,7 +132,7 @@ class NativeLattice:
         views = [planes[k, :, first : first + ny * pitch].reshape(Q, ny, pitch)[:, :, :nx] for k in range(2)]
         if not all(np.shares_memory(v, planes) for v in views):
             raise RuntimeError("population planes: numpy copied instead of viewing")
-        red, blue = (PopulationField((Q, ny, nx), real, v, self._populations_written) for v in views)
+        red, blue = (HostField((Q, ny, nx), real, v) for v in views)
         self.fR, self.fB = [red, red], [blue, blue]
         self.flag = HostField((ny, nx), np.int8)
         self.flag.from_numpy(flags)
@@ -178,8 +153,6 @@ class NativeLattice:
         self._arrays["row_cost"] = np.zeros(ny, np.float64)  # the step's timings, for its split into blocks
         self._arrays["bulk_nodes"] = np.zeros(ny, np.int32)
         self._arrays["row_walls"] = self._arrays["solid"].sum(axis=1, dtype=np.int32)
-        self._arrays["red_free"] = red_free_tiles(red.array)
-        self._arrays["pure_nodes"] = np.zeros(ny, np.int32)
         s = _structure(ctypes.c_float if precision == "f32" else ctypes.c_double)()
         s.ny, s.nx, s.threads, s.plane, s.pitch = ny, nx, cpu_threads() or os.cpu_count() or 1, plane, pitch
         fields = {"fR0": self.fR[0], "fR1": self.fR[1], "fB0": self.fB[0], "fB1": self.fB[1], "flag": self.flag}
@@ -188,7 +161,7 @@ class NativeLattice:
             array = fields[name].array if name in fields else self._arrays[name]
             setattr(s, name, array.ctypes.data)
         s.n_links, s.n_inlet_links = self.n_links, self.n_inlet_links
-        s.bulk_update = s.pure_update = 1
+        s.bulk_update = 1
         lib.lb_struct_size.restype = ctypes.c_size_t
         if lib.lb_struct_size() != ctypes.sizeof(s):  # an edit of one side without the other
             raise RuntimeError(
@@ -214,25 +187,6 @@ class NativeLattice:
     def bulk_nodes(self) -> int:
         """Nodes the last step updated as bulk (the short update; see ``bulk_update``)."""
         return int(self._arrays["bulk_nodes"].sum())
-
-    @property
-    def pure_update(self) -> bool:
-        """Whether the step's vectors that pull no red population skip the red planes (native_step.c:
-        pulls_no_red; default); off, they read and write them. The populations are the same bit for bit
-        (tests/test_lbm_native.py)."""
-        return bool(self._struct.pure_update)
-
-    @pure_update.setter
-    def pure_update(self, on: bool) -> None:
-        self._struct.pure_update = int(bool(on))
-
-    @property
-    def pure_nodes(self) -> int:
-        """Nodes the last step updated as bulk continuous phase with no red population (``pure_update``)."""
-        return int(self._arrays["pure_nodes"].sum())
-
-    def _populations_written(self) -> None:
-        self._arrays["red_free"][:] = red_free_tiles(self.fR[0].array)
 
     def set_parameters(self, **values) -> None:
         """Set every entry of ``STEP_PARAMETERS`` (floats; h_min an int)."""
@@ -274,4 +228,3 @@ class NativeLattice:
             feq = real(W[i]) * r * (real(1) + real(3) * cu + real(4.5) * cu * cu - usq)
             self.fR[0].array[i] = cR * feq
             self.fB[0].array[i] = feq - cR * feq
-        self._populations_written()

@@ -26,8 +26,6 @@
  *   factor (A_h or 0) per node for the collision;
  * - the domain's edge rows and columns (periodic wrap, inlets, outlets) take the same node
  *   function with wrapped neighbour indices, in scalar loops;
- * - where the pulls of a vector of nodes read no red population other than 0 (the continuous phase),
- *   they skip the red planes, and its update, where it has no colour gradient, writes none (pulls_no_red);
  * - the step keeps no velocity field (the read-out, lb_update_moments, computes u from the
  *   populations) except at an outlet's left neighbour, whose u the outlet takes.
  *
@@ -98,14 +96,10 @@ typedef struct {
     double *row_cost;            /* (ny,): seconds each row's update took, averaged over the last steps */
     int32_t *bulk_nodes;         /* (ny,): nodes of each row the last step updated as bulk (collide_runs) */
     const int32_t *row_walls;    /* (ny,): wall nodes in each row */
-    uint8_t *red_free;           /* (ny, tiles(nx)): 1 where no pulled red population of the 16-column tile is
-                                    other than 0 (pulls_no_red); kept by every writer of red populations */
-    int32_t *pure_nodes;         /* (ny,): nodes of each row the last step updated as pure continuous phase */
     int n_links, n_inlet_links;
     REAL omega0, a_nu, b_nu, A, tau_interface, beta, bfx, bfy, wall_phi, outlet_rho, A_h;
     int h_min;
     int bulk_update; /* 1: bulk vectors take the short node update (collide_runs); 0: the full one everywhere */
-    int pure_update; /* 1: vectors with no red population to pull skip the red ones (pulls_no_red); 0: never */
 } Lattice;
 
 /* scratch on a 64-byte boundary, like every array the Python side passes in (see native_lattice.aligned_zeros):
@@ -161,57 +155,6 @@ INLINE size_t pulled(const Lattice *L, Stencil s, int i) {
     return (size_t)i * L->plane + (size_t)row_at(s, -cy[i]) * L->pitch + col_at(s, -cx[i]);
 }
 
-/* ------------------------------------------------------------------------------ red-free tiles */
-/* Much of a channel holds the continuous phase, blue, where every red population is 0 (float32 flushes
- * the colour's far tails to 0). There a node's pull need not read the red planes, and where it has no
- * colour gradient either its update writes 0 to each of them, which they hold already. Where that holds
- * is kept per tile of TILE columns of a row: red_free is 1 where every red population written into the
- * tile since the row's last collision is 0. Each population a fluid node pulls is written every step (a
- * fluid or outlet node's own by its update, a wall's or an inlet's by its link), so the tiles say what the
- * next step pulls; after the Python side writes populations it sets them from the populations
- * (native_lattice.py: red_free_tiles). The red-free share falls as a run goes on, since the droplets'
- * wakes leave red populations of 1e-9 .. 1e-6 in the continuous phase: the simple channel's nodes updated
- * so are 36 % after 2000 steps, 8 % after 18000 (BENCHMARKS.md). */
-#define TILE 16
-INLINE int tiles(int nx) { return (nx + TILE - 1) / TILE; }
-INLINE uint8_t *red_free_row(const Lattice *L, int y) { return L->red_free + (size_t)y * tiles(L->nx); }
-
-/* free[t] = 1 where tile t is free of red in rows y - 1 .. y + 1; returns 1 if any is */
-INLINE int red_free_around(const Lattice *L, int y, uint8_t *free) {
-    const uint8_t *m = red_free_row(L, modulo(y - 1, L->ny)), *c = red_free_row(L, y);
-    const uint8_t *p = red_free_row(L, modulo(y + 1, L->ny));
-    int any = 0;
-    for (int t = 0; t < tiles(L->nx); t++) any |= free[t] = m[t] & c[t] & p[t];
-    return any;
-}
-
-/* 1 if the pulls of the interior nodes x0 .. x1 - 1 of a row (columns x0 - 1 .. x1 of the rows either side)
- * read no red population other than 0; free: red_free_around the row */
-INLINE int pulls_no_red(const uint8_t *free, int x0, int x1) {
-    int ok = 1;
-    for (int t = (x0 - 1) / TILE; t <= x1 / TILE; t++) ok &= free[t];
-    return ok;
-}
-
-/* the nodes x0 .. x1 - 1 of row y were written red populations that may be other than 0 */
-INLINE void red_written(const Lattice *L, int y, int x0, int x1) {
-    uint8_t *row = red_free_row(L, y);
-    for (int t = x0 / TILE; t <= (x1 - 1) / TILE; t++) row[t] = 0;
-}
-
-/* node (y, x)'s red populations in buffer dst were written (a scalar writer): its tile is cleared unless all are 0 */
-INLINE void red_node_written(const Lattice *L, int dst, int y, int x) {
-    int any = 0;
-    for (int i = 0; i < 9; i++) any |= L->fR[dst][(size_t)i * L->plane + (size_t)y * L->pitch + x] != R(0);
-    if (any) red_written(L, y, x, x + 1);
-}
-
-/* an inlet link wrote red population value to node (y, x): the threads share the links, and two may clear
- * one tile (the same store, relaxed) */
-INLINE void red_link_written(const Lattice *L, int y, int x, REAL value) {
-    if (value != R(0)) __atomic_store_n(red_free_row(L, y) + x / TILE, 0, __ATOMIC_RELAXED);
-}
-
 /* grad phi = 3 sum_i w_i c_i phi(x + c_i) */
 INLINE void colour_gradient(Stencil s, REAL *gx, REAL *gy) {
     REAL ax = 0, ay = 0;
@@ -236,39 +179,34 @@ typedef struct {
     REAL *f; /* 9 planes, plane i at f + i * stride */
     REAL *rho;
     MASS *mass_R, *mass_B;
-    uint8_t *no_red; /* at each 16-node vector's first node: 1 if its pull read no red population (pulls_no_red) */
     size_t stride;
 } Pulled;
 
 /* The pulled rows' entry x lies RING_SHIFT entries on, so that x = 1, where the interior runs mostly start,
  * starts a line as it does in the lattice (pitch): a vector loop over a run then stores whole lines (a store
  * across two lines costs two). One pulled row: 10 REAL planes and 2 MASS planes of stride nx + RING_SHIFT
- * rounded up to 16, then the no_red bytes (whole lines). */
+ * rounded up to 16. */
 #define RING_SHIFT (64 / (int)sizeof(REAL) - 1)
 INLINE size_t pulled_stride(int nx) { return ((size_t)nx + RING_SHIFT + 15) / 16 * 16; }
-INLINE size_t pulled_row_bytes(int nx) {
-    return pulled_stride(nx) * (10 * sizeof(REAL) + 2 * sizeof(MASS)) + (pulled_stride(nx) + 63) / 64 * 64;
-}
+INLINE size_t pulled_row_bytes(int nx) { return pulled_stride(nx) * (10 * sizeof(REAL) + 2 * sizeof(MASS)); }
 
 /* row k of a ring of pulled rows starting at block (64-byte aligned) */
 INLINE Pulled pulled_row(void *block, int k, int nx) {
     size_t stride = pulled_stride(nx);
     char *base = (char *)block + k * pulled_row_bytes(nx);
     MASS *masses = (MASS *)(base + 10 * stride * sizeof(REAL));
-    uint8_t *no_red = (uint8_t *)(masses + 2 * stride);
     Pulled p = {(REAL *)base + RING_SHIFT, (REAL *)base + 9 * stride + RING_SHIFT, masses + RING_SHIFT,
-                masses + stride + RING_SHIFT, no_red + RING_SHIFT, stride};
+                masses + stride + RING_SHIFT, stride};
     return p;
 }
 
-/* no_red: every red population pulled is 0 (pulls_no_red), so the red planes are not read */
-INLINE void pull_node(const Lattice *L, int src, Stencil s, Pulled p, REAL *red, REAL *blue, int no_red) {
+INLINE void pull_node(const Lattice *L, int src, Stencil s, Pulled p, REAL *red, REAL *blue) {
     REAL r = 0, b = 0;
     MASS mR = 0, mB = 0;
 #pragma GCC unroll 9
     for (int i = 0; i < 9; i++) {
         size_t k = pulled(L, s, i);
-        REAL fr = no_red ? R(0) : L->fR[src][k], fb = L->fB[src][k];
+        REAL fr = L->fR[src][k], fb = L->fB[src][k];
         r += fr;
         b += fb;
         mR += TO_MASS(fr);
@@ -305,19 +243,9 @@ static void edge_moments(const Lattice *L, int src, Stencil s, REAL *phi, Pulled
         }
         p.rho[s.x] = r + b;
     } else {
-        pull_node(L, src, s, p, &r, &b, 0);
+        pull_node(L, src, s, p, &r, &b);
     }
     phi[s.x] = (r - b) / (r + b);
-}
-
-/* the interior nodes a .. b - 1 of a row pulled into p, their phi into phi (no_red: see pull_node) */
-INLINE void pull_span(const Lattice *L, int src, Stencil row, Pulled p, REAL *phi, int a, int b, int no_red) {
-#pragma omp simd
-    for (int x = a; x < b; x++) {
-        REAL r, bl;
-        pull_node(L, src, interior(row, x), p, &r, &bl, no_red);
-        phi[x] = (r - bl) / (r + bl);
-    }
 }
 
 /* phi of domain row y into the row array phi (nx) and its pulled populations into p */
@@ -333,27 +261,12 @@ static void row_moments(const Lattice *L, int src, int y, REAL *phi, Pulled p) {
             phi[x] = l.wall_phi;
             p.rho[x] = R(1);
         }
-        uint8_t free[tiles(l.nx)];
-        int pure = l.pure_update && red_free_around(&l, y, free);
-        if (l.pure_update && !pure) memset(p.no_red, 0, l.nx);
         for (int k = l.run_start[y]; k < l.run_start[y + 1]; k++) {
-            int x0 = l.runs[2 * k], x1 = l.runs[2 * k + 1];
-            if (!pure) { /* (no red-free tile around the row) */
-                pull_span(&l, src, row, p, phi, x0, x1, 0);
-                continue;
-            }
-            /* in 16-node vectors from the run's first node, as the collision takes them (collide_runs),
-             * each stretch of vectors alike one loop */
-            for (int a = x0, b; a < x1; a = b) {
-                int no_red = pulls_no_red(free, a, a + 16 < x1 ? a + 16 : x1);
-                p.no_red[a] = no_red;
-                for (b = a + 16; b < x1 && pulls_no_red(free, b, b + 16 < x1 ? b + 16 : x1) == no_red; b += 16)
-                    p.no_red[b] = no_red;
-                b = b < x1 ? b : x1;
-                if (no_red)
-                    pull_span(&l, src, row, p, phi, a, b, 1);
-                else
-                    pull_span(&l, src, row, p, phi, a, b, 0);
+#pragma omp simd
+            for (int x = l.runs[2 * k]; x < l.runs[2 * k + 1]; x++) {
+                REAL r, b;
+                pull_node(&l, src, interior(row, x), p, &r, &b);
+                phi[x] = (r - b) / (r + b);
             }
         }
         if (l.flag[(size_t)y * l.nx + l.nx - 1] == KIND_OUTLET) /* its left neighbour is not in the runs */
@@ -480,8 +393,7 @@ INLINE void body_force(const Lattice *L, size_t n, REAL repel, REAL gx, REAL gy,
 /* ---------------------------------------------------------------------------------- collision */
 /* BGK + Guo + perturbation + recolouring of the pulled populations pu, write both colours to dst
  * (kernels.py: fluid_node). bulk: a node with no colour gradient and no force (collide_runs), whose update
- * leaves out the terms that vanish there; 2: one whose pull read no red population either, whose red
- * ones stay 0 (cR = 0), as they are already in dst (pulls_no_red), so they are not written. */
+ * leaves out the terms that vanish there. */
 INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const REAL *contact, int force_field,
                        int repulsion, int viscosity_ratio, int store_u, int bulk) {
     size_t N = (size_t)L->plane, n = (size_t)s.y * L->nx + s.x, m = population(L, s);
@@ -538,12 +450,6 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
             fi += pert;
             fo += pert;
         }
-        if (bulk == 2) { /* cR = 0: the red populations are 0 and the blue ones fi, fo */
-            L->fB[dst][i * N + m] = fi;
-            L->fB[dst][o * N + m] = fo;
-            rest_B -= TO_MASS(fi) + TO_MASS(fo);
-            continue;
-        }
         REAL fri = cR * fi + rec, fro = cR * fo - rec;
         REAL fbi = fi - fri, fbo = fo - fro;
         L->fR[dst][i * N + m] = fri;
@@ -554,7 +460,7 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
         rest_B -= TO_MASS(fbi) + TO_MASS(fbo);
     }
     /* each colour's rest population is what its moving ones leave of the colour's mass */
-    if (bulk != 2) L->fR[dst][m] = FROM_MASS(rest_R);
+    L->fR[dst][m] = FROM_MASS(rest_R);
     L->fB[dst][m] = FROM_MASS(rest_B);
 }
 
@@ -581,12 +487,6 @@ INLINE int any_of_16(const int32_t *a) {
     return any != 0;
 }
 
-/* how vector a of a run is updated (collide_runs): 0 in full (a colour gradient at one of its nodes), 1 as
- * bulk, 2 as bulk with no red population pulled (with pure_update on) */
-INLINE int vector_kind(const int32_t *gradient, Pulled pu, int a, int pure_update) {
-    return any_of_16(gradient + a) ? 0 : (pure_update && pu.no_red[a] ? 2 : 1);
-}
-
 /* Below this |grad phi|^2 at all of its nodes a 16-node vector is bulk (collide_runs): a quarter of
  * inverse_norm's threshold. The full node update sums the gradient again, in the order -ffast-math gives
  * it there, and near the bulk the sum cancels to a few float32 roundings (~1e-7 in |grad phi|), so the
@@ -605,7 +505,6 @@ INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, Sear
     const Lattice l = *L; /* a local copy: no store in the loops can change its pointers */
     int32_t *gradient = w.state; /* 1 where |grad phi|^2 > GRADIENT_FLOOR, nx + 16 entries */
     int bulk_allowed = l.bulk_update && !force_field && l.bfx == R(0) && l.bfy == R(0), bulk_nodes = 0;
-    int pure_nodes = 0;
     for (int k = l.run_start[row.y]; k < l.run_start[row.y + 1]; k++) {
         int x0 = l.runs[2 * k], x1 = l.runs[2 * k + 1];
         int32_t *at = gradient - x0;
@@ -613,7 +512,6 @@ INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, Sear
 #pragma omp simd
             for (int x = x0; x < x1; x++)
                 fluid_node(&l, pu, dst, interior(row, x), w.contact, force_field, repulsion, viscosity_ratio, 0, 0);
-            red_written(&l, row.y, x0, x1);
             continue;
         }
 #pragma omp simd
@@ -624,45 +522,28 @@ INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, Sear
         }
         for (int x = x1; x < x1 + 16; x++) at[x] = 0;
         for (int a = x0, b; a < x1; a = b) {
-            int kind = vector_kind(at, pu, a, l.pure_update);
-            for (b = a + 16; b < x1 && vector_kind(at, pu, b, l.pure_update) == kind; b += 16) {}
+            int bulk = !any_of_16(at + a);
+            for (b = a + 16; b < x1 && !any_of_16(at + b) == bulk; b += 16) {}
             b = b < x1 ? b : x1;
-            if (kind == 2) { /* bulk, no red population: none written (pulls_no_red) */
-                bulk_nodes += b - a;
-                pure_nodes += b - a;
-#pragma omp simd
-                for (int x = a; x < b; x++)
-                    fluid_node(&l, pu, dst, interior(row, x), w.contact, 0, 0, viscosity_ratio, 0, 2);
-            } else if (kind == 1) {
+            if (bulk) {
                 bulk_nodes += b - a;
 #pragma omp simd
                 for (int x = a; x < b; x++)
                     fluid_node(&l, pu, dst, interior(row, x), w.contact, 0, 0, viscosity_ratio, 0, 1);
-                /* a bulk node writes red populations cR f_i: 0 where its red mass is (cR = 0) */
-                for (int v = a; v < b; v += 16) {
-                    int e = v + 16 < b ? v + 16 : b;
-                    MASS any = 0;
-                    for (int x = v; x < e; x++) any = pu.mass_R[x] != 0 ? 1 : any;
-                    if (any != 0) red_written(&l, row.y, v, e);
-                }
             } else {
 #pragma omp simd
                 for (int x = a; x < b; x++)
                     fluid_node(&l, pu, dst, interior(row, x), w.contact, force_field, repulsion, viscosity_ratio, 0, 0);
-                red_written(&l, row.y, a, b);
             }
         }
     }
     l.bulk_nodes[row.y] = bulk_nodes;
-    l.pure_nodes[row.y] = pure_nodes;
 }
 
 static void collide_row(const Lattice *L, PhiRows g, Pulled pu, int dst, int y, Search w, int ff, int rep,
                         int visc) {
     const REAL *contact = w.contact;
     Stencil row = stencil(L, g, y, 0);
-    /* the row's tiles start free of red; each writer clears those it writes red to (its pulls are done) */
-    memset(red_free_row(L, y), 1, tiles(L->nx));
     switch (ff * 4 + rep * 2 + visc) {
         case 0: collide_runs(L, pu, dst, row, w, 0, 0, 0); break;
         case 1: collide_runs(L, pu, dst, row, w, 0, 0, 1); break;
@@ -676,17 +557,11 @@ static void collide_row(const Lattice *L, PhiRows g, Pulled pu, int dst, int y, 
     int edge = y == 0 || y == L->ny - 1, nx = L->nx;
     const int8_t *flag = L->flag + (size_t)y * nx;
     for (int x = 0; x < nx; x += edge ? 1 : nx - 1) /* the nodes of the edge rows and columns */
-        if (flag[x] == KIND_FLUID) {
-            fluid_node(L, pu, dst, stencil(L, g, y, x), contact, ff, rep, visc, 1, 0);
-            red_node_written(L, dst, y, x);
-        }
+        if (flag[x] == KIND_FLUID) fluid_node(L, pu, dst, stencil(L, g, y, x), contact, ff, rep, visc, 1, 0);
     if (flag[nx - 1] == KIND_OUTLET) { /* it reads the u of its left neighbour, which the runs leave out */
-        if (!edge && flag[nx - 2] == KIND_FLUID) {
+        if (!edge && flag[nx - 2] == KIND_FLUID)
             fluid_node(L, pu, dst, stencil(L, g, y, nx - 2), contact, ff, rep, visc, 1, 0);
-            red_node_written(L, dst, y, nx - 2);
-        }
         outlet_node(L, dst, stencil(L, g, y, nx - 1));
-        red_node_written(L, dst, y, nx - 1);
     }
 }
 
@@ -781,7 +656,6 @@ static void bounce_back_links(const Lattice *L, int buf) {
         size_t s = l[2] * N + (size_t)l[0] * L->pitch + l[1], f = l[5] * N + (size_t)l[3] * L->pitch + l[4];
         L->fR[buf][s] = L->fR[buf][f];
         L->fB[buf][s] = L->fB[buf][f];
-        /* (no red_link_written: the one node that pulls s is f, whose own tile its pull checks) */
     }
 }
 
@@ -797,7 +671,6 @@ static void inlet_links(const Lattice *L, int buf) {
         REAL mR = R(0.5) * (R(1) + L->inlet_phi[node]) * m;
         L->fR[buf][s] = L->fR[buf][f] + mR;
         L->fB[buf][s] = L->fB[buf][f] + (m - mR);
-        red_link_written(L, l[0], l[1], L->fR[buf][s]);
     }
 }
 

@@ -22,7 +22,6 @@ import pytest
 
 from lbm import native_build
 from lbm.errors import ParameterError
-from lbm.native_lattice import red_free_tiles
 from lbm.parameters import FluidParameters
 from lbm.phase_field import tanh_disks
 from lbm.solver import ColorGradientSolver
@@ -31,12 +30,8 @@ CASES = ("plain", "viscosity ratio", "repulsion", "inlet and outlet", "everythin
 SHAPE = (60, 123)
 
 
-THREE_DROPLETS = ([(30, 15), (70.3, 30.2), (93, 29.6)], [10, 10.6, 10.3])
-
-
-def make(kernel, case, precision="f32", droplets=THREE_DROPLETS):
-    """A solver of one case: a walled channel with an obstacle and three droplets, two of them nearly touching
-    (``droplets``: centres (x, y) and radii)."""
+def make(kernel, case, precision="f32"):
+    """A solver of one case: a walled channel with an obstacle and three droplets, two of them nearly touching."""
     ny, nx = SHAPE
     solid = np.zeros(SHAPE, bool)
     solid[0] = solid[-1] = True
@@ -60,7 +55,7 @@ def make(kernel, case, precision="f32", droplets=THREE_DROPLETS):
         SHAPE, FluidParameters(**p), solid=solid, inlet=inlet, outlet=outlet, kernel=kernel, precision=precision
     )
     # off-lattice centres and unequal radii: no node sits on a tie of the near-contact search
-    s.set_state(tanh_disks(SHAPE, *droplets))
+    s.set_state(tanh_disks(SHAPE, [(30, 15), (70.3, 30.2), (93, 29.6)], [10, 10.6, 10.3]))
     if case == "everything":
         s.set_force_field(np.full(SHAPE, 2e-6), np.zeros(SHAPE))
     return s
@@ -273,42 +268,3 @@ def test_a_force_keeps_every_node_on_the_full_update():
     s = make("native", "everything")  # a uniform and a per-node force
     s.step(10)
     assert s._lat.bulk_nodes == 0
-
-
-def test_red_free_tiles_mark_the_tiles_whose_red_populations_are_all_zero():
-    red = np.zeros((9, 3, 40), np.float32)  # tiles of 16 columns: 0-15, 16-31, 32-39 (and padding)
-    red[4, 1, 17] = 1e-30
-    red[0, 2, 39] = -0.0  # a zero all the same
-    free = red_free_tiles(red)
-    assert free.dtype == np.uint8 and free.shape == (3, 3)
-    np.testing.assert_array_equal(free, [[1, 1, 1], [1, 0, 1], [1, 1, 1]])
-
-
-@pytest.mark.parametrize("case", ["plain", "viscosity ratio", "repulsion", "inlet and outlet"])
-def test_skipping_the_red_planes_where_no_red_is_pulled_changes_no_bit(case):
-    """Vectors whose pulls read no red population other than 0 skip the red planes (native_step.c:
-    pulls_no_red): bit for bit the populations of the step that reads and writes them, also after the
-    Python side writes populations, red ones where there were none (the tiles follow the write)."""
-    if native_build.load() is None:
-        pytest.skip(f"no native kernel here: {native_build.last_error}")
-    # the three droplets, two of them 2.1 lu apart, but smaller: more of the channel holds no red
-    droplets = ([(30, 15), (70.3, 30.2), (84.5, 29.6)], [6, 6.6, 5.8])
-    skip, full = make("native", case, droplets=droplets), make("native", case, droplets=droplets)
-    full._lat.pure_update = False
-    pure = []
-    for k in range(4):
-        if k == 2:  # red populations where the continuous phase holds none, written from Python
-            fR, _ = skip.populations()
-            none = (fR == 0).all(axis=0) & (skip.flags == 0)
-            y, x = next((y, x) for y, x in np.argwhere(none) if none[y : y + 4, x : x + 20].all())
-            for s in (skip, full):
-                fR, fB = s.populations()
-                fR[:, y : y + 4, x : x + 20] += np.float32(1e-3) * fB[:, y : y + 4, x : x + 20]
-                s._load_populations(fR, fB, *s.velocity, s.step_count)
-        skip.step(30)
-        full.step(30)
-        pure.append(skip._lat.pure_nodes / skip.flags.size)
-        assert full._lat.pure_nodes == 0
-        for a, b in zip(skip.populations(), full.populations()):
-            np.testing.assert_array_equal(a, b)
-    assert min(pure) > 0.01  # the skip took part in every stretch of steps
