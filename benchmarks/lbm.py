@@ -36,6 +36,13 @@ shape and thread count, run in its own venv made by ``make peer-venv``)
 alternately with this solver: each JSON result carries ``peer``,
 ``peer_build``, ``peer_mlups`` and ``ratio_to_peer`` (median of the
 back-to-back ratios of this solver's MLUPS to the peer's).
+
+``--warm N`` steps the solver N steps before it is timed (the peer, whose
+generated code does the same work at every node whatever the state, starts
+from the initial one): the native kernel's work depends on the flow (its
+bulk vectors take a shorter update), and a default run spends most of its
+30000-40000 steps far from the initial state. Each result carries
+``warm_steps``.
 """
 
 from __future__ import annotations
@@ -179,7 +186,7 @@ def peer_python(path=None) -> pathlib.Path:
     return py
 
 
-def time_step(workload, arch, steps, repeats, peer_kind="bgk", python=None, kernel="auto"):
+def time_step(workload, arch, steps, repeats, peer_kind="bgk", python=None, kernel="auto", warm=0):
     """(solver, MLUPS per repeat, peer MLUPS per repeat, peer): each repeat times the
     two-phase step, then the peer (single-phase BGK or lbmpy) on the same shape.
     ``python``: lbmpy's venv python (``peer_python``), for ``peer_kind`` "lbmpy"."""
@@ -191,7 +198,7 @@ def time_step(workload, arch, steps, repeats, peer_kind="bgk", python=None, kern
 
     s, phi = build(workload, arch, kernel)
     s.set_state(phi)
-    s.step(20)  # compile and warm up
+    s.step(20 + warm)  # compile and warm up, and the --warm steps
     ti.sync()
     threads = cpu_threads() or os.cpu_count()  # Taichi's: the budget, else every core
     peer = BGKPeer(s.shape) if peer_kind == "bgk" else LbmpyPeer(s.shape, phi, python, threads)
@@ -215,6 +222,7 @@ def main(argv=None):
     p.add_argument("--arch", default="cpu", help="Taichi arch: cpu, cuda, vulkan, metal, auto (default cpu)")
     p.add_argument("--steps", type=int, default=200, help="steps per repeat (default 200)")
     p.add_argument("--repeats", type=int, default=7, help="repeats per shape (default 7)")
+    p.add_argument("--warm", type=int, default=0, help="steps the solver takes before it is timed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.add_argument(
         "--peer",
@@ -241,7 +249,7 @@ def main(argv=None):
     results = []
     for workload in args.workloads:
         s, rates, peer_rates, peer = time_step(
-            workload, args.arch, args.steps, args.repeats, args.peer, python, args.kernel
+            workload, args.arch, args.steps, args.repeats, args.peer, python, args.kernel, args.warm
         )
         arch, shape = s.arch, s.shape
         if dram is None:  # a CPU: the lattice lives in cache; its floor is the step's pull, copied (C)
@@ -268,6 +276,7 @@ def main(argv=None):
             # median over repeats of (two-phase / peer), each pair timed back to back
             "ratio_to_peer": round(statistics.median(r / q for r, q in zip(rates, peer_rates)), 3),
             "machine": f"{platform.processor() or platform.machine()}",
+            "warm_steps": args.warm,
         }
         if hasattr(s._lat, "bulk_nodes"):  # the native kernel: the share of nodes its last step took as bulk
             r["bulk_fraction"] = round(s._lat.bulk_nodes / (shape[0] * shape[1]), 3)

@@ -1,6 +1,6 @@
 """The solver step of another checkout against this one, interleaved in one process.
 
-    python -m benchmarks.solver_ab --other /path/to/other/checkout [--repeats 9] [--steps 200] [--json]
+    python -m benchmarks.solver_ab --other /path/to/other/checkout [--repeats 9] [--steps 200] [--warm 0] [--json]
 
 For kernel changes: both solvers are built on each ``benchmarks.lbm``
 workload from the same initial state and stepped in alternation (200 steps
@@ -8,6 +8,14 @@ each, the order swapped every repeat), in one process with the same Taichi
 threads, so the machine's drift cancels out of the back-to-back ratios.
 After the runs the two population sets are compared: a restructuring that
 keeps every float operation gives ``identical: true``.
+
+``--warm N`` starts both from the state this checkout's solver reaches
+after N steps (populations copied into both) instead of the initial one:
+a change whose gain hangs on the state of the flow (how much of it is
+bulk, how far the colours have spread) is timed where a long run spends
+most of its steps. The default runs take 30000-40000 steps; a red-free
+skip that ran 1.25x here from the initial state ran 0.93x from step
+18000 (BENCHMARKS.md, sixth round).
 """
 
 from __future__ import annotations
@@ -40,6 +48,7 @@ def main(argv=None) -> int:
     ap.add_argument("--other", required=True, help="checkout whose solver to compare (its lbm/ folder)")
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--warm", type=int, default=0, help="start both from this checkout's state after N steps")
     ap.add_argument("--workloads", nargs="+", choices=WORKLOADS, default=list(WORKLOADS))
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
@@ -80,6 +89,12 @@ def main(argv=None) -> int:
             return 2
         for s in (other, this):
             s.set_state(phi)
+        if args.warm > 0:  # both from the state this checkout's solver reaches
+            this.step(args.warm)
+            state = (*this.populations(), *this.velocity, this.step_count)
+            for s in (other, this):
+                s._load_populations(*state)
+        for s in (other, this):
             s.step(20)
         ti.sync()
         updates = this.shape[0] * this.shape[1] * args.steps
@@ -102,6 +117,7 @@ def main(argv=None) -> int:
             "ratio": round(statistics.median(ratios), 3),
             "ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
             "steps": this.step_count,
+            "warm": args.warm,
             "identical": identical,
             "kernel": this.kernel,
         }

@@ -2,6 +2,7 @@
 the same kernel (a native build that fails falls back to the Taichi kernels, ~10x slower, which would
 read as a 0.1x change)."""
 
+import json
 import pathlib
 import shutil
 import subprocess
@@ -32,3 +33,21 @@ def test_a_checkout_whose_native_build_fails_is_refused(tmp_path):
     assert done.returncode == 2, done.stdout[-2000:] + done.stderr[-2000:]
     assert "this checkout steps with the native kernel, the other with taichi" in done.stderr
     assert "MLUPS" not in done.stdout
+
+
+def test_warm_starts_both_from_the_same_later_state():
+    """--warm N: both solvers start from this checkout's state after N steps; a checkout against itself
+    then ends with the same populations."""
+    if native_build.load() is None:
+        pytest.skip(f"no native kernel here: {native_build.last_error}")
+    done = subprocess.run(
+        [sys.executable, "-m", "benchmarks.solver_ab", "--other", str(ROOT), "--workloads", "simple"]
+        + ["--repeats", "1", "--steps", "2", "--warm", "40", "--json"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    (row,) = json.loads(done.stdout.strip().splitlines()[-1])["results"]
+    assert row["warm"] == 40 and row["steps"] == 40 + 20 + 2 and row["identical"]
