@@ -240,6 +240,8 @@ def main(argv=None):
         help="what steps the lattice: the C kernels, the Taichi ones, or auto (native on a CPU; default)",
     )
     args = p.parse_args(argv)
+    if args.warm < 0:
+        p.error(f"--warm {args.warm}: must be >= 0")
     python = peer_python(args.peer_python) if args.peer == "lbmpy" else None  # refused before anything is timed
 
     from lbm import backend

@@ -52,6 +52,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workloads", nargs="+", choices=WORKLOADS, default=list(WORKLOADS))
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    if args.warm < 0:
+        ap.error(f"--warm {args.warm}: must be >= 0")
     import numpy as np
     import taichi as ti
 
