@@ -57,6 +57,8 @@ import time
 
 import numpy as np
 
+from lbtrack.cli_parser import non_negative_int
+
 from .memory_floor import BYTES_PER_UPDATE, pull_copy_mlups
 
 WORKLOADS = ("simple", "tapered", "dense")
@@ -222,7 +224,9 @@ def main(argv=None):
     p.add_argument("--arch", default="cpu", help="Taichi arch: cpu, cuda, vulkan, metal, auto (default cpu)")
     p.add_argument("--steps", type=int, default=200, help="steps per repeat (default 200)")
     p.add_argument("--repeats", type=int, default=7, help="repeats per shape (default 7)")
-    p.add_argument("--warm", type=int, default=0, help="steps the solver takes before it is timed (default 0)")
+    p.add_argument(
+        "--warm", type=non_negative_int, default=0, help="steps the solver takes before it is timed (default 0)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.add_argument(
         "--peer",
@@ -240,8 +244,6 @@ def main(argv=None):
         help="what steps the lattice: the C kernels, the Taichi ones, or auto (native on a CPU; default)",
     )
     args = p.parse_args(argv)
-    if args.warm < 0:
-        p.error(f"--warm {args.warm}: must be >= 0")
     python = peer_python(args.peer_python) if args.peer == "lbmpy" else None  # refused before anything is timed
 
     from lbm import backend

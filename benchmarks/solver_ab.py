@@ -28,6 +28,8 @@ import statistics
 import sys
 import time
 
+from lbtrack.cli_parser import non_negative_int
+
 from .lbm import WORKLOADS
 
 
@@ -48,12 +50,12 @@ def main(argv=None) -> int:
     ap.add_argument("--other", required=True, help="checkout whose solver to compare (its lbm/ folder)")
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--steps", type=int, default=200)
-    ap.add_argument("--warm", type=int, default=0, help="start both from this checkout's state after N steps")
+    ap.add_argument(
+        "--warm", type=non_negative_int, default=0, help="start both from this checkout's state after N steps"
+    )
     ap.add_argument("--workloads", nargs="+", choices=WORKLOADS, default=list(WORKLOADS))
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    if args.warm < 0:
-        ap.error(f"--warm {args.warm}: must be >= 0")
     import numpy as np
     import taichi as ti
 

@@ -36,6 +36,14 @@ def positive_int(text: str) -> int:
     return value
 
 
+def non_negative_int(text: str) -> int:
+    """An integer >= 0 (steps to take first, offsets)."""
+    value = _number(text, int)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is not >= 0")
+    return value
+
+
 def positive_float(text: str) -> float:
     """A finite number > 0 (rates, sizes)."""
     value = _number(text, float)

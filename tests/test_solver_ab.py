@@ -51,3 +51,13 @@ def test_warm_starts_both_from_the_same_later_state():
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     (row,) = json.loads(done.stdout.strip().splitlines()[-1])["results"]
     assert row["warm"] == 40 and row["steps"] == 40 + 20 + 2 and row["identical"]
+
+
+@pytest.mark.parametrize(
+    "command", [["benchmarks.solver_ab", "--other", str(ROOT)], ["benchmarks.lbm"]], ids=["solver_ab", "lbm"]
+)
+def test_a_negative_warm_is_refused_before_anything_runs(command):
+    done = subprocess.run(
+        [sys.executable, "-m", *command, "--warm", "-3"], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 2 and "--warm: -3 is not >= 0" in done.stderr
