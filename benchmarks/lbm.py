@@ -35,7 +35,8 @@ instead (``benchmarks/lbmpy_peer.py``, its fastest sane CPU build, the same
 shape and thread count, run in its own venv made by ``make peer-venv``)
 alternately with this solver: each JSON result carries ``peer``,
 ``peer_build``, ``peer_mlups`` and ``ratio_to_peer`` (median of the
-back-to-back ratios of this solver's MLUPS to the peer's).
+back-to-back ratios of this solver's MLUPS to the peer's; ``ratio_range``
+gives their least and greatest, for either peer).
 
 ``--warm N`` steps the solver N steps before it is timed (the peer, whose
 generated code does the same work at every node whatever the state, starts
@@ -262,6 +263,7 @@ def main(argv=None):
         else:
             bandwidth, floor_from = dram, "Taichi copy of 2 x 256 MiB"
         med = statistics.median(rates)
+        ratios = [r / q for r, q in zip(rates, peer_rates)]
         fluid = float((~s.solid).mean())
         r = {
             "workload": workload,
@@ -278,7 +280,8 @@ def main(argv=None):
             "peer": "bgk" if args.peer == "bgk" else "lbmpy-allen-cahn",
             "peer_mlups": round(statistics.median(peer_rates), 2),
             # median over repeats of (two-phase / peer), each pair timed back to back
-            "ratio_to_peer": round(statistics.median(r / q for r, q in zip(rates, peer_rates)), 3),
+            "ratio_to_peer": round(statistics.median(ratios), 3),
+            "ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],  # of the pairs: the machine's noise
             "machine": f"{platform.processor() or platform.machine()}",
             "warm_steps": args.warm,
         }
@@ -293,7 +296,8 @@ def main(argv=None):
             f"{workload:8s} {arch} {s.kernel} {shape[1]}x{shape[0]}: {med:.1f} MLUPS median ({max(rates):.1f} best, "
             f"{med * fluid:.1f} MFLUPS), "
             f"bandwidth {bandwidth:.1f} GB/s, roofline fraction {r['roofline_fraction']:.2f}; "
-            f"{r['peer']} peer {r['peer_mlups']:.1f} MLUPS, ratio {r['ratio_to_peer']:.2f}"
+            f"{r['peer']} peer {r['peer_mlups']:.1f} MLUPS, ratio {r['ratio_to_peer']:.2f} "
+            f"({r['ratio_range'][0]:.2f}-{r['ratio_range'][1]:.2f} over the pairs)"
         )
     if args.json:
         print(json.dumps({"results": results}))

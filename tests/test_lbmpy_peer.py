@@ -25,6 +25,7 @@ def test_the_lbmpy_peer_is_timed_alternately_and_reports_its_build():
     (r,) = json.loads(out.stdout.strip().splitlines()[-1])["results"]
     assert r["peer"] == "lbmpy-allen-cahn" and r["peer_mlups"] > 0 and r["mlups"] > 0
     assert r["ratio_to_peer"] == pytest.approx(r["mlups"] / r["peer_mlups"], rel=0.5)
+    assert r["ratio_range"][0] <= r["ratio_to_peer"] <= r["ratio_range"][1]
     kept = [b for b in r["peer_builds_tried"] if b["sane"]]
     assert r["peer_build"] in [{k: b[k] for k in ("dtype", "simd", "threads")} for b in kept]
     assert max(b["mlups"] for b in kept) == pytest.approx(
