@@ -26,6 +26,8 @@
  *   factor (A_h or 0) per node for the collision;
  * - the domain's edge rows and columns (periodic wrap, inlets, outlets) take the same node
  *   function with wrapped neighbour indices, in scalar loops;
+ * - while a row collides, the lines the next row's moments will pull from L3 are prefetched into L2
+ *   (prefetch_of), so that fetching them overlaps the collision's arithmetic;
  * - the step keeps no velocity field (the read-out, lb_update_moments, computes u from the
  *   populations) except at an outlet's left neighbour, whose u the outlet takes.
  *
@@ -479,6 +481,58 @@ static void outlet_node(const Lattice *L, int dst, Stencil s) {
     }
 }
 
+/* ------------------------------------------------------------------------------------ prefetch */
+/* While row y collides, the lines of the row the next row's moments pull first (row y + H + 2: the rows
+ * y + H and y + H + 1 they pull too were pulled before) are fetched into L2, a few between every CHUNK
+ * nodes of the collision, so that the fetch from L3 overlaps the collision's arithmetic. Without it the
+ * moments waited for those lines: 48 % of a thread's time in the simple channel against 20 % with it, and
+ * the step ran 1.07x (simple) and 1.12x (tapered) from a long run's state (BENCHMARKS.md). Into L2, not L1
+ * (_MM_HINT_T0 ran 0.87x: the row is 61 KB, twice L1); one row ahead (two ran no faster). Line-major:
+ * line j of all 18 planes, then line j + 1, the order the moments read them in. */
+#define PLANES 18
+#define LINE (64 / (int)sizeof(REAL))
+#define CHUNK 64
+
+typedef struct {
+    const REAL *plane[PLANES]; /* the first line of the row's span in each plane */
+    int lines, j;              /* lines of the span; the next to fetch: line j of every plane */
+} Prefetch;
+
+/* the next n lines of every plane */
+INLINE void prefetch_lines(Prefetch *p, int n) {
+#if defined(__SSE__)
+    for (; n > 0 && p->j < p->lines; n--, p->j++) {
+#pragma GCC unroll 18
+        for (int k = 0; k < PLANES; k++) _mm_prefetch((const char *)(p->plane[k] + (size_t)p->j * LINE), _MM_HINT_T1);
+    }
+#else
+    (void)p;
+    (void)n;
+#endif
+}
+
+/* the lines row y's moments pull from row r of buffer src: its runs' span, one column either side (none for
+ * an edge row, which edge_moments pulls) */
+static Prefetch prefetch_of(const Lattice *L, int src, int y, int r) {
+    Prefetch p = {{0}, 0, 0};
+    int k0 = L->run_start[y], k1 = L->run_start[y + 1];
+    if (y == 0 || y == L->ny - 1 || k0 == k1) return p;
+    int x0 = L->runs[2 * k0] - 1, x1 = L->runs[2 * k1 - 1] + 1;
+    for (int i = 0; i < PLANES; i++) {
+        const REAL *at = (i < 9 ? L->fR[src] : L->fB[src]) + (size_t)(i % 9) * L->plane + (size_t)r * L->pitch + x0;
+        p.plane[i] = (const REAL *)((uintptr_t)at & ~(uintptr_t)63);
+    }
+    p.lines = (x1 - x0) / LINE + 2; /* the span from the start of x0's line */
+    return p;
+}
+
+/* the end of the chunk from node c: the next node x = 1 + CHUNK k (where a line of the lattice starts).
+ * Chunks ending elsewhere changed which nodes the compiler's peeled iterations take, and their rounding. */
+INLINE int chunk_end(int c, int end) {
+    int e = ((c - 1) / CHUNK + 1) * CHUNK + 1;
+    return e < end ? e : end;
+}
+
 /* 1 if any of the 16 flags from a is set (the flags are padded with 0 to a whole vector) */
 INLINE int any_of_16(const int32_t *a) {
     int32_t any = 0;
@@ -493,6 +547,18 @@ INLINE int any_of_16(const int32_t *a) {
  * margin keeps the bulk vectors where the full update finds no gradient either. */
 #define GRADIENT_FLOOR R(0.25e-12)
 
+/* nodes a .. b - 1 of row y (interior, fluid), in chunks with prefetches between them */
+INLINE void collide_span(const Lattice *l, Pulled pu, int dst, Stencil row, const REAL *contact, int a, int b,
+                         int force_field, int repulsion, int viscosity_ratio, int bulk, Prefetch *pf) {
+    for (int c = a, e; c < b; c = e) {
+        e = chunk_end(c, b);
+#pragma omp simd
+        for (int x = c; x < e; x++)
+            fluid_node(l, pu, dst, interior(row, x), contact, force_field, repulsion, viscosity_ratio, 0, bulk);
+        prefetch_lines(pf, CHUNK / 16);
+    }
+}
+
 /* Row y's fluid runs, with the three switches as compile-time constants. Where no force acts, a run goes in
  * 16-node vectors from its first node, and each stretch of like vectors is one vector loop: a bulk vector
  * (no colour gradient at any node: |grad phi|^2 <= GRADIENT_FLOOR, so inv_g = 0 and no repulsion) takes the
@@ -501,7 +567,7 @@ INLINE int any_of_16(const int32_t *a) {
  * rounding of sums done in another order (tests/test_lbm_native.py). Most of a channel's vectors are bulk
  * (BENCHMARKS.md). The flags go in the search's scratch, free once the contact is out. */
 INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, Search w, int force_field, int repulsion,
-                         int viscosity_ratio) {
+                         int viscosity_ratio, Prefetch *pf) {
     const Lattice l = *L; /* a local copy: no store in the loops can change its pointers */
     int32_t *gradient = w.state; /* 1 where |grad phi|^2 > GRADIENT_FLOOR, nx + 16 entries */
     int bulk_allowed = l.bulk_update && !force_field && l.bfx == R(0) && l.bfy == R(0), bulk_nodes = 0;
@@ -509,9 +575,7 @@ INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, Sear
         int x0 = l.runs[2 * k], x1 = l.runs[2 * k + 1];
         int32_t *at = gradient - x0;
         if (!bulk_allowed) { /* a force acts (or bulk_update is off): every vector takes the full update */
-#pragma omp simd
-            for (int x = x0; x < x1; x++)
-                fluid_node(&l, pu, dst, interior(row, x), w.contact, force_field, repulsion, viscosity_ratio, 0, 0);
+            collide_span(&l, pu, dst, row, w.contact, x0, x1, force_field, repulsion, viscosity_ratio, 0, pf);
             continue;
         }
 #pragma omp simd
@@ -527,13 +591,9 @@ INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, Sear
             b = b < x1 ? b : x1;
             if (bulk) {
                 bulk_nodes += b - a;
-#pragma omp simd
-                for (int x = a; x < b; x++)
-                    fluid_node(&l, pu, dst, interior(row, x), w.contact, 0, 0, viscosity_ratio, 0, 1);
+                collide_span(&l, pu, dst, row, w.contact, a, b, 0, 0, viscosity_ratio, 1, pf);
             } else {
-#pragma omp simd
-                for (int x = a; x < b; x++)
-                    fluid_node(&l, pu, dst, interior(row, x), w.contact, force_field, repulsion, viscosity_ratio, 0, 0);
+                collide_span(&l, pu, dst, row, w.contact, a, b, force_field, repulsion, viscosity_ratio, 0, pf);
             }
         }
     }
@@ -541,18 +601,18 @@ INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, Sear
 }
 
 static void collide_row(const Lattice *L, PhiRows g, Pulled pu, int dst, int y, Search w, int ff, int rep,
-                        int visc) {
+                        int visc, Prefetch *pf) {
     const REAL *contact = w.contact;
     Stencil row = stencil(L, g, y, 0);
     switch (ff * 4 + rep * 2 + visc) {
-        case 0: collide_runs(L, pu, dst, row, w, 0, 0, 0); break;
-        case 1: collide_runs(L, pu, dst, row, w, 0, 0, 1); break;
-        case 2: collide_runs(L, pu, dst, row, w, 0, 1, 0); break;
-        case 3: collide_runs(L, pu, dst, row, w, 0, 1, 1); break;
-        case 4: collide_runs(L, pu, dst, row, w, 1, 0, 0); break;
-        case 5: collide_runs(L, pu, dst, row, w, 1, 0, 1); break;
-        case 6: collide_runs(L, pu, dst, row, w, 1, 1, 0); break;
-        default: collide_runs(L, pu, dst, row, w, 1, 1, 1); break;
+        case 0: collide_runs(L, pu, dst, row, w, 0, 0, 0, pf); break;
+        case 1: collide_runs(L, pu, dst, row, w, 0, 0, 1, pf); break;
+        case 2: collide_runs(L, pu, dst, row, w, 0, 1, 0, pf); break;
+        case 3: collide_runs(L, pu, dst, row, w, 0, 1, 1, pf); break;
+        case 4: collide_runs(L, pu, dst, row, w, 1, 0, 0, pf); break;
+        case 5: collide_runs(L, pu, dst, row, w, 1, 0, 1, pf); break;
+        case 6: collide_runs(L, pu, dst, row, w, 1, 1, 0, pf); break;
+        default: collide_runs(L, pu, dst, row, w, 1, 1, 1, pf); break;
     }
     int edge = y == 0 || y == L->ny - 1, nx = L->nx;
     const int8_t *flag = L->flag + (size_t)y * nx;
@@ -617,7 +677,11 @@ static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int f
             memcpy(next.f - RING_SHIFT, pulled_row(r.end_pulled, k, nx).f - RING_SHIFT, pulled_row_bytes(nx));
         }
         if (rep) contact_row(L, g, y, H, search);
-        collide_row(L, g, pulled_row(r.pulled, y % (H + 1), nx), dst, y, search, ff, rep, visc);
+        /* the next row's moments pull row y + H + 2 first (unless they come from the epilogue) */
+        Prefetch pf = {{0}, 0, 0};
+        if (yy + 1 < end) pf = prefetch_of(L, src, modulo(yy + 1, L->ny), modulo(yy + 2, L->ny));
+        collide_row(L, g, pulled_row(r.pulled, y % (H + 1), nx), dst, y, search, ff, rep, visc, &pf);
+        prefetch_lines(&pf, pf.lines); /* what the collision left */
         double now = omp_get_wtime();
         L->row_cost[y] += 0.25 * (now - clock - L->row_cost[y]);
         clock = now;
