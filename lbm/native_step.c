@@ -484,9 +484,9 @@ static void outlet_node(const Lattice *L, int dst, Stencil s) {
 /* ------------------------------------------------------------------------------------ prefetch */
 /* While row y collides, the lines of the row the next row's moments pull first (row y + H + 2: the rows
  * y + H and y + H + 1 they pull too were pulled before) are fetched into L2, a few between every CHUNK
- * nodes of the collision, so that the fetch from L3 overlaps the collision's arithmetic. Without it the
- * moments waited for those lines: 48 % of a thread's time in the simple channel against 20 % with it, and
- * the step ran 1.07x (simple) and 1.12x (tapered) from a long run's state (BENCHMARKS.md). Into L2, not L1
+ * nodes of the collision, so that the fetch from L3 overlaps the collision's arithmetic, where the moments
+ * used to wait for it (about 4 ns a node on one thread): the step ran 1.02-1.07x (simple) and 1.10-1.15x
+ * (tapered, whose lattice lives in DRAM) of the step without it (BENCHMARKS.md). Into L2, not L1
  * (_MM_HINT_T0 ran 0.87x: the row is 61 KB, twice L1); one row ahead (two ran no faster). Line-major:
  * line j of all 18 planes, then line j + 1, the order the moments read them in. */
 #define PLANES 18
