@@ -555,7 +555,7 @@ INLINE void collide_span(const Lattice *l, Pulled pu, int dst, Stencil row, cons
 #pragma omp simd
         for (int x = c; x < e; x++)
             fluid_node(l, pu, dst, interior(row, x), contact, force_field, repulsion, viscosity_ratio, 0, bulk);
-        prefetch_lines(pf, CHUNK / 16);
+        prefetch_lines(pf, CHUNK / LINE); /* the lines a chunk of the row spans: the moments keep pace */
     }
 }
 
