@@ -81,7 +81,7 @@ class HostField:
 
 _POINTERS = ("fR0", "fR1", "fB0", "fB1", "phi", "rho", "ux", "uy", "force_x", "force_y", "inlet_ux", "inlet_uy")
 _POINTERS += ("inlet_phi", "flag", "links", "inlet_links", "inlet_share", "runs", "run_start", "solid", "row_cost")
-_POINTERS += ("bulk_nodes", "row_walls", "link_start", "inlet_link_start")
+_POINTERS += ("bulk_nodes", "row_walls")
 
 
 def _structure(real) -> type:
@@ -92,7 +92,7 @@ def _structure(real) -> type:
     fields += [(name, p) for name in _POINTERS]
     fields += [(n, ctypes.c_int) for n in ("n_links", "n_inlet_links")]
     fields += [(n, real) for n in STEP_PARAMETERS if n != "h_min"] + [("h_min", ctypes.c_int)]
-    fields += [("bulk_update", ctypes.c_int), ("sweep_steps", ctypes.c_int)]
+    fields += [("bulk_update", ctypes.c_int)]
     return type("LatticeStruct", (ctypes.Structure,), {"_fields_": fields})
 
 
@@ -126,7 +126,7 @@ class NativeLattice:
         pitch, first = row_pitch(nx, np.dtype(real).itemsize)
         plane = plane_stride(first + ny * pitch, np.dtype(real).itemsize)
         # fR, fB: one block, see plane_stride and row_pitch. One buffer: the C step works in place
-        # (native_step.c: sweep_block), so buffers 0 and 1 are the same planes, and the solver's
+        # (native_step.c: prepull_rows), so buffers 0 and 1 are the same planes, and the solver's
         # alternation is moot.
         planes = aligned_zeros((2, Q, plane), real)
         views = [planes[k, :, first : first + ny * pitch].reshape(Q, ny, pitch)[:, :, :nx] for k in range(2)]
@@ -141,18 +141,12 @@ class NativeLattice:
             setattr(self, name, HostField((ny, nx), real))
         self.n_links = len(links)
         self.n_inlet_links = 0 if inlet_links is None else len(inlet_links)
-        links = np.asarray(links, np.int32).reshape(-1, 6)
-        inlet_links = np.zeros((0, 8), np.int32) if inlet_links is None else np.asarray(inlet_links, np.int32)
-        inlet_share = np.zeros(0, real) if inlet_share is None else np.asarray(inlet_share, real)
-        # by the row of the node they write (stable: each link writes its own entry, so the order changes
-        # nothing), for the links a two-step sweep applies row by row (native_step.c: row_links)
-        by_row, inlet_by_row = np.argsort(links[:, 0], kind="stable"), np.argsort(inlet_links[:, 0], kind="stable")
         self._arrays = {  # held here: the struct points into them
-            "links": np.ascontiguousarray(links[by_row]),
-            "inlet_links": np.ascontiguousarray(inlet_links[inlet_by_row]),
-            "inlet_share": np.ascontiguousarray(inlet_share[inlet_by_row]),
-            "link_start": np.searchsorted(links[by_row, 0], np.arange(ny + 1)).astype(np.int32),
-            "inlet_link_start": np.searchsorted(inlet_links[inlet_by_row, 0], np.arange(ny + 1)).astype(np.int32),
+            "links": np.ascontiguousarray(links, np.int32).reshape(-1, 6),
+            "inlet_links": np.zeros((0, 8), np.int32)
+            if inlet_links is None
+            else np.ascontiguousarray(inlet_links, np.int32),
+            "inlet_share": np.zeros(0, real) if inlet_share is None else np.ascontiguousarray(inlet_share, real),
         }
         self._arrays["runs"], self._arrays["run_start"] = fluid_runs(flags)
         self._arrays["solid"] = np.ascontiguousarray(flags == SOLID, np.int32)
@@ -168,7 +162,6 @@ class NativeLattice:
             setattr(s, name, array.ctypes.data)
         s.n_links, s.n_inlet_links = self.n_links, self.n_inlet_links
         s.bulk_update = 1
-        s.sweep_steps = 0
         lib.lb_struct_size.restype = ctypes.c_size_t
         if lib.lb_struct_size() != ctypes.sizeof(s):  # an edit of one side without the other
             raise RuntimeError(
@@ -204,25 +197,9 @@ class NativeLattice:
         for k, v in values.items():
             setattr(self._struct, k, v)
 
-    @property
-    def sweep_steps(self) -> int:
-        """Time steps one sweep over the rows takes where the solver asks for two: 2, the lattice read from
-        memory once for two steps; 1, once a step; 0 (default), 2 where each thread's block of rows is at
-        least 4 times the halo a two-step sweep steps twice (native_step.c: two_steps), else 1. The
-        populations are the same either way (tests/test_lbm_native.py); two a sweep are faster on
-        lattices larger than the L3 cache (BENCHMARKS.md)."""
-        return int(self._struct.sweep_steps)
-
-    @sweep_steps.setter
-    def sweep_steps(self, n: int) -> None:
-        if int(n) not in (0, 1, 2):
-            raise ValueError(f"sweep_steps = {n}: 0 (by the rows a thread has), 1 or 2")
-        self._struct.sweep_steps = int(n)
-
-    def step(self, src: int, force_field: bool, steps: int = 1) -> None:
-        """``steps`` (1 or 2) time steps from buffer ``src``, each to the other buffer (the same planes: the
-        step is in place), two in one sweep over the rows as ``sweep_steps`` says."""
-        if self.lib.lb_step(self._ref, int(src), int(bool(force_field)), int(steps)):
+    def step(self, src: int, force_field: bool) -> None:
+        """One time step, buffer ``src`` -> buffer ``1 - src`` (the same planes: the step is in place)."""
+        if self.lib.lb_step(self._ref, int(src), int(bool(force_field))):
             raise MemoryError("out of memory for the solver's row buffers")
 
     def update_moments(self, src: int, force_field: bool) -> None:

@@ -6,18 +6,17 @@
  * how the loops are laid out, because Taichi's CPU backend emits scalar code for a node update
  * (benchmarks/codegen.py):
  *
- * - one sweep over the rows does the whole step, or two steps (sweep_block): each thread takes a block of
- *   rows and keeps the phase field of the rows around the one it collides in a small ring of rows, computing
- *   row y + H just before it collides row y (H = max(1, h_min): the colour gradient needs one row
+ * - one sweep over the rows does the whole step: each thread takes a block of rows and keeps the
+ *   phase field of the rows around the one it collides in a small ring of rows, computing row
+ *   y + H just before it collides row y (H = max(1, h_min): the colour gradient needs one row
  *   either side, the near-contact march h_min). Each population is pulled once: the moments of
  *   row y + H keep what the collision of that row will take (f_i = fR_i + fB_i, rho, each colour's
  *   mass) in a second ring of H + 1 rows, and phi never goes to memory; only fluid nodes
- *   are pulled. A second step follows the first H + 2 rows behind, on the rows the first has just
- *   written, so the lattice is read from L3 or memory once for two steps;
- * - the steps are in place, one buffer of populations (the Python side gives both buffer indices the
- *   same planes): a row's collision overwrites entries that nothing pulls any more, and each thread
- *   copies the rows round its block, which the neighbouring blocks write, before any thread writes
- *   (copy_ghosts). Half the populations' memory, and at 850 x 250 (15 MB instead of 31) the
+ *   are pulled;
+ * - the step is in place, one buffer of populations (the Python side gives both buffer indices the
+ *   same planes): a row's collision overwrites entries that nothing pulls any more, and each block
+ *   of rows pulls the rows at its ends, which the neighbouring blocks write, before any thread writes
+ *   (prepull_rows). Half the populations' memory, and at 850 x 250 (15 MB instead of 31) the
  *   lattice stays in the L3 cache of a machine with 32 MB (BENCHMARKS.md);
  * - the interior of each row is a list of runs of fluid nodes (made once from the flags), and
  *   each run is one `#pragma omp simd` loop over x with no branch in its body: the interface and
@@ -30,7 +29,7 @@
  * - while a row collides, the lines the next row's moments will pull from L3 are prefetched into L2
  *   (prefetch_of), so that fetching them overlaps the collision's arithmetic;
  * - the step keeps no velocity field (the read-out, lb_update_moments, computes u from the
- *   populations): an outlet takes the u of its left neighbour, collided just before it.
+ *   populations) except at an outlet's left neighbour, whose u the outlet takes.
  *
  * Each colour's rest population is the remainder of its mass, summed exactly as in the Taichi kernels
  * (kernels.py: rest_populations, to_mass): what keeps a float32 run's colour masses exact.
@@ -99,14 +98,10 @@ typedef struct {
     double *row_cost;            /* (ny,): seconds each row's update took, averaged over the last steps */
     int32_t *bulk_nodes;         /* (ny,): nodes of each row the last step updated as bulk (collide_runs) */
     const int32_t *row_walls;    /* (ny,): wall nodes in each row */
-    const int32_t *link_start;   /* (ny + 1,): the links of row ys are links[link_start[ys] .. link_start[ys + 1]) */
-    const int32_t *inlet_link_start; /* (ny + 1,): the same for inlet_links */
     int n_links, n_inlet_links;
     REAL omega0, a_nu, b_nu, A, tau_interface, beta, bfx, bfy, wall_phi, outlet_rho, A_h;
     int h_min;
     int bulk_update; /* 1: bulk vectors take the short node update (collide_runs); 0: the full one everywhere */
-    int sweep_steps; /* time steps a sweep over the rows takes where two are asked for (sweep_block): 1, 2, or 0
-                        to choose by the rows a thread has (lb_step) */
 } Lattice;
 
 /* scratch on a 64-byte boundary, like every array the Python side passes in (see native_lattice.aligned_zeros):
@@ -127,59 +122,16 @@ typedef struct {
 
 INLINE REAL *phi_row(PhiRows g, int yy) { return g.rows + (size_t)modulo(yy, g.n_rows) * g.nx; }
 
-/* Where a row's populations lie: node x of plane i at red[i * plane + x] and blue[i * plane + x]. */
-typedef struct {
-    REAL *red, *blue;
-    size_t plane;
-} RowPlanes;
-
-/* The rows a thread reads and writes, by unwrapped row number yy (domain row modulo(yy, ny)): those of its
- * block [y0, y1) in the lattice (buffer src), stepped in place; the `ghost` rows either side of the block,
- * [y0 - ghost, y0) and [y1, y1 + ghost), in a block of the thread's own (copies of the lattice's rows made
- * before any thread writes, then stepped in place there: see sweep_block). With ghost = 0 every row is
- * the lattice's (the read-out). */
-typedef struct {
-    const Lattice *L;
-    int src, y0, y1, ghost;
-    REAL *ghost_R, *ghost_B; /* ghost row k (top rows first) of plane i at ghost_R + i * ghost_plane + k * pitch */
-    size_t ghost_plane;
-} Rows;
-
-INLINE RowPlanes planes_of(const Rows *v, int yy) {
-    const Lattice *L = v->L;
-    int k = yy < v->y0 ? yy - v->y0 + v->ghost : (yy >= v->y1 ? v->ghost + yy - v->y1 : -1);
-    if (k >= 0 && k < 2 * v->ghost) {
-        size_t at = (size_t)k * L->pitch;
-        RowPlanes p = {v->ghost_R + at, v->ghost_B + at, v->ghost_plane};
-        return p;
-    }
-    size_t at = (size_t)modulo(yy, L->ny) * L->pitch;
-    RowPlanes p = {L->fR[v->src] + at, L->fB[v->src] + at, (size_t)L->plane};
-    return p;
-}
-
-/* What a node's update reads: its domain row y and column x, the rows and columns either side (wrapped at
- * the domain's edges), the phase field of rows y - 1, y, y + 1 and where their populations lie. */
+/* What a node's update reads: its row y and column x, the rows and columns either side (wrapped at
+ * the domain's edges) and the phase field of rows y - 1, y, y + 1. */
 typedef struct {
     int y, ym, yp, x, xm, xp;
     const REAL *phi_m, *phi_c, *phi_p;
-    RowPlanes fm, fc, fp;
 } Stencil;
 
-/* the stencil of node x of unwrapped row yy, without populations (the near-contact search) */
-INLINE Stencil phi_stencil(const Lattice *L, PhiRows g, int yy, int x) {
-    int y = modulo(yy, L->ny);
+INLINE Stencil stencil(const Lattice *L, PhiRows g, int y, int x) {
     Stencil s = {y, y == 0 ? L->ny - 1 : y - 1, y == L->ny - 1 ? 0 : y + 1, x, x == 0 ? L->nx - 1 : x - 1,
-                 x == L->nx - 1 ? 0 : x + 1, phi_row(g, yy - 1), phi_row(g, yy), phi_row(g, yy + 1),
-                 {0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
-    return s;
-}
-
-INLINE Stencil stencil(const Rows *v, PhiRows g, int yy, int x) {
-    Stencil s = phi_stencil(v->L, g, yy, x);
-    s.fm = planes_of(v, yy - 1);
-    s.fc = planes_of(v, yy);
-    s.fp = planes_of(v, yy + 1);
+                 x == L->nx - 1 ? 0 : x + 1, phi_row(g, y - 1), phi_row(g, y), phi_row(g, y + 1)};
     return s;
 }
 
@@ -191,14 +143,19 @@ INLINE Stencil interior(Stencil row, int x) {
     return row;
 }
 
+INLINE int row_at(Stencil s, int dy) { return dy == 0 ? s.y : (dy > 0 ? s.yp : s.ym); }
 INLINE int col_at(Stencil s, int dx) { return dx == 0 ? s.x : (dx > 0 ? s.xp : s.xm); }
 INLINE REAL phi_at(Stencil s, int dy, int dx) {
     return (dy == 0 ? s.phi_c : (dy > 0 ? s.phi_p : s.phi_m))[col_at(s, dx)];
 }
-INLINE RowPlanes planes_at(Stencil s, int dy) { return dy == 0 ? s.fc : (dy > 0 ? s.fp : s.fm); }
 
-/* index in its row's planes of direction i's population pulled into the node: from (y - cy_i, x - cx_i) */
-INLINE size_t pulled(Stencil s, int i) { return (size_t)i * planes_at(s, -cy[i]).plane + col_at(s, -cx[i]); }
+/* index of the node's own populations in a plane */
+INLINE size_t population(const Lattice *L, Stencil s) { return (size_t)s.y * L->pitch + s.x; }
+
+/* index of direction i's population pulled into the node: from (y - cy_i, x - cx_i) */
+INLINE size_t pulled(const Lattice *L, Stencil s, int i) {
+    return (size_t)i * L->plane + (size_t)row_at(s, -cy[i]) * L->pitch + col_at(s, -cx[i]);
+}
 
 /* grad phi = 3 sum_i w_i c_i phi(x + c_i) */
 INLINE void colour_gradient(Stencil s, REAL *gx, REAL *gy) {
@@ -245,14 +202,13 @@ INLINE Pulled pulled_row(void *block, int k, int nx) {
     return p;
 }
 
-INLINE void pull_node(Stencil s, Pulled p, REAL *red, REAL *blue) {
+INLINE void pull_node(const Lattice *L, int src, Stencil s, Pulled p, REAL *red, REAL *blue) {
     REAL r = 0, b = 0;
     MASS mR = 0, mB = 0;
 #pragma GCC unroll 9
     for (int i = 0; i < 9; i++) {
-        RowPlanes q = planes_at(s, -cy[i]);
-        size_t k = pulled(s, i);
-        REAL fr = q.red[k], fb = q.blue[k];
+        size_t k = pulled(L, s, i);
+        REAL fr = L->fR[src][k], fb = L->fB[src][k];
         r += fr;
         b += fb;
         mR += TO_MASS(fr);
@@ -268,8 +224,8 @@ INLINE void pull_node(Stencil s, Pulled p, REAL *red, REAL *blue) {
 
 /* phi of a node the vector loops do not take: pulled with wrap (fluid), imposed (walls, inlets) or from
  * its own populations (outlet); rho = 1 at walls, an inlet's is left alone (see lb_update_moments) */
-static void edge_moments(const Lattice *L, Stencil s, REAL *phi, Pulled p) {
-    size_t n = (size_t)s.y * L->nx + s.x;
+static void edge_moments(const Lattice *L, int src, Stencil s, REAL *phi, Pulled p) {
+    size_t n = (size_t)s.y * L->nx + s.x, N = (size_t)L->plane;
     int kind = L->flag[n];
     REAL r = 0, b = 0;
     if (kind == KIND_SOLID) {
@@ -282,23 +238,24 @@ static void edge_moments(const Lattice *L, Stencil s, REAL *phi, Pulled p) {
         return;
     }
     if (kind == KIND_OUTLET) {
+        size_t m = population(L, s);
         for (int i = 0; i < 9; i++) {
-            r += s.fc.red[(size_t)i * s.fc.plane + s.x];
-            b += s.fc.blue[(size_t)i * s.fc.plane + s.x];
+            r += L->fR[src][i * N + m];
+            b += L->fB[src][i * N + m];
         }
         p.rho[s.x] = r + b;
     } else {
-        pull_node(s, p, &r, &b);
+        pull_node(L, src, s, p, &r, &b);
     }
     phi[s.x] = (r - b) / (r + b);
 }
 
-/* phi of unwrapped row yy into the row array phi (nx) and its pulled populations into p */
-static void row_moments(const Rows *v, int yy, REAL *phi, Pulled p) {
-    const Lattice l = *v->L; /* a local copy: no store in the loops can change its pointers */
+/* phi of domain row y into the row array phi (nx) and its pulled populations into p */
+static void row_moments(const Lattice *L, int src, int y, REAL *phi, Pulled p) {
+    const Lattice l = *L; /* a local copy: no store in the loops can change its pointers */
     PhiRows none = {phi, 1, l.nx};
-    Stencil row = stencil(v, none, yy, 0);
-    int y = row.y, edge = y == 0 || y == l.ny - 1;
+    Stencil row = stencil(&l, none, y, 0);
+    int edge = y == 0 || y == l.ny - 1;
     if (!edge) {
         /* an interior column is fluid or wall (inlets and outlets are edge columns): walls first, then the
          * fluid runs pulled (a wall's populations are never pulled: the tapered channel is half walls) */
@@ -310,14 +267,14 @@ static void row_moments(const Rows *v, int yy, REAL *phi, Pulled p) {
 #pragma omp simd
             for (int x = l.runs[2 * k]; x < l.runs[2 * k + 1]; x++) {
                 REAL r, b;
-                pull_node(interior(row, x), p, &r, &b);
+                pull_node(&l, src, interior(row, x), p, &r, &b);
                 phi[x] = (r - b) / (r + b);
             }
         }
         if (l.flag[(size_t)y * l.nx + l.nx - 1] == KIND_OUTLET) /* its left neighbour is not in the runs */
-            edge_moments(&l, stencil(v, none, yy, l.nx - 2), phi, p);
+            edge_moments(&l, src, stencil(&l, none, y, l.nx - 2), phi, p);
     }
-    for (int x = 0; x < l.nx; x += edge ? 1 : l.nx - 1) edge_moments(&l, stencil(v, none, yy, x), phi, p);
+    for (int x = 0; x < l.nx; x += edge ? 1 : l.nx - 1) edge_moments(&l, src, stencil(&l, none, y, x), phi, p);
 }
 
 /* ------------------------------------------------------------------------------- near contact */
@@ -363,9 +320,9 @@ INLINE void march_rays(const Lattice *L, PhiRows g, int y, int H, Search w, int 
  * below phi(x), then climbing back above it. The nodes march in step, k by k, each k one vector
  * loop over them (state 0 marching, 1 hit, -1 stopped), so the gathers along the rays vectorise. */
 static void contact_row(const Lattice *L, PhiRows g, int y, int H, Search w) {
-    int nx = L->nx, ny = L->ny, m = 0; /* y: the unwrapped row (the ring's rows are by unwrapped row) */
+    int nx = L->nx, ny = L->ny, m = 0;
     const REAL *restrict phi = phi_row(g, y);
-    const int8_t *restrict flag = L->flag + (size_t)modulo(y, ny) * nx;
+    const int8_t *restrict flag = L->flag + (size_t)y * nx;
     int32_t phi_at_dy[2 * H + 1], solid_at_dy[2 * H + 1]; /* offsets of the rows y + dy in ring and lattice */
     for (int d = -H; d <= H; d++) {
         phi_at_dy[d + H] = (int32_t)(phi_row(g, y + d) - g.rows);
@@ -390,7 +347,7 @@ static void contact_row(const Lattice *L, PhiRows g, int y, int H, Search w) {
 #endif
     for (; x < nx; x++)
         if (flag[x] == KIND_FLUID && FABS(phi[x]) < R(0.9)) w.x[m++] = x;
-    Stencil row = phi_stencil(L, g, y, 0);
+    Stencil row = stencil(L, g, y, 0);
 #pragma omp simd
     for (int j = 0; j < m; j++) {
         int x = w.x[j];
@@ -436,12 +393,12 @@ INLINE void body_force(const Lattice *L, size_t n, REAL repel, REAL gx, REAL gy,
 }
 
 /* ---------------------------------------------------------------------------------- collision */
-/* BGK + Guo + perturbation + recolouring of the pulled populations pu, write both colours to the node's
- * own entries, s.fc (kernels.py: fluid_node); u, where not NULL, takes the node's velocity. bulk: a node with
- * no colour gradient and no force (collide_runs), whose update leaves out the terms that vanish there. */
-INLINE void fluid_node(const Lattice *L, Pulled pu, Stencil s, const REAL *contact, int force_field, int repulsion,
-                       int viscosity_ratio, REAL *u, int bulk) {
-    size_t N = s.fc.plane, n = (size_t)s.y * L->nx + s.x, m = s.x;
+/* BGK + Guo + perturbation + recolouring of the pulled populations pu, write both colours to dst
+ * (kernels.py: fluid_node). bulk: a node with no colour gradient and no force (collide_runs), whose update
+ * leaves out the terms that vanish there. */
+INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const REAL *contact, int force_field,
+                       int repulsion, int viscosity_ratio, int store_u, int bulk) {
+    size_t N = (size_t)L->plane, n = (size_t)s.y * L->nx + s.x, m = population(L, s);
     REAL f[9];
 #pragma GCC unroll 9
     for (int i = 0; i < 9; i++) f[i] = pu.f[i * pu.stride + s.x];
@@ -460,9 +417,9 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, Stencil s, const REAL *conta
     REAL jy = f[2] - f[4] + f[5] + f[6] - f[7] - f[8];
     REAL inv_r = R(1) / r;
     REAL ux = (jx + R(0.5) * Fx) * inv_r, uy = (jy + R(0.5) * Fy) * inv_r;
-    if (u) { /* for an outlet to its right only: the read-out recomputes u (lb_update_moments) */
-        u[0] = ux;
-        u[1] = uy;
+    if (store_u) { /* for an outlet to its right only: the read-out recomputes u (lb_update_moments) */
+        L->ux[n] = ux;
+        L->uy[n] = uy;
     }
     /* omega = 1/tau, 1/nu = a_nu + b_nu phi, tau = 3 nu + 1/2 */
     REAL omega = viscosity_ratio ? R(1) / (R(3) / (L->a_nu + L->b_nu * p) + R(0.5)) : L->omega0;
@@ -497,28 +454,30 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, Stencil s, const REAL *conta
         }
         REAL fri = cR * fi + rec, fro = cR * fo - rec;
         REAL fbi = fi - fri, fbo = fo - fro;
-        s.fc.red[i * N + m] = fri;
-        s.fc.blue[i * N + m] = fbi;
-        s.fc.red[o * N + m] = fro;
-        s.fc.blue[o * N + m] = fbo;
+        L->fR[dst][i * N + m] = fri;
+        L->fB[dst][i * N + m] = fbi;
+        L->fR[dst][o * N + m] = fro;
+        L->fB[dst][o * N + m] = fbo;
         rest_R -= TO_MASS(fri) + TO_MASS(fro);
         rest_B -= TO_MASS(fbi) + TO_MASS(fbo);
     }
     /* each colour's rest population is what its moving ones leave of the colour's mass */
-    s.fc.red[m] = FROM_MASS(rest_R);
-    s.fc.blue[m] = FROM_MASS(rest_B);
+    L->fR[dst][m] = FROM_MASS(rest_R);
+    L->fB[dst][m] = FROM_MASS(rest_B);
 }
 
-/* pressure outlet: equilibrium at outlet_rho with the velocity (ux, uy) and colour of the left neighbour */
-static void outlet_node(const Lattice *L, Stencil s, REAL ux, REAL uy) {
-    size_t N = s.fc.plane, m = s.x;
-    REAL r = L->outlet_rho, cR = R(0.5) * (R(1) + s.phi_c[s.x - 1]);
+/* pressure outlet: equilibrium at outlet_rho with the velocity and colour of the left neighbour */
+static void outlet_node(const Lattice *L, int dst, Stencil s) {
+    size_t N = (size_t)L->plane, n = (size_t)s.y * L->nx + s.x, m = population(L, s);
+    REAL r = L->outlet_rho, ux = L->ux[n - 1], uy = L->uy[n - 1], cR = R(0.5) * (R(1) + s.phi_c[s.x - 1]);
+    L->ux[n] = ux;
+    L->uy[n] = uy;
     REAL usq = R(1.5) * (ux * ux + uy * uy);
     for (int i = 0; i < 9; i++) {
         REAL cu = cx[i] * ux + cy[i] * uy;
         REAL feq = w[i] * r * (R(1) + R(3) * cu + R(4.5) * cu * cu - usq);
-        s.fc.red[i * N + m] = cR * feq;
-        s.fc.blue[i * N + m] = feq - cR * feq;
+        L->fR[dst][i * N + m] = cR * feq;
+        L->fB[dst][i * N + m] = feq - cR * feq;
     }
 }
 
@@ -552,17 +511,15 @@ INLINE void prefetch_lines(Prefetch *p, int n) {
 #endif
 }
 
-/* the lines the moments of domain row y pull from unwrapped row r: its runs' span, one column either side
- * (none for an edge row, which edge_moments pulls) */
-static Prefetch prefetch_of(const Rows *v, int y, int r) {
-    const Lattice *L = v->L;
+/* the lines row y's moments pull from row r of buffer src: its runs' span, one column either side (none for
+ * an edge row, which edge_moments pulls) */
+static Prefetch prefetch_of(const Lattice *L, int src, int y, int r) {
     Prefetch p = {{0}, 0, 0};
     int k0 = L->run_start[y], k1 = L->run_start[y + 1];
     if (y == 0 || y == L->ny - 1 || k0 == k1) return p;
     int x0 = L->runs[2 * k0] - 1, x1 = L->runs[2 * k1 - 1] + 1;
-    RowPlanes q = planes_of(v, r);
     for (int i = 0; i < PLANES; i++) {
-        const REAL *at = (i < 9 ? q.red : q.blue) + (size_t)(i % 9) * q.plane + x0;
+        const REAL *at = (i < 9 ? L->fR[src] : L->fB[src]) + (size_t)(i % 9) * L->plane + (size_t)r * L->pitch + x0;
         p.plane[i] = (const REAL *)((uintptr_t)at & ~(uintptr_t)63);
     }
     p.lines = (x1 - x0) / LINE + 2; /* the span from the start of x0's line */
@@ -591,13 +548,13 @@ INLINE int any_of_16(const int32_t *a) {
 #define GRADIENT_FLOOR R(0.25e-12)
 
 /* nodes a .. b - 1 of row y (interior, fluid), in chunks with prefetches between them */
-INLINE void collide_span(const Lattice *l, Pulled pu, Stencil row, const REAL *contact, int a, int b,
+INLINE void collide_span(const Lattice *l, Pulled pu, int dst, Stencil row, const REAL *contact, int a, int b,
                          int force_field, int repulsion, int viscosity_ratio, int bulk, Prefetch *pf) {
     for (int c = a, e; c < b; c = e) {
         e = chunk_end(c, b);
 #pragma omp simd
         for (int x = c; x < e; x++)
-            fluid_node(l, pu, interior(row, x), contact, force_field, repulsion, viscosity_ratio, NULL, bulk);
+            fluid_node(l, pu, dst, interior(row, x), contact, force_field, repulsion, viscosity_ratio, 0, bulk);
         prefetch_lines(pf, CHUNK / LINE); /* the lines a chunk of the row spans: the moments keep pace */
     }
 }
@@ -608,9 +565,9 @@ INLINE void collide_span(const Lattice *l, Pulled pu, Stencil row, const REAL *c
  * node update without the terms that vanish there (Guo's, the perturbation, the recolouring but each
  * colour's share), 0.58 of the full update's instructions. The populations are the full update's, to the
  * rounding of sums done in another order (tests/test_lbm_native.py). Most of a channel's vectors are bulk
- * (BENCHMARKS.md). The flags go in the search's scratch, free once the contact is out. Returns the bulk nodes. */
-INLINE int collide_runs(const Lattice *L, Pulled pu, Stencil row, Search w, int force_field, int repulsion,
-                        int viscosity_ratio, Prefetch *pf) {
+ * (BENCHMARKS.md). The flags go in the search's scratch, free once the contact is out. */
+INLINE void collide_runs(const Lattice *L, Pulled pu, int dst, Stencil row, Search w, int force_field, int repulsion,
+                         int viscosity_ratio, Prefetch *pf) {
     const Lattice l = *L; /* a local copy: no store in the loops can change its pointers */
     int32_t *gradient = w.state; /* 1 where |grad phi|^2 > GRADIENT_FLOOR, nx + 16 entries */
     int bulk_allowed = l.bulk_update && !force_field && l.bfx == R(0) && l.bfy == R(0), bulk_nodes = 0;
@@ -618,7 +575,7 @@ INLINE int collide_runs(const Lattice *L, Pulled pu, Stencil row, Search w, int 
         int x0 = l.runs[2 * k], x1 = l.runs[2 * k + 1];
         int32_t *at = gradient - x0;
         if (!bulk_allowed) { /* a force acts (or bulk_update is off): every vector takes the full update */
-            collide_span(&l, pu, row, w.contact, x0, x1, force_field, repulsion, viscosity_ratio, 0, pf);
+            collide_span(&l, pu, dst, row, w.contact, x0, x1, force_field, repulsion, viscosity_ratio, 0, pf);
             continue;
         }
 #pragma omp simd
@@ -634,175 +591,99 @@ INLINE int collide_runs(const Lattice *L, Pulled pu, Stencil row, Search w, int 
             b = b < x1 ? b : x1;
             if (bulk) {
                 bulk_nodes += b - a;
-                collide_span(&l, pu, row, w.contact, a, b, 0, 0, viscosity_ratio, 1, pf);
+                collide_span(&l, pu, dst, row, w.contact, a, b, 0, 0, viscosity_ratio, 1, pf);
             } else {
-                collide_span(&l, pu, row, w.contact, a, b, force_field, repulsion, viscosity_ratio, 0, pf);
+                collide_span(&l, pu, dst, row, w.contact, a, b, force_field, repulsion, viscosity_ratio, 0, pf);
             }
         }
     }
-    return bulk_nodes;
+    l.bulk_nodes[row.y] = bulk_nodes;
 }
 
-/* Collide unwrapped row yy (its pulled populations pu, the contact in w); returns its bulk nodes */
-static int collide_row(const Rows *v, PhiRows g, Pulled pu, int yy, Search w, int ff, int rep, int visc,
-                       Prefetch *pf) {
-    const Lattice *L = v->L;
+static void collide_row(const Lattice *L, PhiRows g, Pulled pu, int dst, int y, Search w, int ff, int rep,
+                        int visc, Prefetch *pf) {
     const REAL *contact = w.contact;
-    Stencil row = stencil(v, g, yy, 0);
-    int bulk;
+    Stencil row = stencil(L, g, y, 0);
     switch (ff * 4 + rep * 2 + visc) {
-        case 0: bulk = collide_runs(L, pu, row, w, 0, 0, 0, pf); break;
-        case 1: bulk = collide_runs(L, pu, row, w, 0, 0, 1, pf); break;
-        case 2: bulk = collide_runs(L, pu, row, w, 0, 1, 0, pf); break;
-        case 3: bulk = collide_runs(L, pu, row, w, 0, 1, 1, pf); break;
-        case 4: bulk = collide_runs(L, pu, row, w, 1, 0, 0, pf); break;
-        case 5: bulk = collide_runs(L, pu, row, w, 1, 0, 1, pf); break;
-        case 6: bulk = collide_runs(L, pu, row, w, 1, 1, 0, pf); break;
-        default: bulk = collide_runs(L, pu, row, w, 1, 1, 1, pf); break;
+        case 0: collide_runs(L, pu, dst, row, w, 0, 0, 0, pf); break;
+        case 1: collide_runs(L, pu, dst, row, w, 0, 0, 1, pf); break;
+        case 2: collide_runs(L, pu, dst, row, w, 0, 1, 0, pf); break;
+        case 3: collide_runs(L, pu, dst, row, w, 0, 1, 1, pf); break;
+        case 4: collide_runs(L, pu, dst, row, w, 1, 0, 0, pf); break;
+        case 5: collide_runs(L, pu, dst, row, w, 1, 0, 1, pf); break;
+        case 6: collide_runs(L, pu, dst, row, w, 1, 1, 0, pf); break;
+        default: collide_runs(L, pu, dst, row, w, 1, 1, 1, pf); break;
     }
-    int y = row.y, edge = y == 0 || y == L->ny - 1, nx = L->nx;
+    int edge = y == 0 || y == L->ny - 1, nx = L->nx;
     const int8_t *flag = L->flag + (size_t)y * nx;
-    REAL u[2]; /* the u of the last edge node: an outlet's left neighbour's, where the outlet takes it */
     for (int x = 0; x < nx; x += edge ? 1 : nx - 1) /* the nodes of the edge rows and columns */
-        if (flag[x] == KIND_FLUID) fluid_node(L, pu, stencil(v, g, yy, x), contact, ff, rep, visc, u, 0);
+        if (flag[x] == KIND_FLUID) fluid_node(L, pu, dst, stencil(L, g, y, x), contact, ff, rep, visc, 1, 0);
     if (flag[nx - 1] == KIND_OUTLET) { /* it reads the u of its left neighbour, which the runs leave out */
-        size_t left = (size_t)y * nx + nx - 2;
-        if (flag[nx - 2] != KIND_FLUID) { /* a wall: the read-out's u */
-            u[0] = L->ux[left];
-            u[1] = L->uy[left];
-        } else if (!edge) {
-            fluid_node(L, pu, stencil(v, g, yy, nx - 2), contact, ff, rep, visc, u, 0);
-        }
-        outlet_node(L, stencil(v, g, yy, nx - 1), u[0], u[1]);
+        if (!edge && flag[nx - 2] == KIND_FLUID)
+            fluid_node(L, pu, dst, stencil(L, g, y, nx - 2), contact, ff, rep, visc, 1, 0);
+        outlet_node(L, dst, stencil(L, g, y, nx - 1));
     }
-    return bulk;
 }
 
-/* A block of rows [y0, y1) is stepped S = 1 or 2 time steps in place. Each stage s = 0 .. S - 1 of a
- * sweep is one time step: it sums the moments of row m (pulling rows m - 1 .. m + 1 of the stage before's
- * output) into its ring, H rows ahead of the row r = m - H it collides, whose output overwrites its input:
- * nothing pulls that row's input any more. Stage s + 1 follows stage s LAG = H + 2 rows behind: its
- * moments of row m pull rows up to m + 1, whose links (which read rows up to m + 2) stage s applied just
- * after colliding row m + 2 (row_links; the last stage's links are lb_step's, over the whole lattice).
- * So the lattice is read from memory once for S time steps.
- *
- * The neighbouring blocks' threads write the rows round the block, so before any thread writes each thread
- * copies those it reads into its ghost rows: stage s collides rows [y0 - (S - 1 - s) LAG, y1 + (S - 1 - s)
- * LAG), the outer ones in the ghost rows (the neighbours step them too: the halo is computed twice), and
- * the first stage reads (S - 1) LAG + H + 1 rows either side of the block. Every row is updated as one
- * thread's step would update it: the populations are those of S single steps (tests/test_lbm_native.py). */
-#define LAG(H) ((H) + 2)
-INLINE int ghost_rows(int S, int H) { return (S - 1) * LAG(H) + H + 1; }
-
-/* a stage's rings: phi of rows r - H .. r + H (2 H + 1 rows, by unwrapped row) and the pulled populations
- * of rows r .. r + H (H + 1 rows) */
+/* A block of rows [y0, y1) is stepped in place (dst may be src): once the collision of row y writes the
+ * row, nothing pulls from it any more, since the rows y - 1 .. y + 1 were pulled before (the moments
+ * run H >= 1 rows ahead). Except at the block's ends, where the neighbouring blocks' threads pull
+ * and write: so before any thread writes (lb_step's barrier), each thread pulls the rows whose pulls
+ * reach outside its block, rows y0 - H .. y0 + H - 1 into its rings (the prologue) and rows
+ * y1 - 1 .. y1 + H - 1 (the epilogue, those of them after the prologue) into a store of H + 1 rows
+ * of phi and pulled populations, which the sweep copies into the rings when it reaches them. */
 typedef struct {
-    PhiRows phi;
-    void *pulled;
-} Stage;
+    REAL *ring;       /* phi of rows y - H .. y + H: 2 H + 1 rows */
+    void *pulled;     /* pulled populations of rows y .. y + H: H + 1 rows */
+    REAL *end_phi;    /* the epilogue: H + 1 rows of phi */
+    void *end_pulled; /* and of pulled populations */
+} Rows;
 
-INLINE size_t stage_bytes(int H, int nx) {
-    return sizeof(REAL) * (size_t)(2 * H + 1) * nx + (size_t)(H + 1) * pulled_row_bytes(nx);
-}
-INLINE Stage stage_of(char *block, int H, int nx) {
-    Stage st = {{(REAL *)block, 2 * H + 1, nx}, block + sizeof(REAL) * (size_t)(2 * H + 1) * nx};
-    return st;
-}
-
-/* The ghost rows' planes: 2 ghost rows each, node x = 1 of every row at the start of a line (as in the
- * lattice: native_lattice.row_pitch), the planes PLANE_SHIFT lines apart modulo 64 like the lattice's
- * (native_lattice.plane_stride: any two planes' rows then fall in different sets of the L1 cache) */
-#define PLANE_SHIFT 39
-INLINE size_t ghost_plane(int ghost, int pitch) {
-    size_t lines = ((size_t)2 * ghost * pitch + LINE - 1 + LINE - 1) / LINE;
-    return (lines + (size_t)((PLANE_SHIFT - (long)(lines % 64) + 64) % 64)) * LINE;
-}
-INLINE size_t ghost_bytes(int ghost, int pitch) { return sizeof(REAL) * PLANES * ghost_plane(ghost, pitch); }
-
-/* the block [y0, y1) with its ghost rows in the scratch at `at` (ghost_bytes) */
-INLINE Rows block_rows(const Lattice *L, int src, int y0, int y1, int ghost, char *at) {
-    size_t gp = ghost_plane(ghost, L->pitch);
-    REAL *R = (REAL *)at + LINE - 1; /* node x = 1 of ghost row 0 starts a line */
-    Rows v = {L, src, y0, y1, ghost, R, R + 9 * gp, gp};
-    return v;
+/* block b's rows in the scratch blocks rings (phi) and pulled_rows (populations) */
+INLINE size_t rows_bytes(int H, int nx) { return sizeof(REAL) * (size_t)(3 * H + 2) * nx; }
+INLINE size_t pulled_rows_bytes(int H, int nx) { return 2 * (size_t)(H + 1) * pulled_row_bytes(nx); }
+INLINE Rows rows_of(char *rings, char *pulled_rows, int b, int H, int nx) {
+    REAL *ring = (REAL *)(rings + b * rows_bytes(H, nx));
+    char *pulled = pulled_rows + b * pulled_rows_bytes(H, nx);
+    Rows r = {ring, pulled, ring + (size_t)(2 * H + 1) * nx, pulled + (H + 1) * pulled_row_bytes(nx)};
+    return r;
 }
 
-/* the ghost rows copied from the lattice (before any thread writes) */
-static void copy_ghosts(const Rows *v) {
-    const Lattice *L = v->L;
-    for (int k = 0; k < 2 * v->ghost; k++) {
-        int yy = k < v->ghost ? v->y0 - v->ghost + k : v->y1 + k - v->ghost;
-        size_t from = (size_t)modulo(yy, L->ny) * L->pitch, to = (size_t)k * L->pitch;
-        for (int i = 0; i < 9; i++) {
-            memcpy(v->ghost_R + i * v->ghost_plane + to, L->fR[v->src] + (size_t)i * L->plane + from,
-                   sizeof(REAL) * L->pitch);
-            memcpy(v->ghost_B + i * v->ghost_plane + to, L->fB[v->src] + (size_t)i * L->plane + from,
-                   sizeof(REAL) * L->pitch);
-        }
-    }
+INLINE int epilogue_first(int y0, int y1, int H) { return y0 + H > y1 - 1 ? y0 + H : y1 - 1; }
+
+static void prepull_rows(const Lattice *L, int src, int y0, int y1, int H, Rows r) {
+    PhiRows g = {r.ring, 2 * H + 1, L->nx};
+    for (int yy = y0 - H; yy < y0 + H; yy++)
+        row_moments(L, src, modulo(yy, L->ny), phi_row(g, yy), pulled_row(r.pulled, modulo(yy, H + 1), L->nx));
+    for (int yy = epilogue_first(y0, y1, H), k = 0; yy < y1 + H; yy++, k++)
+        row_moments(L, src, modulo(yy, L->ny), r.end_phi + (size_t)k * L->nx, pulled_row(r.end_pulled, k, L->nx));
 }
 
-/* the row the links of row ys reach to (yf = ys + c_j, |c_jy| <= 1; ny >= 3), unwrapped like yy */
-INLINE int linked_row(int yy, int ys, int yf, int ny) {
-    int d = yf - ys;
-    return yy + (d > 1 ? d - ny : (d < -1 ? d + ny : d));
-}
-
-/* The wall links (walls) and the inlet links (inlets) of unwrapped row yy: bounce-back, the populations a fluid
- * node sent into a wall or inlet node given back to it (an inlet's with its share of the inflow added).
- * Between a sweep's stages (sweep_block) and over the whole lattice after its last (lb_step): one compiled
- * body for both (noinline), so that the rounding of the inlet's sums is the same in both and two steps in a
- * sweep give the populations of one and one. */
-__attribute__((noinline)) static void row_links(const Rows *v, int yy, int walls, int inlets) {
-    const Lattice *L = v->L;
-    int ny = L->ny, y = modulo(yy, ny);
-    RowPlanes s = planes_of(v, yy);
-    for (int k = walls ? L->link_start[y] : 0; k < (walls ? L->link_start[y + 1] : 0); k++) {
-        const int32_t *l = L->links + 6 * k;
-        RowPlanes f = planes_of(v, linked_row(yy, l[0], l[3], ny));
-        size_t a = (size_t)l[2] * s.plane + l[1], b = (size_t)l[5] * f.plane + l[4];
-        s.red[a] = f.red[b];
-        s.blue[a] = f.blue[b];
-    }
-    for (int k = inlets ? L->inlet_link_start[y] : 0; k < (inlets ? L->inlet_link_start[y + 1] : 0); k++) {
-        const int32_t *l = L->inlet_links + 8 * k;
-        size_t node = (size_t)l[0] * L->nx + l[1];
-        RowPlanes f = planes_of(v, linked_row(yy, l[0], l[3], ny));
-        size_t a = (size_t)l[2] * s.plane + l[1], b = (size_t)l[5] * f.plane + l[4];
-        REAL cu = l[6] * L->inlet_ux[node] + l[7] * L->inlet_uy[node];
-        REAL m = L->inlet_share[k] * cu; /* rho0 = 1 */
-        REAL mR = R(0.5) * (R(1) + L->inlet_phi[node]) * m;
-        s.red[a] = f.red[b] + mR;
-        s.blue[a] = f.blue[b] + (m - mR);
-    }
-}
-
-/* S time steps of the block v (after copy_ghosts), stage s with the rings stage[s] */
-static void sweep_block(const Rows *v, int S, int H, Stage *stage, Search w, int ff, int rep, int visc) {
-    const Lattice *L = v->L;
-    int nx = L->nx, lag = LAG(H);
+/* Collide rows [y0, y1) into dst, after prepull_rows: the ring holds phi of rows y - H .. y + H, the
+ * pulled rows y .. y + H. */
+static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int ff, int rep, int visc, int H,
+                       Rows r, Search search) {
+    PhiRows g = {r.ring, 2 * H + 1, L->nx};
+    int nx = L->nx, end = epilogue_first(y0, y1, H);
     double clock = omp_get_wtime();
-    for (int a = v->y0 - (S - 1) * lag - 2 * H; a < v->y1 + (S - 1) * lag; a++) {
-        for (int s = 0; s < S; s++) {
-            int lo = v->y0 - (S - 1 - s) * lag, hi = v->y1 + (S - 1 - s) * lag; /* the rows stage s collides */
-            int r = a - s * lag, m = r + H;
-            Stage st = stage[s];
-            if (m >= lo - H && m < hi + H)
-                row_moments(v, m, phi_row(st.phi, m), pulled_row(st.pulled, modulo(m, H + 1), nx));
-            if (r < lo || r >= hi) continue;
-            if (rep) contact_row(L, st.phi, r, H, w);
-            /* the first stage's next moments pull row m + 2 first, from L3 or memory: fetched into L2 while
-             * this row collides (a later stage's come from the stage before, a few rows earlier) */
-            Prefetch pf = {{0}, 0, 0};
-            if (s == 0 && m + 1 < hi + H) pf = prefetch_of(v, modulo(m + 1, L->ny), m + 2);
-            int bulk = collide_row(v, st.phi, pulled_row(st.pulled, modulo(r, H + 1), nx), r, w, ff, rep, visc, &pf);
-            prefetch_lines(&pf, pf.lines); /* what the collision left */
-            if (s < S - 1 && r - 1 > lo && r - 1 < hi - 1) row_links(v, r - 1, 1, 1); /* the rows stage s + 1 pulls */
-            if (s == S - 1) L->bulk_nodes[r] = bulk; /* r: a row of the block */
+    for (int y = y0; y < y1; y++) {
+        int yy = y + H;
+        Pulled next = pulled_row(r.pulled, yy % (H + 1), nx);
+        if (yy < end) {
+            row_moments(L, src, modulo(yy, L->ny), phi_row(g, yy), next);
+        } else {
+            int k = yy - end;
+            memcpy(phi_row(g, yy), r.end_phi + (size_t)k * nx, sizeof(REAL) * nx);
+            memcpy(next.f - RING_SHIFT, pulled_row(r.end_pulled, k, nx).f - RING_SHIFT, pulled_row_bytes(nx));
         }
-        int r = a - (S - 1) * lag; /* the row the last stage collided: the time since, its cost */
+        if (rep) contact_row(L, g, y, H, search);
+        /* the next row's moments pull row y + H + 2 first (unless they come from the epilogue) */
+        Prefetch pf = {{0}, 0, 0};
+        if (yy + 1 < end) pf = prefetch_of(L, src, modulo(yy + 1, L->ny), modulo(yy + 2, L->ny));
+        collide_row(L, g, pulled_row(r.pulled, y % (H + 1), nx), dst, y, search, ff, rep, visc, &pf);
+        prefetch_lines(&pf, pf.lines); /* what the collision left */
         double now = omp_get_wtime();
-        if (r >= v->y0) L->row_cost[r] += 0.25 * (now - clock - L->row_cost[r]);
+        L->row_cost[y] += 0.25 * (now - clock - L->row_cost[y]);
         clock = now;
     }
 }
@@ -828,24 +709,45 @@ static void balance_rows(const Lattice *L, int blocks, int *split) {
 }
 
 /* -------------------------------------------------------------------------------- bounce-back */
-/* The links of every row, shared by the threads of the enclosing parallel region (orphaned omp for; each link
+/* The links' work shared by the threads of the enclosing parallel region (orphaned omp for; each link
  * writes its own entry), so that a step forks its threads once. */
-static void all_links(const Lattice *L, int buf, int walls, int inlets) {
-    Rows whole = {L, buf, 0, L->ny, 0, NULL, NULL, 0};
+static void bounce_back_links(const Lattice *L, int buf) {
+    size_t N = (size_t)L->plane;
+    const int32_t *t = L->links;
 #pragma omp for schedule(static)
-    for (int y = 0; y < L->ny; y++) row_links(&whole, y, walls, inlets);
+    for (int k = 0; k < L->n_links; k++) {
+        const int32_t *l = t + 6 * k;
+        size_t s = l[2] * N + (size_t)l[0] * L->pitch + l[1], f = l[5] * N + (size_t)l[3] * L->pitch + l[4];
+        L->fR[buf][s] = L->fR[buf][f];
+        L->fB[buf][s] = L->fB[buf][f];
+    }
+}
+
+static void inlet_links(const Lattice *L, int buf) {
+    size_t N = (size_t)L->plane;
+#pragma omp for schedule(static)
+    for (int k = 0; k < L->n_inlet_links; k++) {
+        const int32_t *l = L->inlet_links + 8 * k;
+        size_t node = (size_t)l[0] * L->nx + l[1];
+        size_t s = l[2] * N + (size_t)l[0] * L->pitch + l[1], f = l[5] * N + (size_t)l[3] * L->pitch + l[4];
+        REAL cu = l[6] * L->inlet_ux[node] + l[7] * L->inlet_uy[node];
+        REAL m = L->inlet_share[k] * cu; /* rho0 = 1 */
+        REAL mR = R(0.5) * (R(1) + L->inlet_phi[node]) * m;
+        L->fR[buf][s] = L->fR[buf][f] + mR;
+        L->fB[buf][s] = L->fB[buf][f] + (m - mR);
+    }
 }
 
 void lb_bounce_back(const Lattice *L, int buf) {
 #pragma omp parallel num_threads(L->threads)
-    all_links(L, buf, 1, 0);
+    bounce_back_links(L, buf);
 }
 
 void lb_inlet_bounce_back(const Lattice *L, int buf) {
 #pragma omp parallel num_threads(L->threads)
     {
         FLUSH_DENORMALS;
-        all_links(L, buf, 0, 1);
+        inlet_links(L, buf);
         RESTORE_MODE;
     }
 }
@@ -865,20 +767,20 @@ INLINE Search search_of(void *block, int t, int nx) {
     return s;
 }
 
-/* S time steps (1 or 2) in one sweep over the rows, in place (sweep_block) */
-static int sweep(const Lattice *L, int src, int force_field, int S) {
-    int rep = L->A_h > R(0) && L->h_min > 0, visc = L->b_nu != R(0);
-    int H = rep && L->h_min > 1 ? L->h_min : 1, ny = L->ny, nx = L->nx, ghost = ghost_rows(S, H);
-    int blocks = L->threads < ny ? L->threads : ny; /* of rows, one a thread */
+/* One time step, buffer src -> 1 - src (the Python side passes the same planes for both: the step is
+ * in place, see prepull_rows); 0, or -1 if out of memory (nothing written then). */
+int lb_step(const Lattice *L, int src, int force_field) {
+    int dst = 1 - src, rep = L->A_h > R(0) && L->h_min > 0, visc = L->b_nu != R(0);
+    int H = rep && L->h_min > 1 ? L->h_min : 1, ny = L->ny, nx = L->nx;
+    int blocks = L->threads < ny ? L->threads : ny; /* of rows, one a thread; each adds 2 H rows of moments */
     int split[blocks + 1];
     balance_rows(L, blocks, split);
-    /* a block's scratch: its ghost rows, then its stages' rings (all sizes whole lines) */
-    size_t ghosts = (ghost_bytes(ghost, L->pitch) + 63) / 64 * 64, each = (stage_bytes(H, nx) + 63) / 64 * 64;
-    size_t per_block = ghosts + S * each;
-    char *blocks_scratch = scratch(per_block * blocks);
+    char *rings = scratch(rows_bytes(H, nx) * blocks);
+    char *pulled_rows = scratch(pulled_rows_bytes(H, nx) * blocks);
     void *searches = scratch(sizeof(REAL) * SEARCH_ARRAYS * search_stride(nx) * L->threads);
-    if (blocks_scratch == NULL || searches == NULL) {
-        free(blocks_scratch);
+    if (rings == NULL || pulled_rows == NULL || searches == NULL) {
+        free(rings);
+        free(pulled_rows);
         free(searches);
         return -1;
     }
@@ -888,49 +790,27 @@ static int sweep(const Lattice *L, int src, int force_field, int S) {
         /* each block's rows are in its own scratch; the same static schedule keeps them on one thread */
 #pragma omp for schedule(static)
         for (int b = 0; b < blocks; b++) {
-        Rows v = block_rows(L, src, split[b], split[b + 1], ghost, blocks_scratch + b * per_block);
-        copy_ghosts(&v);
+        prepull_rows(L, src, split[b], split[b + 1], H, rows_of(rings, pulled_rows, b, H, nx));
         }
-        /* (the loop's barrier: every block's ghost rows copied before any row is written) */
+        /* (the loop's barrier: every block's edge rows pulled before any row is written) */
 #pragma omp for schedule(static)
         for (int b = 0; b < blocks; b++) {
-        char *at = blocks_scratch + b * per_block;
-        Rows v = block_rows(L, src, split[b], split[b + 1], ghost, at);
-        Stage stage[2];
-        for (int s = 0; s < S; s++) stage[s] = stage_of(at + ghosts + s * each, H, nx);
-        sweep_block(&v, S, H, stage, search_of(searches, omp_get_thread_num(), nx), force_field, rep, visc);
+        sweep_rows(L, src, dst, split[b], split[b + 1], force_field, rep, visc, H,
+                   rows_of(rings, pulled_rows, b, H, nx),
+                   search_of(searches, omp_get_thread_num(), nx));
         }
-        all_links(L, src, 1, 1); /* after the sweep's barrier: the fluid nodes' populations are in */
+        bounce_back_links(L, dst); /* after the sweep's barrier: the fluid nodes' populations are in */
+        inlet_links(L, dst);       /* after the links' barrier, as before (lb_bounce_back, then this) */
         RESTORE_MODE;
     }
-    free(blocks_scratch);
+    free(rings);
+    free(pulled_rows);
     free(searches);
     return 0;
 }
 
-/* Whether two steps go in one sweep: where the domain has the 3 rows row_links needs and sweep_steps says so,
- * or (sweep_steps 0) where each thread has at least 4 times the rows either side of its block that a two-step
- * sweep copies and steps twice (ghost_rows): thinner blocks spend more on the halos than the second step saves
- * (BENCHMARKS.md). */
-static int two_steps(const Lattice *L) {
-    int rep = L->A_h > R(0) && L->h_min > 0, H = rep && L->h_min > 1 ? L->h_min : 1;
-    int blocks = L->threads < L->ny ? L->threads : L->ny;
-    if (L->ny < 3 || L->sweep_steps == 1) return 0;
-    return L->sweep_steps == 2 || L->ny / blocks >= 4 * ghost_rows(2, H);
-}
-
-/* `steps` (1 or 2) time steps, buffer src -> 1 - src each (the Python side passes the same planes for both:
- * the step is in place, see sweep_block), two in one sweep where two_steps says so; 0, or -1 if out of
- * memory (nothing written then). */
-int lb_step(const Lattice *L, int src, int force_field, int steps) {
-    if (steps >= 2 && two_steps(L)) return sweep(L, src, force_field, 2);
-    for (int k = 0; k < steps; k++)
-        if (sweep(L, src, force_field, 1)) return -1;
-    return 0;
-}
-
 /* u = (sum_i c_i f_i + F/2)/rho of the pulled populations (kernels.py: velocity_node) */
-static void velocity_node(const Lattice *L, Stencil s, const REAL *contact, int force_field, int rep) {
+static void velocity_node(const Lattice *L, int src, Stencil s, const REAL *contact, int force_field, int rep) {
     size_t n = (size_t)s.y * L->nx + s.x;
     int kind = L->flag[n];
     if (kind == KIND_INLET) {
@@ -940,9 +820,8 @@ static void velocity_node(const Lattice *L, Stencil s, const REAL *contact, int 
     if (kind != KIND_FLUID) return;
     REAL jx = 0, jy = 0;
     for (int i = 0; i < 9; i++) {
-        RowPlanes q = planes_at(s, -cy[i]);
-        size_t k = pulled(s, i);
-        REAL a = q.red[k] + q.blue[k];
+        size_t k = pulled(L, s, i);
+        REAL a = L->fR[src][k] + L->fB[src][k];
         jx += cx[i] * a;
         jy += cy[i] * a;
     }
@@ -959,7 +838,6 @@ static void velocity_node(const Lattice *L, Stencil s, const REAL *contact, int 
 int lb_update_moments(const Lattice *L, int src, int force_field) {
     int ny = L->ny, nx = L->nx, rep = L->A_h > R(0) && L->h_min > 0;
     PhiRows g = {L->phi, ny, nx};
-    Rows whole = {L, src, 0, ny, 0, NULL, NULL, 0}; /* no ghost rows: every row the lattice's */
     void *searches = scratch(sizeof(REAL) * SEARCH_ARRAYS * search_stride(nx) * L->threads);
     char *pulled_rows = scratch(pulled_row_bytes(nx) * L->threads);
     if (searches == NULL || pulled_rows == NULL) {
@@ -973,7 +851,7 @@ int lb_update_moments(const Lattice *L, int src, int force_field) {
 #pragma omp for schedule(static)
         for (int y = 0; y < ny; y++) {
         Pulled p = pulled_row(pulled_rows, omp_get_thread_num(), nx);
-        row_moments(&whole, y, L->phi + (size_t)y * nx, p);
+        row_moments(L, src, y, L->phi + (size_t)y * nx, p);
         const int8_t *flag = L->flag + (size_t)y * nx;
         REAL *rho = L->rho + (size_t)y * nx;
         for (int x = 0; x < nx; x++)
@@ -983,7 +861,7 @@ int lb_update_moments(const Lattice *L, int src, int force_field) {
         for (int y = 0; y < ny; y++) {
         Search search = search_of(searches, omp_get_thread_num(), nx);
         if (rep) contact_row(L, g, y, L->h_min, search);
-        for (int x = 0; x < nx; x++) velocity_node(L, stencil(&whole, g, y, x), search.contact, force_field, rep);
+        for (int x = 0; x < nx; x++) velocity_node(L, src, stencil(L, g, y, x), search.contact, force_field, rep);
         }
         RESTORE_MODE;
     }

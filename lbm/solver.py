@@ -287,18 +287,10 @@ class ColorGradientSolver:
         """Advance n time steps. Raises InstabilityError on NaN or |u| too large."""
         check_every = self.params.check_every
         read = True  # phi, rho, u are of the current populations (nothing stepped yet)
-        left = int(n)
-        while left > 0:
-            # the native lattice takes two steps in one sweep (the same populations as one and one);
-            # a stability check falls between steps as it would one at a time
-            k = 1 if self.kernel != "native" else min(2, left, check_every - self.step_count % check_every)
-            if k == 1:
-                self._lat.step(self._cur, self._has_force_field)
-            else:
-                self._lat.step(self._cur, self._has_force_field, k)
-            self._cur = (self._cur + k) % 2
-            self.step_count += k
-            left -= k
+        for _ in range(int(n)):
+            self._lat.step(self._cur, self._has_force_field)
+            self._cur = 1 - self._cur
+            self.step_count += 1
             read = self.step_count % check_every == 0
             if read:
                 self._moments()  # u of the current populations (the native step keeps no u)

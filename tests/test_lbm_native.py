@@ -183,60 +183,6 @@ def test_the_native_step_does_not_depend_on_the_thread_count(monkeypatch):
             np.testing.assert_array_equal(a, b)
 
 
-@pytest.mark.parametrize("case", CASES)
-def test_two_steps_in_one_sweep_give_the_populations_of_one_and_one(monkeypatch, case):
-    """native_step.c: sweep_block. A second step follows the first a few rows behind in one sweep, each
-    thread stepping the rows round its block twice in its own copies: bit for bit the populations,
-    phase field and velocity of single steps, on 1, 2 and 4 threads (blocks of 60, 30 and 15 rows,
-    halos of 5 or 9 rows either side)."""
-    if native_build.load() is None:
-        pytest.skip(f"no native kernel here: {native_build.last_error}")
-    runs = []
-    for threads, sweep_steps in (("1", 1), ("1", 2), ("2", 2), ("4", 2), ("4", 0)):
-        monkeypatch.setenv("LBTRACK_CPU_THREADS", threads)
-        s = make("native", case)
-        s._lat.sweep_steps = sweep_steps
-        s.step(41)  # 20 sweeps of two steps and a single one
-        runs.append((*s.populations(), s.phi, *s.velocity))
-    for other in runs[1:]:
-        for a, b in zip(runs[0], other):
-            np.testing.assert_array_equal(a, b)
-
-
-@pytest.mark.parametrize("ny", [3, 4, 7])
-def test_two_steps_a_sweep_on_a_channel_of_a_few_rows(monkeypatch, ny):
-    """Halos of 9 rows round blocks of 1-4 rows wrap round the domain more than once; the links between
-    the two steps (row_links) reach across the periodic edge."""
-    if native_build.load() is None:
-        pytest.skip(f"no native kernel here: {native_build.last_error}")
-    monkeypatch.setenv("LBTRACK_CPU_THREADS", "2")
-    shape = (ny, 48)
-    solid = np.zeros(shape, bool)
-    solid[0, 10:30] = True  # a wall across part of the first row: fluid on both sides of the periodic edge
-    phi = np.where(np.abs(np.arange(48) - 24) < 8, 0.9, -0.9) * np.ones((ny, 1))
-    runs = []
-    for sweep_steps in (1, 2):
-        s = ColorGradientSolver(
-            shape, FluidParameters(A=0.01, beta=0.7, A_h=0.02, h_min=3), solid=solid, kernel="native"
-        )
-        s._lat.sweep_steps = sweep_steps
-        s.set_state(phi, ux=0.01)
-        s.step(30)
-        runs.append(s.populations())
-    for a, b in zip(*runs):
-        np.testing.assert_array_equal(a, b)
-    assert np.abs(runs[0][0] - runs[0][0][:, :1]).max() > 0  # the flow is not uniform along x
-
-
-def test_sweep_steps_takes_0_1_or_2():
-    if native_build.load() is None:
-        pytest.skip(f"no native kernel here: {native_build.last_error}")
-    lat = make("native", "plain")._lat
-    assert lat.sweep_steps == 0  # by the rows a thread has
-    with pytest.raises(ValueError, match="sweep_steps = 3: 0"):
-        lat.sweep_steps = 3
-
-
 @pytest.mark.parametrize("itemsize", [4, 8])
 def test_population_planes_are_spread_round_the_4k_address_bits(itemsize):
     from lbm.native_lattice import ALIGNMENT, PLANE_SHIFT, plane_stride
@@ -270,30 +216,25 @@ def test_the_populations_are_views_of_one_block_at_the_plane_stride():
     np.testing.assert_array_equal(fR, lat.fR[s._cur].array)
 
 
-@pytest.mark.parametrize("steps", [1, 2])
-def test_the_rows_split_by_their_timings_change_nothing(monkeypatch, steps):
+def test_the_rows_split_by_their_timings_change_nothing(monkeypatch):
     """The step splits the rows into blocks of equal measured cost (native_step.c: balance_rows), so the
-    blocks move from step to step; whatever the timings say, the populations are those of one thread,
-    one step a sweep. Two steps a sweep (steps = 2) copy and step 9 rows either side of each block
-    twice (h_min = 3): blocks of one row have halos many times their size."""
+    blocks move from step to step; whatever the timings say, the populations are those of one thread."""
     if native_build.load() is None:
         pytest.skip(f"no native kernel here: {native_build.last_error}")
     monkeypatch.setenv("LBTRACK_CPU_THREADS", "1")
     one = make("native", "everything")
-    one._lat.sweep_steps = 1
     one.step(60)
     monkeypatch.setenv("LBTRACK_CPU_THREADS", "4")
     s = make("native", "everything")
-    s._lat.sweep_steps = steps
     cost = s._lat._arrays["row_cost"]
     rng = np.random.default_rng(7)
     splits = set()
-    for _ in range(60 // steps):
+    for _ in range(60):
         cost[:] = rng.pareto(0.7, cost.size)  # heavy tails: some blocks of one row, one of most rows
         cost[rng.integers(cost.size)] = 0.0
         splits.add(tuple(np.searchsorted(np.cumsum(cost), np.arange(1, 4) / 4 * cost.sum())))
-        s.step(steps)
-    assert len(splits) > 50 // steps  # the rows were split differently nearly every sweep
+        s.step(1)
+    assert len(splits) > 50  # the rows were split differently nearly every step
     for a, b in zip(one.populations(), s.populations()):
         np.testing.assert_array_equal(a, b)
 
