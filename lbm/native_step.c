@@ -494,16 +494,23 @@ static void outlet_node(const Lattice *L, int dst, Stencil s) {
 #define CHUNK 64
 
 typedef struct {
-    const REAL *plane[PLANES]; /* the first line of the row's span in each plane */
-    int lines, j;              /* lines of the span; the next to fetch: line j of every plane */
+    const char *red, *blue; /* the first line of the row's span in plane 0 of each colour */
+    size_t plane_bytes;     /* from one plane to the next (whole lines) */
+    int lines, j;           /* lines of the span; the next to fetch: line j of every plane */
 } Prefetch;
 
-/* the next n lines of every plane */
+/* the next n lines of every plane: each colour's 9 planes walked from one pointer by the plane stride (with
+ * a pointer for each of the 18, the collision's loop reloaded them from the stack; the same speed within the
+ * noise, 0.99-1.04, and two pointers instead of 18) */
 INLINE void prefetch_lines(Prefetch *p, int n) {
 #if defined(__SSE__)
     for (; n > 0 && p->j < p->lines; n--, p->j++) {
-#pragma GCC unroll 18
-        for (int k = 0; k < PLANES; k++) _mm_prefetch((const char *)(p->plane[k] + (size_t)p->j * LINE), _MM_HINT_T1);
+        const char *r = p->red + (size_t)p->j * 64, *b = p->blue + (size_t)p->j * 64;
+#pragma GCC unroll 9
+        for (int k = 0; k < 9; k++, r += p->plane_bytes, b += p->plane_bytes) {
+            _mm_prefetch(r, _MM_HINT_T1);
+            _mm_prefetch(b, _MM_HINT_T1);
+        }
     }
 #else
     (void)p;
@@ -514,14 +521,14 @@ INLINE void prefetch_lines(Prefetch *p, int n) {
 /* the lines row y's moments pull from row r of buffer src: its runs' span, one column either side (none for
  * an edge row, which edge_moments pulls) */
 static Prefetch prefetch_of(const Lattice *L, int src, int y, int r) {
-    Prefetch p = {{0}, 0, 0};
+    Prefetch p = {0, 0, 0, 0, 0};
     int k0 = L->run_start[y], k1 = L->run_start[y + 1];
     if (y == 0 || y == L->ny - 1 || k0 == k1) return p;
     int x0 = L->runs[2 * k0] - 1, x1 = L->runs[2 * k1 - 1] + 1;
-    for (int i = 0; i < PLANES; i++) {
-        const REAL *at = (i < 9 ? L->fR[src] : L->fB[src]) + (size_t)(i % 9) * L->plane + (size_t)r * L->pitch + x0;
-        p.plane[i] = (const REAL *)((uintptr_t)at & ~(uintptr_t)63);
-    }
+    size_t at = (size_t)r * L->pitch + x0;
+    p.red = (const char *)((uintptr_t)(L->fR[src] + at) & ~(uintptr_t)63);
+    p.blue = (const char *)((uintptr_t)(L->fB[src] + at) & ~(uintptr_t)63);
+    p.plane_bytes = sizeof(REAL) * (size_t)L->plane; /* whole lines (native_lattice.plane_stride) */
     p.lines = (x1 - x0) / LINE + 2; /* the span from the start of x0's line */
     return p;
 }
@@ -678,7 +685,7 @@ static void sweep_rows(const Lattice *L, int src, int dst, int y0, int y1, int f
         }
         if (rep) contact_row(L, g, y, H, search);
         /* the next row's moments pull row y + H + 2 first (unless they come from the epilogue) */
-        Prefetch pf = {{0}, 0, 0};
+        Prefetch pf = {0, 0, 0, 0, 0};
         if (yy + 1 < end) pf = prefetch_of(L, src, modulo(yy + 1, L->ny), modulo(yy + 2, L->ny));
         collide_row(L, g, pulled_row(r.pulled, y % (H + 1), nx), dst, y, search, ff, rep, visc, &pf);
         prefetch_lines(&pf, pf.lines); /* what the collision left */
