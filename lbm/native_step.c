@@ -489,7 +489,6 @@ static void outlet_node(const Lattice *L, int dst, Stencil s) {
  * (tapered, whose lattice lives in DRAM) of the step without it (BENCHMARKS.md). Into L2, not L1
  * (_MM_HINT_T0 ran 0.87x: the row is 61 KB, twice L1); one row ahead (two ran no faster). Line-major:
  * line j of all 18 planes, then line j + 1, the order the moments read them in. */
-#define PLANES 18
 #define LINE (64 / (int)sizeof(REAL))
 #define CHUNK 64
 
