@@ -489,7 +489,8 @@ static void outlet_node(const Lattice *L, int dst, Stencil s) {
  * (tapered, whose lattice lives in DRAM) of the step without it (BENCHMARKS.md). Into L2, not L1
  * (_MM_HINT_T0 ran 0.87x: the row is 61 KB, twice L1); one row ahead (two ran no faster). Line-major:
  * line j of all 18 planes, then line j + 1, the order the moments read them in. */
-#define LINE (64 / (int)sizeof(REAL))
+#define LINE_BYTES 64
+#define LINE (LINE_BYTES / (int)sizeof(REAL))
 #define CHUNK 64
 
 typedef struct {
@@ -504,7 +505,7 @@ typedef struct {
 INLINE void prefetch_lines(Prefetch *p, int n) {
 #if defined(__SSE__)
     for (; n > 0 && p->j < p->lines; n--, p->j++) {
-        const char *r = p->red + (size_t)p->j * 64, *b = p->blue + (size_t)p->j * 64;
+        const char *r = p->red + (size_t)p->j * LINE_BYTES, *b = p->blue + (size_t)p->j * LINE_BYTES;
 #pragma GCC unroll 9
         for (int k = 0; k < 9; k++, r += p->plane_bytes, b += p->plane_bytes) {
             _mm_prefetch(r, _MM_HINT_T1);
@@ -525,8 +526,8 @@ static Prefetch prefetch_of(const Lattice *L, int src, int y, int r) {
     if (y == 0 || y == L->ny - 1 || k0 == k1) return p;
     int x0 = L->runs[2 * k0] - 1, x1 = L->runs[2 * k1 - 1] + 1;
     size_t at = (size_t)r * L->pitch + x0;
-    p.red = (const char *)((uintptr_t)(L->fR[src] + at) & ~(uintptr_t)63);
-    p.blue = (const char *)((uintptr_t)(L->fB[src] + at) & ~(uintptr_t)63);
+    p.red = (const char *)((uintptr_t)(L->fR[src] + at) & ~(uintptr_t)(LINE_BYTES - 1));
+    p.blue = (const char *)((uintptr_t)(L->fB[src] + at) & ~(uintptr_t)(LINE_BYTES - 1));
     p.plane_bytes = sizeof(REAL) * (size_t)L->plane; /* whole lines (native_lattice.plane_stride) */
     p.lines = (x1 - x0) / LINE + 2; /* the span from the start of x0's line */
     return p;
