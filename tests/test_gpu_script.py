@@ -25,3 +25,6 @@ def test_gpu_script_cpu_mode_runs_every_step(tmp_path):
     with open(tmp_path / "sweep.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 2 and all(row["status"] == "done" and row["arch"] == "cpu" for row in rows)
+    # what a device call brings back from $OUT: at most 8 files (a run folder there would be lost)
+    left = list(tmp_path.iterdir())
+    assert len(left) <= 8 and all(f.is_file() for f in left), sorted(f.name for f in left)
