@@ -12,7 +12,7 @@
 # The device reaches no package index and takes at most 64 MiB along, so, here, before the call:
 #   python -m benchmarks.gpu_wheels          # .whl/: Taichi (slimmed), the Dask stack, TrackEval
 #                                            # for its Python 3.12; prints what the call would take
-#   mkdir -p /tmp/aside && mv vision/models/yolov3-tiny-camera.pt vision/models/yolov3-tiny-paper.pt /tmp/aside/
+#                                            # and the mv that moves the unread weights aside
 # then device run: command "bash benchmarks/gpu.sh", carry [".whl"], timeout_s 600; after it,
 # git checkout -- vision/models. GPU mode installs the wheels with --no-index into /tmp/site and
 # uses the image's python3 (its PyTorch, NumPy, h5py, OpenCV, ONNX Runtime). It leaves at most
