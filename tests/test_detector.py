@@ -83,7 +83,9 @@ def test_backends_agree_with_the_shipped_weights(synthetic_frames):
         assert len(got) == len(ref[k]) and np.allclose(got, ref[k], atol=1e-2)
     for k, got in enumerate(Detector(backend="onnxruntime-int8")(images)):
         confident = ref[k][ref[k][:, 4] > 0.5]
-        assert np.mean(_pairs(confident, got) >= 0.8) >= 0.95  # int8 finds the same droplets
+        # int8 finds the same droplets on every x86 CPU: with 8-bit weights an AVX2-only CPU's
+        # saturating int16 pair sums dropped this to 0.84 (vision.detect.quantize says why 7 bits cannot)
+        assert np.mean(_pairs(confident, got) >= 0.8) >= 0.95
 
 
 def test_boxes_are_centred_on_the_droplets(synthetic_frames):

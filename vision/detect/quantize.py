@@ -1,12 +1,18 @@
 """Int8 ONNX model of the detector (static quantization, QDQ), for CPUs with VNNI/AMX int8 units.
 
-Weights are quantized per output channel (int8), activations per tensor
-(uint8) with ranges calibrated on synthetic emulsion tiles (fixed seeds),
-so the result depends only on the float model; the two YOLO head
-convolutions stay float. On the 2-core development machine (Xeon with
-AVX512-VNNI and AMX) detection runs about 1.6x faster than with the float
-ONNX model (network, decoding and NMS); ``BENCHMARKS.md`` has the measured
-speeds and the AP@0.5 it costs.
+Weights are quantized per output channel, activations per tensor (uint8)
+with ranges calibrated on synthetic emulsion tiles (fixed seeds), so the
+result depends only on the float model; the two YOLO head convolutions stay
+float.
+
+The weights use 7 of their 8 bits (``reduce_range``: [-64, 63]) so that the
+result is the same on every x86 CPU by construction. Without VNNI (AVX2-only
+machines) ONNX Runtime multiplies uint8 activations by int8 weights with
+VPMADDUBSW, which adds each pair of products into a saturating int16 lane:
+255 * 127 * 2 = 64770 overflows 32767, and the detector then misses boxes
+the float model finds. With 7-bit weights a pair is at most 255 * 64 * 2 =
+32640, which fits; VNNI's VPDPBUSD (32-bit sums) gives the same integers.
+``BENCHMARKS.md`` has the measured speeds and the AP@0.5 it costs.
 
 The quantized model is cached under ``~/.cache/lbtrack`` keyed by a hash of
 the float model's ONNX bytes and the quantization recipe, so a change of
@@ -25,7 +31,7 @@ import numpy as np
 
 CALIBRATION_TILES = 48
 # part of the cache key: a change of the quantization recipe never reuses an old file
-RECIPE = "qdq-u8s8-per-channel-float-heads"
+RECIPE = "qdq-u8s7-per-channel-float-heads"
 CACHE = pathlib.Path.home() / ".cache" / "lbtrack"
 
 
@@ -89,6 +95,7 @@ def quantized_onnx(model) -> bytes:
             activation_type=QuantType.QUInt8,
             weight_type=QuantType.QInt8,
             per_channel=True,
+            reduce_range=True,
             nodes_to_exclude=_head_convs(pre),
         )
         data = out.read_bytes()
