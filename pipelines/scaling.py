@@ -6,8 +6,11 @@ finds the droplets most surely (the frames as they are, inverted, or with
 stretched grey levels: vision.detect.look; or the detector trained on camera
 looks), the resampling that brings the droplets into the 28-50 px the
 detector finds best, and whether they are darker than their surroundings
-(the centroids then read the inverted grey levels). No confident droplet in
-the first frames raises :class:`NothingDetectable`: a run that would only
+(the centroids then read the inverted grey levels). The classical
+segmentation (vision.detect.segment) reads the same frames, and where the
+network and it disagree, the segmentation's round, steady finds are taken
+over the network's (camera frames the network was not trained on). Nothing
+found by either raises :class:`NothingDetectable`: a run that would only
 produce an empty or spurious result stops and says so.
 """
 
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vision.conventions import as_grey
 from vision.detect.look import LevelledDetector, video_levels
 from vision.detect.scale import (
     CANDIDATE_SCALES,
@@ -59,48 +63,122 @@ def candidate_looks(detector, probe, name="native", camera=None) -> list:
     return out
 
 
-def droplet_scale(detector, source, droplet_size=None, camera=None, name="native") -> tuple[object, dict]:
-    """(detector, settings): the look to detect in, the droplet size (given or estimated) and the scale.
+#: the network's finds and the segmentation's agree this well (F1 at IoU 0.5) on frames the network can read
+AGREEMENT = 0.8
+#: the segmentation is trusted alone when its droplets are this round (median shape score) ...
+SEGMENTATION_MEDIAN = 0.7
+#: ... and it finds at least this many per frame
+SEGMENTATION_MIN_COUNT = 1.0
+#: what ``--look`` may ask for: both compared (auto), or one of them
+LOOK_CHOICES = ("auto", "network", "segmentation")
 
-    Each of :func:`candidate_looks` finds the droplet size in the first frames
-    and detects them at the scale it would run at; the look whose detections
-    are most certain (vision.detect.scale.certainty) wins, ties within
-    LOOK_TIE going to the earlier. Raises NothingDetectable when the winner
-    finds no confident droplets.
-    """
-    probe = probe_frames(source)
+
+def agreement(a, b) -> float:
+    """F1 of two looks' per-frame boxes matched one to one at IoU >= 0.5 (confident network boxes only)."""
+    from vision.conventions import iou_matrix
+
+    tp = na = nb = 0
+    for da, db in zip(a, b):
+        da = np.asarray(da).reshape(-1, 5)
+        da = da[da[:, 4] >= CONFIDENT]
+        db = np.asarray(db).reshape(-1, 5)
+        na, nb = na + len(da), nb + len(db)
+        if len(da) and len(db):
+            iou = iou_matrix(da[:, :4], db[:, :4])
+            while iou.size and iou.max() >= 0.5:
+                i, j = np.unravel_index(iou.argmax(), iou.shape)
+                tp += 1
+                iou[i, :], iou[:, j] = 0, 0
+    return 2.0 * tp / (na + nb) if na + nb else 0.0
+
+
+def _network_look(detector, probe, droplet_size, camera, name):
+    """(certainty, look name, detector, size, detections) of the network's best look."""
     looks = []
     for look_name, det in candidate_looks(detector, probe, name, camera):
         size = estimate_droplet_size(det, probe).size_px if droplet_size is None else float(droplet_size)
         dets = ScaledDetector(det, detector_scale(size))(probe) if np.isfinite(size) else []
         looks.append((certainty(dets), look_name, det, size, dets))
     best = max(look[0] for look in looks)
-    _, chosen, det, size, dets = next(look for look in looks if look[0] >= (1 - LOOK_TIE) * best)
+    return next(look for look in looks if look[0] >= (1 - LOOK_TIE) * best)
+
+
+def _segmentation_trusted(choice) -> bool:
+    scores = np.concatenate([d[:, 4] for d in choice.detections] + [np.zeros(0)])
+    per_frame = len(scores) / max(1, len(choice.detections))
+    return bool(choice.quality > 0 and per_frame >= SEGMENTATION_MIN_COUNT and np.median(scores) >= SEGMENTATION_MEDIAN)
+
+
+def droplet_scale(
+    detector, source, droplet_size=None, camera=None, name="native", look="auto"
+) -> tuple[object, dict]:
+    """(detector, settings): the look to detect in, the droplet size (given or estimated) and the scale.
+
+    The network (each of :func:`candidate_looks`, the most certain winning,
+    ties within LOOK_TIE to the earlier) and the classical segmentation
+    (vision.detect.segment: the hypothesis whose droplets are roundest and
+    steadiest) both read the first frames. Where the network's confident
+    boxes and the segmentation's agree (F1 >= AGREEMENT), the network runs:
+    the two see the same droplets, the network's boxes track best. Where they
+    do not, the network's confident boxes are landing on what the
+    segmentation finds no round object in (texture, walls) or missing what it
+    finds, and the segmentation runs if its droplets are round
+    (SEGMENTATION_MEDIAN) and present in every frame on average; otherwise
+    the network's look does, if it is detectable. ``look`` forces one
+    ("network", "segmentation"). Raises NothingDetectable when neither finds
+    droplets.
+    """
+    from vision.detect.segment import SegmentationDetector, choose_hypothesis
+
+    if look not in LOOK_CHOICES:
+        raise ValueError(f"look {look!r}: expected one of {', '.join(LOOK_CHOICES)}")
+    probe = probe_frames(source)
+    net = _network_look(detector, probe, droplet_size, camera, name) if look != "segmentation" else None
+    seg = choose_hypothesis(probe) if look != "network" else None
+    net_ok = net is not None and np.isfinite(net[3]) and detectable(net[4])
+    seg_ok = seg is not None and _segmentation_trusted(seg)
+    agree = agreement(net[4], seg.detections) if net is not None and seg is not None else float("nan")
+    use_segmentation = seg_ok and (not net_ok or not agree >= AGREEMENT)
     if droplet_size is None:
         origin = f"estimated from {len(probe)} frames"
         where = f"at any scale from {CANDIDATE_SCALES[0]}x to {CANDIDATE_SCALES[-1]}x"
     else:
-        origin, where = "given", f"with {size:g} px droplets"
-    if not np.isfinite(size) or not detectable(dets):
+        origin, where = "given", f"with {droplet_size:g} px droplets"
+    if use_segmentation:
+        boxes = np.concatenate(seg.detections)
+        size = float(np.median(np.sqrt(boxes[:, 2] * boxes[:, 3]))) if droplet_size is None else float(droplet_size)
+        return SegmentationDetector(seg.hypothesis), {
+            "detector": seg.hypothesis.name,
+            "droplet_size_px": round(size, 2),
+            "droplet_size_from": origin,
+            "scale": 1.0,
+            "dark_droplets": dark_droplets(probe, seg.detections, threshold=0.0),
+            "agreement": None if np.isnan(agree) else round(agree, 3),
+        }
+    if not net_ok:
         raise NothingDetectable(
             f"{source.path}: no droplets the detector can find in the first {len(probe)} frames {where} "
-            f"(confidence >= {CONFIDENT}, median >= {DETECTABLE_MEDIAN}); too little contrast, no droplets yet, "
-            "or not droplets" + ("; --droplet-size PX sets the scale" if droplet_size is None else "")
+            f"(confidence >= {CONFIDENT}, median >= {DETECTABLE_MEDIAN}), nor round objects the segmentation "
+            "finds in every frame; too little contrast, no droplets yet, or not droplets"
+            + ("; --droplet-size PX sets the scale" if droplet_size is None else "")
         )
+    _, chosen, det, size, dets = net
     return det, {
         "detector": chosen,
         "droplet_size_px": round(size, 2),
         "droplet_size_from": origin,
         "scale": detector_scale(size),
         "dark_droplets": dark_droplets(probe, dets),
+        "agreement": None if np.isnan(agree) else round(agree, 3),
     }
 
 
-def dark_droplets(frames, detections) -> bool:
+def dark_droplets(frames, detections, threshold=CONFIDENT) -> bool:
     """Whether the droplets are darker than their surroundings (brightfield), from confident boxes' centres."""
     inside, frame_median = [], []
     for f, d in zip(frames, detections):
-        d = d[d[:, 4] >= CONFIDENT]
+        f = as_grey(f)
+        d = d[d[:, 4] >= threshold]
         h, w = f.shape
         cx = np.clip(np.round(d[:, 0] + d[:, 2] / 2).astype(int), 0, w - 1)
         cy = np.clip(np.round(d[:, 1] + d[:, 3] / 2).astype(int), 0, h - 1)

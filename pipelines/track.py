@@ -30,7 +30,7 @@ from vision.options import add_arch_option, add_backend_option, torch_device
 
 from .atomic import replaced_atomically
 from .detection_stage import detect_all, write_detections
-from .scaling import NothingDetectable, droplet_scale
+from .scaling import LOOK_CHOICES, NothingDetectable, droplet_scale
 from .sources import open_source
 from .tracking_stage import add_association_option, rows_array, track_all
 
@@ -59,6 +59,13 @@ def main(argv=None) -> int:
         metavar="PX",
         help="typical droplet diameter in input pixels (default: estimated from the first frames)",
     )
+    p.add_argument(
+        "--look",
+        choices=LOOK_CHOICES,
+        default="auto",
+        help="auto: the network or the classical segmentation, whichever the first frames support "
+        "(pipelines.scaling); network or segmentation: that one only (default auto)",
+    )
     p.add_argument("--conf", type=probability, default=0.25, help="confidence threshold (default 0.25)")
     p.add_argument("--no-embedder", action="store_true", help="motion-only tracking (no appearance features)")
     add_association_option(p)
@@ -84,11 +91,11 @@ def main(argv=None) -> int:
 
         if args.weights:  # the user's detector, in the looks pipelines.scaling tries
             detector, scale = droplet_scale(
-                make(args.weights), source, args.droplet_size, name=pathlib.Path(args.weights).name
+                make(args.weights), source, args.droplet_size, name=pathlib.Path(args.weights).name, look=args.look
             )
         else:
             native, camera = make(DEFAULT_WEIGHTS), make(CAMERA_WEIGHTS)
-            detector, scale = droplet_scale(native, source, args.droplet_size, camera=camera)
+            detector, scale = droplet_scale(native, source, args.droplet_size, camera=camera, look=args.look)
         embedder = None if args.no_embedder else Embedder(device=device)
         out.mkdir(parents=True, exist_ok=True)
         dets, t_det = detect_all(ScaledDetector(detector, scale["scale"]), source, progress)

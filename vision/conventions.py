@@ -41,6 +41,20 @@ STRIDE = 32
 
 
 # --------------------------------------------------------------------------------------------- frames
+#: the sensor depths a 16-bit container holds (bits); a frame's is the smallest that holds its brightest pixel
+SENSOR_BITS = (8, 10, 12, 14, 16)
+
+
+def bit_depth_max(a: np.ndarray) -> int:
+    """The largest value of the smallest of SENSOR_BITS that holds ``a``'s maximum (255, 1023, ..., 65535).
+
+    Scientific cameras write 10-, 12- or 14-bit pixels into 16-bit files:
+    read as 16 bits, a 12-bit frame would use a sixteenth of the grey scale.
+    """
+    top = int(a.max()) if a.size else 0
+    return next(((1 << b) - 1 for b in SENSOR_BITS if top < (1 << b)), 65535)
+
+
 def as_grey(image) -> np.ndarray:
     """Validate one frame: (H, W) or (H, W, 3|4) uint8 or uint16, or float in [0, 1] -> uint8 (H, W)."""
     a = np.asarray(image)
@@ -50,8 +64,8 @@ def as_grey(image) -> np.ndarray:
         raise ValueError(f"frame of shape {a.shape}: expected (H, W) grey or (H, W, 3) colour")
     if a.dtype == np.uint8:
         return a
-    if a.dtype == np.uint16:  # 16-bit camera images
-        return np.round(a / 257.0).astype(np.uint8)
+    if a.dtype == np.uint16:  # 16-bit containers of 8- to 16-bit cameras: the depth the frame uses
+        return np.round(a * (255.0 / bit_depth_max(a))).astype(np.uint8)
     if np.issubdtype(a.dtype, np.floating):
         if a.size and (a.min() < 0 or a.max() > 1):
             raise ValueError("float frames must lie in [0, 1]")

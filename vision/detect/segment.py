@@ -1,0 +1,456 @@
+"""Classical segmentation of droplets and bubbles: a second look beside the network, for camera frames.
+
+Cameras show droplets in a few ways the detector's training renders do not
+cover, and each is one of two structures in the grey levels once the
+illumination is divided out (:func:`flatten`):
+
+- **blobs**: objects darker (backlit bubbles, dyed droplets, brightfield
+  particles with a dark ring) or brighter (fluorescence, the solver's own
+  look) than their surroundings; a ring closed round a light core is filled,
+  so a rimmed droplet counts as its whole disc;
+- **cells**: light regions enclosed by dark lines (packed emulsions and
+  foams: interiors walled by rims and films), or the reverse.
+
+Each of the four (``Hypothesis``: polarity x structure) yields components;
+touching blobs are split along the ridges of their distance transform
+(watershed from its maxima). A component counts as a droplet when it is
+round enough (:func:`shape_score`: solid, its outline close to its fitted
+ellipse, not a long strip), and the score is how round: texture, walls and
+interstitial triangles do not pass. Which hypothesis fits a video is chosen
+from the first frames (:func:`choose_hypothesis`), by the summed shape score
+of what it finds and by how steady its count is from frame to frame.
+
+Boxes follow ``vision.conventions`` (x, y, w, h px, pixel centres at
+integers): the box of a component's pixels, widened by half a pixel on each
+side. Sizes are in input pixels: ``MIN_DIAMETER_PX`` to the frame's size.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from ..conventions import as_grey
+from .overlay import overlay_rows
+
+#: droplets smaller than this (equivalent diameter, px) are not looked for: too few pixels to be sure
+MIN_DIAMETER_PX = 7.0
+#: a component covering more than this share of the frame is background, not a droplet
+MAX_AREA_SHARE = 0.4
+#: shape score under which a component is not a droplet (texture, walls, interstices)
+MIN_SHAPE_SCORE = 0.5
+#: longest / shortest axis of the fitted ellipse beyond which a component is a strip (a wall, a channel)
+MAX_ASPECT = 4.0
+#: two distance maxima are one object unless the distance between them dips below this share of a radius
+NECK = 0.75
+#: holes smaller than this share of the median hole are gaps between rings, not droplet cores
+MIN_CORE_SHARE = 0.25
+#: a rimmed droplet reaches this many ring widths beyond its core
+RING_SLACK = 1.3
+#: a blob whose outline's grey-level step is wider than this (px), or this share of its size, is out of focus
+MAX_EDGE_PX = 7.0
+MAX_EDGE_SHARE = 0.15
+#: pixels deviating from the illumination by less than this many noise sigmas are background
+NOISE_SIGMAS = 4.0
+#: and by less than this fraction of the illumination (weak texture under a clean sensor)
+MIN_CONTRAST = 0.06
+
+
+@dataclasses.dataclass(frozen=True)
+class Hypothesis:
+    """What the droplets look like: darker or brighter than the background, as blobs or as cells.
+
+    ``faint``: the structure is whatever stands clear of the background's
+    noise; otherwise it must also pass Otsu's split of the frame's grey levels
+    (touching or haloed objects separate there; walls always use it).
+    """
+
+    dark: bool  # the structure is darker than the background
+    cells: bool  # droplets are the regions enclosed by that structure, not the structure itself
+    faint: bool = False
+
+    @property
+    def name(self) -> str:
+        tone = "dark" if self.dark else "bright"
+        if self.cells:
+            return f"segmentation, cells walled by {tone} lines"
+        return f"segmentation, {'faint ' if self.faint else ''}{tone} blobs"
+
+
+HYPOTHESES = tuple(Hypothesis(dark, False, faint) for faint in (False, True) for dark in (True, False)) + tuple(
+    Hypothesis(dark, True) for dark in (True, False)
+)
+
+
+def flatten(grey: np.ndarray) -> np.ndarray:
+    """The frame divided by its illumination (float32, background ~1): uneven light and vignetting undone.
+
+    The illumination is a degree-2 polynomial in (x, y) fitted, by least
+    squares with two rounds of rejecting outliers (the droplets themselves),
+    to the frame averaged down to at most 64 x 64 cells.
+    """
+    g = grey.astype(np.float32) + 1.0
+    h, w = g.shape
+    k = max(1, int(np.ceil(max(h, w) / 64)))
+    small = cv2.resize(g, (max(1, w // k), max(1, h // k)), interpolation=cv2.INTER_AREA)
+    sy, sx = np.mgrid[0 : small.shape[0], 0 : small.shape[1]]
+    u, v = sx.ravel() / max(1, small.shape[1] - 1), sy.ravel() / max(1, small.shape[0] - 1)
+    basis = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], 1)
+    z = small.ravel()
+    keep = np.ones(z.size, bool)
+    for _ in range(3):
+        coef, *_ = np.linalg.lstsq(basis[keep], z[keep], rcond=None)
+        resid = z - basis @ coef
+        mad = np.median(np.abs(resid[keep])) + 1e-6
+        keep = np.abs(resid) < 2.5 * 1.4826 * mad
+        if keep.sum() < 6:
+            break
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    u, v = xx / max(1, w - 1), yy / max(1, h - 1)
+    light = coef[0] + coef[1] * u + coef[2] * v + coef[3] * u * u + coef[4] * u * v + coef[5] * v * v
+    return g / np.maximum(light, 1.0)
+
+
+def noise_sigma(flat: np.ndarray) -> float:
+    """The sensor noise of a flattened frame: the robust spread of its pixel-to-pixel differences.
+
+    Differences of horizontal neighbours hold the noise of two pixels
+    (sigma * sqrt 2) and hardly any structure (edges are a few per cent of
+    the pixels), so the MAD ignores them.
+    """
+    d = np.diff(flat, axis=1).ravel()
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0))
+
+
+def otsu_threshold(values: np.ndarray) -> float:
+    """Otsu's threshold of a float sample: the level that best splits it into two classes."""
+    lo, hi = np.percentile(values, [0.5, 99.5])
+    hist, edges = np.histogram(np.clip(values, lo, hi), bins=256, range=(lo, hi + 1e-6))
+    p = hist / max(1, hist.sum())
+    centres = (edges[:-1] + edges[1:]) / 2
+    w0 = np.cumsum(p)
+    m0 = np.cumsum(p * centres)
+    between = (m0[-1] * w0 - m0) ** 2 / np.maximum(w0 * (1 - w0), 1e-12)
+    return float(centres[np.argmax(between)])
+
+
+def background_level(flat: np.ndarray) -> float:
+    """The most common grey level of a flattened frame (its histogram's mode): the background or cells."""
+    hist, edges = np.histogram(flat, bins=200, range=tuple(np.percentile(flat, [0.5, 99.5])))
+    hist = ndimage.uniform_filter1d(hist.astype(float), 5)
+    k = int(np.argmax(hist))
+    return float((edges[k] + edges[k + 1]) / 2)
+
+
+def structure_mask(flat: np.ndarray, dark: bool, otsu: bool = True) -> np.ndarray:
+    """Pixels darker (``dark``) or brighter than the background beyond its noise: the structure's pixels.
+
+    What stands NOISE_SIGMAS noise sigmas (or MIN_CONTRAST) off the
+    background's level; with ``otsu``, what also passes Otsu's threshold,
+    where the frame splits in two classes (rims against interiors, discs
+    against their halo): the texture of a droplet's contents stays inside it.
+    """
+    smooth = cv2.GaussianBlur(flat, (0, 0), 1.0)
+    # the noise left after the 1 px blur: a Gaussian of sigma s averages it down by 2 sqrt(pi) s
+    level, margin = background_level(smooth), max(NOISE_SIGMAS * noise_sigma(flat) / 3.545, MIN_CONTRAST)
+    threshold = level - margin if dark else level + margin
+    if otsu:
+        otsu = otsu_threshold(smooth[:: max(1, smooth.shape[0] // 256), :: max(1, smooth.shape[1] // 256)].ravel())
+        threshold = min(otsu, threshold) if dark else max(otsu, threshold)
+    return smooth < threshold if dark else smooth > threshold
+
+
+def _centres(dist: np.ndarray) -> np.ndarray:
+    """Markers (int32 labels) of the objects in a distance transform: one per maximum, necks kept.
+
+    Two maxima are one object's when the distance along the segment between
+    them never falls below NECK of the smaller one's: a strip or an elongated
+    droplet has a ridge of maxima at one height; two touching discs meet at a
+    neck far below their radii.
+    """
+    from scipy.spatial import cKDTree
+
+    peaks = (dist == ndimage.maximum_filter(dist, size=3)) & (dist >= MIN_DIAMETER_PX / 2)
+    plateaus, n = ndimage.label(peaks, structure=np.ones((3, 3)))
+    if n < 2:
+        return plateaus.astype(np.int32)
+    pos = np.array(ndimage.center_of_mass(peaks, plateaus, range(1, n + 1)))
+    r = np.asarray(ndimage.maximum(dist, plateaus, range(1, n + 1)))
+    # pairs close enough to overlap; a ridge's maxima are a pixel or two apart, so the search radius
+    # need not reach the largest object's diameter (its ridge chains its maxima together)
+    reach = min(2.0 * r.max(), 2.0 * np.percentile(r, 95) + 2.0)
+    pairs = cKDTree(pos).query_pairs(reach, output_type="ndarray").reshape(-1, 2)
+    i, j = pairs[:, 0], pairs[:, 1]
+    near = np.hypot(*(pos[i] - pos[j]).T) <= r[i] + r[j]
+    i, j = i[near], j[near]
+    t = np.linspace(0.0, 1.0, 16)[None, :, None]
+    line = np.round(pos[i][:, None] + t * (pos[j] - pos[i])[:, None]).astype(int)  # (pairs, 16, 2)
+    ridge = dist[line[..., 0], line[..., 1]].min(1) >= NECK * np.minimum(r[i], r[j])
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    graph = coo_matrix((np.ones(ridge.sum()), (i[ridge], j[ridge])), shape=(n, n))
+    _, merged = connected_components(graph, directed=False)
+    return np.where(plateaus > 0, merged[np.maximum(plateaus - 1, 0)] + 1, 0).astype(np.int32)
+
+
+def _split_touching(mask: np.ndarray, cores: np.ndarray | None = None) -> np.ndarray:
+    """Labels of ``mask``'s components, touching round objects split at their necks (watershed).
+
+    ``cores``: the light centres of rimmed droplets (holes the filling
+    closed), one per droplet; they seed their components, and the
+    components without one are seeded by their distance maxima.
+    """
+    dist = ndimage.distance_transform_edt(mask)
+    markers = _centres(dist)
+    height = dist.max() - dist  # a rimmed droplet's basin is where its core is nearest, a blob's round its centre
+    if cores is not None and cores.any():
+        comp = ndimage.label(mask)[0]
+        seeds, n_seeds = ndimage.label(cores)
+        # the gaps between three touching rings are holes too, far smaller than a droplet's core
+        area = ndimage.sum(cores, seeds, range(1, n_seeds + 1))
+        kept = np.concatenate([[False], area >= MIN_CORE_SHARE * np.median(area)])
+        cores = kept[seeds]
+        seeds, n_seeds = ndimage.label(cores)
+        to_core = ndimage.distance_transform_edt(~cores)
+        # a ring of width t round each core: pixels of the ring lie 0-t from it, t / 2 at the median
+        ring = 2.0 * np.median(to_core[mask & ~cores & (to_core < 3 * np.sqrt(np.median(area)))])
+        mask = mask & ~((to_core > RING_SLACK * ring) & np.isin(comp, np.unique(comp[cores])))
+        comp = ndimage.label(mask)[0]
+        held = np.zeros(int(comp.max()) + 1, bool)
+        held[np.unique(comp[cores])] = True
+        held = held[comp]
+        markers = np.where(held, seeds, np.where(markers > 0, markers + n_seeds, 0)).astype(np.int32)
+        height = np.where(held, to_core, height)
+    if markers.max() == 0:
+        return ndimage.label(mask)[0].astype(np.int32)
+    from skimage.segmentation import watershed
+
+    # background pixels are no basin's (mask=); each object floods from its seeds up its own relief
+    return watershed(height, markers, mask=mask).astype(np.int32)
+
+
+def shape_score(component: np.ndarray) -> tuple[float, float]:
+    """(score in [0, 1], aspect) of one component's pixel mask: how surely it is a droplet's outline.
+
+    The product of its solidity mapped from [0.8, 0.95] to [0, 1] and its
+    outline's fit to the ellipse of the same moments (mean radial deviation
+    mapped from 12 % to 3 % of the radius onto [0, 1]); 0 for strips
+    (aspect > MAX_ASPECT).
+    """
+    cnts, _ = cv2.findContours(component.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    c = max(cnts, key=cv2.contourArea)
+    area = float(component.sum())
+    hull = cv2.contourArea(cv2.convexHull(c)) + 0.5 * cv2.arcLength(cv2.convexHull(c), True) + 1.0
+    solidity = min(1.0, area / hull)
+    ys, xs = np.nonzero(component)
+    cov = np.cov(np.stack([xs, ys]).astype(float)) if len(xs) > 2 else np.eye(2)
+    evals, evecs = np.linalg.eigh(cov + 1e-6 * np.eye(2))
+    axes = 2.0 * np.sqrt(np.maximum(evals, 1e-6))  # semi-axes of the ellipse of the same moments
+    aspect = float(axes[1] / axes[0])
+    if aspect > MAX_ASPECT:
+        return 0.0, aspect
+    pts = c[:, 0, :].astype(float) - [xs.mean(), ys.mean()]
+    local = pts @ evecs  # along the axes
+    rho = np.sqrt((local[:, 0] / axes[0]) ** 2 + (local[:, 1] / axes[1]) ** 2)
+    deviation = float(np.mean(np.abs(rho - np.median(rho))))
+    fit = np.clip((0.12 - deviation) / 0.09, 0.0, 1.0)
+    solid = np.clip((solidity - 0.8) / 0.15, 0.0, 1.0)
+    return float(fit * solid), aspect
+
+
+def without_overlay(grey: np.ndarray) -> np.ndarray:
+    """The frame with the camera's text strips (vision.detect.overlay) set to the picture's median grey."""
+    top, bottom = overlay_rows(grey)
+    if not (top or bottom):
+        return grey
+    grey = grey.copy()
+    level = np.median(grey[top : len(grey) - bottom])
+    grey[:top], grey[len(grey) - bottom :] = level, level
+    return grey
+
+
+def wall_half_width(walls: np.ndarray) -> float:
+    """Half the typical width (px) of the walls between cells: the distance transform along their ridges."""
+    dist = ndimage.distance_transform_edt(walls)
+    ridge = walls & (dist == ndimage.maximum_filter(dist, size=3))
+    return float(np.median(dist[ridge])) if ridge.any() else 0.5
+
+
+def object_labels(flat: np.ndarray, hypothesis: Hypothesis) -> tuple[np.ndarray, float]:
+    """(labels, grow): the candidate objects of a flattened frame and how far (px) their outlines lie beyond them.
+
+    A cell's droplet reaches halfway into the wall round it (the middle of the
+    rim it shares with a neighbour); a blob's outline is its own.
+    """
+    mask = structure_mask(flat, hypothesis.dark, otsu=not hypothesis.faint)
+    if hypothesis.cells:
+        # the walls closed by one pixel so a faint gap does not join two cells
+        walls = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        cells = _split_touching(ndimage.binary_opening(~walls, iterations=1))
+        return cells, 1.0 + wall_half_width(walls)
+    opened = ndimage.binary_opening(mask, iterations=1)
+    objects = ndimage.binary_fill_holes(opened)
+    cores = ndimage.binary_opening(objects & ~opened, iterations=1)
+    return _split_touching(objects, cores), 0.0
+
+
+def edge_width(flat: np.ndarray, comp: np.ndarray, sl) -> float:
+    """How wide (px) the grey-level step at a component's outline is: its contrast over the mean gradient there.
+
+    An object in focus steps within a few pixels; out-of-focus dust and the
+    mottle of a background ramp over many.
+    """
+    pad = 4
+    y0, x0 = max(0, sl[0].start - pad), max(0, sl[1].start - pad)
+    y1, x1 = min(flat.shape[0], sl[0].stop + pad), min(flat.shape[1], sl[1].stop + pad)
+    patch = cv2.GaussianBlur(flat[y0:y1, x0:x1], (0, 0), 1.0)
+    inside = np.zeros(patch.shape, bool)
+    inside[sl[0].start - y0 : sl[0].stop - y0, sl[1].start - x0 : sl[1].stop - x0] = comp
+    ring = ndimage.binary_dilation(inside, iterations=3) & ~ndimage.binary_dilation(inside, iterations=1)
+    outline = inside & ~ndimage.binary_erosion(inside)
+    if not ring.any() or not outline.any():
+        return 0.0
+    gy, gx = np.gradient(patch)
+    gradient = float(np.mean(np.hypot(gx, gy)[outline])) + 1e-6
+    return abs(float(np.median(patch[inside]) - np.median(patch[ring]))) / gradient
+
+
+def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np.ndarray:
+    """(N, 5) boxes ``x, y, w, h, score`` of the droplets ``hypothesis`` finds in one frame."""
+    grey = without_overlay(as_grey(frame))
+    flat = flatten(grey) if flat is None else flat
+    labels, grow = object_labels(flat, hypothesis)
+    h, w = grey.shape
+    min_area = np.pi * (MIN_DIAMETER_PX / 2) ** 2
+    out = []
+    for k, sl in enumerate(ndimage.find_objects(labels), start=1):
+        if sl is None:
+            continue
+        comp = labels[sl] == k
+        area = comp.sum()
+        if area < min_area or area > MAX_AREA_SHARE * h * w:
+            continue
+        if hypothesis.cells:
+            comp = ndimage.binary_fill_holes(comp)  # droplet contents (cells, beads) are not walls
+        score, _ = shape_score(np.pad(comp, 1))
+        if score < MIN_SHAPE_SCORE:
+            continue
+        if not hypothesis.cells and edge_width(flat, comp, sl) > max(MAX_EDGE_PX, MAX_EDGE_SHARE * np.sqrt(area)):
+            continue
+        ys, xs = np.nonzero(comp)
+        x0, y0 = sl[1].start + xs.min() - 0.5 - grow, sl[0].start + ys.min() - 0.5 - grow
+        out.append((x0, y0, np.ptp(xs) + 1.0 + 2 * grow, np.ptp(ys) + 1.0 + 2 * grow, score))
+    return drop_nested(np.array(out, np.float32).reshape(-1, 5))
+
+
+def drop_nested(boxes: np.ndarray) -> np.ndarray:
+    """``boxes`` without those centred inside the ellipse of a box CONTAINER_AREA times larger (contents)."""
+    if len(boxes) < 2:
+        return boxes
+    cx, cy = boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2
+    area = boxes[:, 2] * boxes[:, 3]
+    nested = np.zeros(len(boxes), bool)
+    for k in np.flatnonzero(area >= CONTAINER_AREA * area.min()):
+        x, y, w, h = boxes[k, :4]
+        inside = ((cx - x - w / 2) / (w / 2)) ** 2 + ((cy - y - h / 2) / (h / 2)) ** 2 < 1.0
+        nested |= inside & (area * CONTAINER_AREA <= area[k])
+    return boxes[~nested]
+
+
+#: a container of contents: at least this shape score, this many times a median box's area, holding this many
+CONTAINER_SCORE = 0.8
+CONTAINER_AREA = 9.0
+CONTAINER_MIN_HELD = 3
+#: count steadiness (:func:`steadiness`) below which a hypothesis's finds are noise
+MIN_STEADINESS = 0.5
+
+
+@dataclasses.dataclass
+class Choice:
+    """The hypothesis that fits a few frames, what it found there and how surely."""
+
+    hypothesis: Hypothesis
+    detections: list  # (N, 5) per frame
+    quality: float  # summed shape scores per frame, times the count's steadiness
+    steadiness: float  # 1 - coefficient of variation of the per-frame counts (1 for one frame)
+
+
+def steadiness(counts) -> float:
+    """How steady per-frame counts are, in [0, 1]: 1 minus their spread beyond Poisson's, over their mean.
+
+    Droplets flowing through a field of view come and go (a Poisson count,
+    spread sqrt(mean)); finds in noise and texture jump far beyond that.
+    """
+    c = np.asarray(counts, float)
+    if not len(c) or c.mean() == 0:
+        return 0.0
+    excess = max(0.0, c.std() - np.sqrt(c.mean()))
+    return float(np.clip(1.0 - excess / c.mean(), 0.0, 1.0))
+
+
+def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
+    """The hypothesis whose droplets in ``frames`` are roundest and steadiest in number.
+
+    Quality = the summed shape score per frame times the steadiness of the
+    count; texture, walls and noise give few round components and counts that
+    jump from frame to frame, droplets many round ones and a steady count.
+    """
+    grey = [without_overlay(as_grey(f)) for f in frames]
+    flats = [flatten(g) for g in grey]
+    found = {hyp: [segment(g, hyp, fl) for g, fl in zip(grey, flats)] for hyp in hypotheses}
+    best = None
+    for hyp, dets in found.items():
+        others = [d for h, d in found.items() if h != hyp]
+        dets = [without_contents(d, [o[k] for o in others]) for k, d in enumerate(dets)]
+        steady = steadiness([len(d) for d in dets])
+        quality = float(np.mean([d[:, 4].sum() for d in dets])) * (steady if steady >= MIN_STEADINESS else 0.0)
+        if best is None or quality > best.quality:
+            best = Choice(hyp, dets, quality, steady)
+    return best
+
+
+def without_contents(boxes: np.ndarray, other_looks) -> np.ndarray:
+    """``boxes`` with what lies inside a larger droplet another look found taken out (beads, cells, specks).
+
+    A droplet holding beads is one object: where a confident box of another
+    look (score >= CONTAINER_SCORE, CONTAINER_AREA times the median box's
+    area) holds at least CONTAINER_MIN_HELD of ``boxes``' centres inside its
+    ellipse, those boxes are contents and the container counts instead.
+    """
+    if len(boxes) < CONTAINER_MIN_HELD:
+        return boxes
+    cx, cy = boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2
+    big_area = CONTAINER_AREA * np.median(boxes[:, 2] * boxes[:, 3])
+    held = np.zeros(len(boxes), bool)
+    hosts = []
+    for other in other_looks:
+        for x, y, w, h, score in other:
+            if score < CONTAINER_SCORE or w * h < big_area:
+                continue
+            inside = ((cx - x - w / 2) / (w / 2)) ** 2 + ((cy - y - h / 2) / (h / 2)) ** 2 < 1.0
+            if inside.sum() >= CONTAINER_MIN_HELD:
+                held |= inside
+                hosts.append((x, y, w, h, score))
+    if not hosts:
+        return boxes
+    return np.concatenate([boxes[~held], np.array(hosts, np.float32).reshape(-1, 5)])
+
+
+class SegmentationDetector:
+    """The classical look as a detector: frames -> (N, 5) boxes ``x, y, w, h, score`` (vision.detect's form)."""
+
+    batch = 8
+
+    def __init__(self, hypothesis: Hypothesis):
+        self.hypothesis = hypothesis
+
+    @property
+    def name(self) -> str:
+        return self.hypothesis.name
+
+    def __call__(self, frames) -> list[np.ndarray]:
+        return [segment(f, self.hypothesis) for f in frames]
