@@ -13,3 +13,128 @@ The labels are written as YOLO rows (``class cx cy w h``, normalised) to
 ``benchmarks/real_labels/<set>/<image stem>.txt``, where ``benchmarks.real``
 reads them. BENCHMARKS.md says how far to trust them.
 """
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+
+import numpy as np
+
+REAL = pathlib.Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
+LABELS = pathlib.Path(__file__).resolve().parent / "real_labels"
+#: the outer rim beyond the Hough circle, which sits on the rim's steepest edge (px)
+RIM = 2.0
+
+#: image -> Hough passes (min radius, max radius, accumulator threshold param2, min centre distance), px
+BANDS = {
+    "microfluidic_scenes/snapshot_00.jpg": [(14, 26, 0.5, 20), (7, 13, 0.6, 10)],
+    "microfluidic_scenes/droplets.png": [(7, 14, 0.6, 9)],
+    "microfluidic_scenes/snapshot_10.jpg": [(12, 30, 0.6, 20), (3, 8, 0.7, 6)],
+    "microfluidic_scenes/snapshot_58.jpg": [(4, 20, 0.6, 8)],
+    "microfluidic_scenes/none.jpg": [(5, 60, 0.7, 10)],
+    "reinjected_droplet/20170616_Reinjection_at_00h02min0000000000.jpg": [(140, 190, 0.7, 100)],
+    "reinjected_droplet/20170616_Reinjection_at_00h02min0000000006.jpg": [(140, 190, 0.7, 100)],
+    "reinjected_droplet/20170616_Reinjection_at_00h02min0000000011.jpg": [(140, 190, 0.7, 100)],
+}
+#: image -> indices (in the order circles() returns them) of Hough circles that are no droplet
+REMOVED: dict[str, list[int]] = {
+    # the droplet still forming at the junction (1), the inner edge of a droplet (2, added whole below), the
+    # bends of the serpentine channels (4-9) and an out-of-focus speck (10)
+    "microfluidic_scenes/snapshot_10.jpg": [1, 2, 4, 5, 6, 7, 8, 9, 10],
+    "microfluidic_scenes/snapshot_58.jpg": [20],  # a circle on the channel floor below the chain
+}
+#: image -> droplets the circles missed, (cx, cy, r) px read off the overlay by eye
+ADDED: dict[str, list[tuple[float, float, float]]] = {
+    # the droplet whose inner edge circle 2 was, and the two satellite droplets behind it
+    "microfluidic_scenes/snapshot_10.jpg": [(635.0, 333.0, 27.0), (776.0, 309.0, 3.5), (882.0, 309.0, 3.5)],
+    # two droplets in the clusters and one cut by the top edge
+    "microfluidic_scenes/droplets.png": [(521.5, 29.0, 9.5), (484.5, 637.0, 12.5), (569.5, 5.5, 9.5)],
+    "microfluidic_scenes/snapshot_58.jpg": [(55.0, 290.0, 10.0)],  # between circles 17 and 16
+}
+
+
+def circles(grey: np.ndarray, bands) -> np.ndarray:
+    """(N, 3) x, y, r of the circles of all passes; a circle centred within 0.7 radii of an earlier one is dropped."""
+    import cv2
+
+    blurred = cv2.GaussianBlur(grey, (0, 0), 1.5)
+    found: list[tuple[float, float, float]] = []
+    for rmin, rmax, param2, spacing in bands:
+        c = cv2.HoughCircles(
+            blurred,
+            cv2.HOUGH_GRADIENT_ALT,
+            dp=1.5,
+            minDist=spacing,
+            param1=60,
+            param2=param2,
+            minRadius=rmin,
+            maxRadius=rmax,
+        )
+        for x, y, r in [] if c is None else c[0]:
+            if all(np.hypot(x - a, y - b) > 0.7 * max(r, q) for a, b, q in found):
+                found.append((float(x), float(y), float(r)))
+    return np.array(found).reshape(-1, 3)
+
+
+def reference(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(grey image, (N, 4) reference boxes x, y, w, h px) of one development image."""
+    from PIL import Image
+
+    grey = np.asarray(Image.open(REAL / name).convert("L"))
+    found = circles(grey, BANDS[name])
+    keep = np.setdiff1d(np.arange(len(found)), REMOVED.get(name, []))
+    disc = np.concatenate([found[keep], np.array(ADDED.get(name, []), float).reshape(-1, 3)])
+    r = disc[:, 2] + RIM
+    h, w = grey.shape
+    x0, y0 = np.maximum(disc[:, 0] - r, -0.5), np.maximum(disc[:, 1] - r, -0.5)
+    x1, y1 = np.minimum(disc[:, 0] + r, w - 0.5), np.minimum(disc[:, 1] + r, h - 0.5)
+    return grey, np.stack([x0, y0, x1 - x0, y1 - y0], 1)
+
+
+def write_labels(name: str, boxes: np.ndarray, shape) -> pathlib.Path:
+    """YOLO rows ``0 cx cy w h`` (normalised) of ``boxes`` into real_labels/<set>/<stem>.txt."""
+    h, w = shape
+    out = LABELS / pathlib.Path(name).parent / (pathlib.Path(name).stem + ".txt")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    rows = [
+        f"0 {(x + bw / 2 + 0.5) / w:.6f} {(y + bh / 2 + 0.5) / h:.6f} {bw / w:.6f} {bh / h:.6f}"
+        for x, y, bw, bh in boxes
+    ]
+    out.write_text("".join(row + "\n" for row in rows))
+    return out
+
+
+def overlay(name: str, grey: np.ndarray, bands) -> np.ndarray:
+    """The image with every Hough circle drawn and numbered (BGR), for checking by eye."""
+    import cv2
+
+    img = cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
+    removed = set(REMOVED.get(name, []))
+    for k, (x, y, r) in enumerate(circles(grey, bands)):
+        colour = (0, 0, 255) if k in removed else (0, 200, 0)
+        cv2.circle(img, (int(round(x)), int(round(y))), int(round(r)), colour, 1)
+        cv2.putText(img, str(k), (int(x - r), int(y - r)), cv2.FONT_HERSHEY_SIMPLEX, 0.3, colour, 1)
+    for x, y, r in ADDED.get(name, []):
+        cv2.circle(img, (int(round(x)), int(round(y))), int(round(r)), (255, 0, 0), 1)
+    return img
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.real_reference", description=__doc__.split("\n\n")[0])
+    p.add_argument("--overlays", type=pathlib.Path, help="also write each image's numbered circles here (PNG)")
+    args = p.parse_args(argv)
+    import cv2
+
+    for name, bands in BANDS.items():
+        grey, boxes = reference(name)
+        path = write_labels(name, boxes, grey.shape)
+        if args.overlays:
+            args.overlays.mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(args.overlays / (pathlib.Path(name).stem + ".png")), overlay(name, grey, bands))
+        print(f"{name}: {len(boxes)} droplets -> {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

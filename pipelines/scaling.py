@@ -65,22 +65,26 @@ def candidate_looks(detector, probe, name="native", camera=None) -> list:
 
 #: the network's finds and the segmentation's agree this well (F1 at IoU 0.5) on frames the network can read
 AGREEMENT = 0.8
+#: the median confidence the network's finds need where the segmentation does not agree with them
+UNSUPPORTED_MEDIAN = 0.95
 #: the segmentation is trusted alone when its droplets are this round (median shape score) ...
 SEGMENTATION_MEDIAN = 0.7
 #: ... and it finds at least this many per frame
 SEGMENTATION_MIN_COUNT = 1.0
+#: every box counts (the segmentation's scores are shape scores, all kept ones droplets)
+CONFIDENT_ANY = 0.0
 #: what ``--look`` may ask for: both compared (auto), or one of them
 LOOK_CHOICES = ("auto", "network", "segmentation")
 
 
-def agreement(a, b) -> float:
-    """F1 of two looks' per-frame boxes matched one to one at IoU >= 0.5 (confident network boxes only)."""
+def agreement(a, b, confident=CONFIDENT) -> float:
+    """F1 of two looks' per-frame boxes matched one to one at IoU >= 0.5 (``a``'s of score >= ``confident`` only)."""
     from vision.conventions import iou_matrix
 
     tp = na = nb = 0
     for da, db in zip(a, b):
         da = np.asarray(da).reshape(-1, 5)
-        da = da[da[:, 4] >= CONFIDENT]
+        da = da[da[:, 4] >= confident]
         db = np.asarray(db).reshape(-1, 5)
         na, nb = na + len(da), nb + len(db)
         if len(da) and len(db):
@@ -109,9 +113,7 @@ def _segmentation_trusted(choice) -> bool:
     return bool(choice.quality > 0 and per_frame >= SEGMENTATION_MIN_COUNT and np.median(scores) >= SEGMENTATION_MEDIAN)
 
 
-def droplet_scale(
-    detector, source, droplet_size=None, camera=None, name="native", look="auto"
-) -> tuple[object, dict]:
+def droplet_scale(detector, source, droplet_size=None, camera=None, name="native", look="auto") -> tuple[object, dict]:
     """(detector, settings): the look to detect in, the droplet size (given or estimated) and the scale.
 
     The network (each of :func:`candidate_looks`, the most certain winning,
@@ -128,16 +130,19 @@ def droplet_scale(
     ("network", "segmentation"). Raises NothingDetectable when neither finds
     droplets.
     """
-    from vision.detect.segment import SegmentationDetector, choose_hypothesis
+    from vision.detect.segment import SegmentationDetector, choose_hypothesis, segmentation_scale
 
     if look not in LOOK_CHOICES:
         raise ValueError(f"look {look!r}: expected one of {', '.join(LOOK_CHOICES)}")
     probe = probe_frames(source)
     net = _network_look(detector, probe, droplet_size, camera, name) if look != "segmentation" else None
     seg = choose_hypothesis(probe) if look != "network" else None
-    net_ok = net is not None and np.isfinite(net[3]) and detectable(net[4])
-    seg_ok = seg is not None and _segmentation_trusted(seg)
     agree = agreement(net[4], seg.detections) if net is not None and seg is not None else float("nan")
+    # the network alone, where the segmentation does not see what it sees, must be surer than where it does:
+    # the boxes it puts on texture come at a median confidence of 0.78-0.84, droplets at 0.98-1.0
+    alone = seg is not None and not agree >= AGREEMENT
+    net_ok = net is not None and np.isfinite(net[3]) and detectable(net[4], UNSUPPORTED_MEDIAN if alone else None)
+    seg_ok = seg is not None and _segmentation_trusted(seg)
     use_segmentation = seg_ok and (not net_ok or not agree >= AGREEMENT)
     if droplet_size is None:
         origin = f"estimated from {len(probe)} frames"
@@ -147,11 +152,16 @@ def droplet_scale(
     if use_segmentation:
         boxes = np.concatenate(seg.detections)
         size = float(np.median(np.sqrt(boxes[:, 2] * boxes[:, 3]))) if droplet_size is None else float(droplet_size)
-        return SegmentationDetector(seg.hypothesis), {
+        segmenter = SegmentationDetector(seg.hypothesis)
+        scale = segmentation_scale(size)
+        # averaged down, thin rims may fade: the smaller frames are used only where they find the same droplets
+        if scale < 1.0 and agreement(seg.detections, ScaledDetector(segmenter, scale)(probe), CONFIDENT_ANY) < 0.9:
+            scale = 1.0
+        return segmenter, {
             "detector": seg.hypothesis.name,
             "droplet_size_px": round(size, 2),
             "droplet_size_from": origin,
-            "scale": 1.0,
+            "scale": scale,
             "dark_droplets": dark_droplets(probe, seg.detections, threshold=0.0),
             "agreement": None if np.isnan(agree) else round(agree, 3),
         }

@@ -20,6 +20,8 @@ SATURATED = 5
 BAND_SHARE = 0.45
 #: rows of text or picture inside a band: a run of fewer non-band rows than this does not end it
 GAP_ROWS = 4
+#: overlay strips together take at most this share of the frame's rows
+MAX_SHARE = 0.2
 #: a band must be at least this many rows (one stray saturated row is not an overlay)
 MIN_ROWS = 6
 
@@ -44,8 +46,9 @@ def overlay_rows(grey: np.ndarray) -> tuple[int, int]:
     half = len(share) // 2
     top, bottom = _band(share[:half]), _band(share[::-1][:half])
     # a binarised or saturated picture is at the extremes everywhere: a band is one only against a picture
-    # that is not
-    if np.median(share[top : len(share) - bottom]) >= BAND_SHARE:
+    # that is not, and only as a strip (MAX_SHARE of the rows)
+    picture = share[top : len(share) - bottom]
+    if top + bottom > MAX_SHARE * len(share) or not len(picture) or np.median(picture) >= BAND_SHARE:
         return 0, 0
     return top, bottom
 

@@ -152,10 +152,11 @@ def certainty(detections) -> float:
     return float((_confident(detections) ** 4).sum())
 
 
-def detectable(detections) -> bool:
-    """Whether per-frame detections hold droplets: some of confidence >= CONFIDENT, at a median >= DETECTABLE_MEDIAN."""
+def detectable(detections, median=None) -> bool:
+    """Whether per-frame detections hold droplets: some of confidence >= CONFIDENT, at a median >= ``median``
+    (default DETECTABLE_MEDIAN)."""
     conf = _confident(detections)
-    return bool(len(conf) and np.median(conf) >= DETECTABLE_MEDIAN)
+    return bool(len(conf) and np.median(conf) >= (DETECTABLE_MEDIAN if median is None else median))
 
 
 def detector_scale(size_px: float) -> float:

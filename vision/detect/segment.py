@@ -42,6 +42,12 @@ MIN_DIAMETER_PX = 7.0
 MAX_AREA_SHARE = 0.4
 #: shape score under which a component is not a droplet (texture, walls, interstices)
 MIN_SHAPE_SCORE = 0.5
+#: the mean radial deviation of an outline from its ellipse (share of the radius) that scores 0 and 1: droplets
+ROUND_FIT = (0.12, 0.03)
+#: and cells of a foam, polygons (a regular hexagon deviates by ~3 %, a square by ~6 %)
+POLYGON_FIT = (0.2, 0.06)
+#: a foam's cells cover at least this share of the frame
+FOAM_COVER = 0.5
 #: longest / shortest axis of the fitted ellipse beyond which a component is a strip (a wall, a channel)
 MAX_ASPECT = 4.0
 #: two distance maxima are one object unless the distance between them dips below this share of a radius
@@ -55,6 +61,8 @@ MAX_EDGE_PX = 7.0
 MAX_EDGE_SHARE = 0.15
 #: pixels deviating from the illumination by less than this many noise sigmas are background
 NOISE_SIGMAS = 4.0
+#: a blob must stand this many times further off the background's level than the background round it varies
+LOCAL_CONTRAST = 4.0
 #: and by less than this fraction of the illumination (weak texture under a clean sensor)
 MIN_CONTRAST = 0.06
 
@@ -71,17 +79,22 @@ class Hypothesis:
     dark: bool  # the structure is darker than the background
     cells: bool  # droplets are the regions enclosed by that structure, not the structure itself
     faint: bool = False
+    polygons: bool = False  # cells are a foam's polygons, which must tile the frame (FOAM_COVER)
 
     @property
     def name(self) -> str:
         tone = "dark" if self.dark else "bright"
+        if self.polygons:
+            return f"segmentation, foam walled by {tone} films"
         if self.cells:
             return f"segmentation, cells walled by {tone} lines"
         return f"segmentation, {'faint ' if self.faint else ''}{tone} blobs"
 
 
-HYPOTHESES = tuple(Hypothesis(dark, False, faint) for faint in (False, True) for dark in (True, False)) + tuple(
-    Hypothesis(dark, True) for dark in (True, False)
+HYPOTHESES = (
+    tuple(Hypothesis(dark, False, faint) for faint in (False, True) for dark in (True, False))
+    + tuple(Hypothesis(dark, True) for dark in (True, False))
+    + (Hypothesis(True, True, polygons=True),)
 )
 
 
@@ -148,7 +161,7 @@ def background_level(flat: np.ndarray) -> float:
 def structure_mask(flat: np.ndarray, dark: bool, otsu: bool = True) -> np.ndarray:
     """Pixels darker (``dark``) or brighter than the background beyond its noise: the structure's pixels.
 
-    What stands NOISE_SIGMAS noise sigmas (or MIN_CONTRAST) off the
+    What stands NOISE_SIGMAS noise sigmas (and MIN_CONTRAST) off the
     background's level; with ``otsu``, what also passes Otsu's threshold,
     where the frame splits in two classes (rims against interiors, discs
     against their halo): the texture of a droplet's contents stays inside it.
@@ -233,12 +246,13 @@ def _split_touching(mask: np.ndarray, cores: np.ndarray | None = None) -> np.nda
     return watershed(height, markers, mask=mask).astype(np.int32)
 
 
-def shape_score(component: np.ndarray) -> tuple[float, float]:
+def shape_score(component: np.ndarray, polygons: bool = False) -> tuple[float, float]:
     """(score in [0, 1], aspect) of one component's pixel mask: how surely it is a droplet's outline.
 
     The product of its solidity mapped from [0.8, 0.95] to [0, 1] and its
     outline's fit to the ellipse of the same moments (mean radial deviation
-    mapped from 12 % to 3 % of the radius onto [0, 1]); 0 for strips
+    mapped from ROUND_FIT[0] to ROUND_FIT[1] of the radius onto [0, 1]; from
+    POLYGON_FIT's with ``polygons``: a foam's cells); 0 for strips
     (aspect > MAX_ASPECT).
     """
     cnts, _ = cv2.findContours(component.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -257,7 +271,8 @@ def shape_score(component: np.ndarray) -> tuple[float, float]:
     local = pts @ evecs  # along the axes
     rho = np.sqrt((local[:, 0] / axes[0]) ** 2 + (local[:, 1] / axes[1]) ** 2)
     deviation = float(np.mean(np.abs(rho - np.median(rho))))
-    fit = np.clip((0.12 - deviation) / 0.09, 0.0, 1.0)
+    worst, best = POLYGON_FIT if polygons else ROUND_FIT
+    fit = np.clip((worst - deviation) / (worst - best), 0.0, 1.0)
     solid = np.clip((solidity - 0.8) / 0.15, 0.0, 1.0)
     return float(fit * solid), aspect
 
@@ -280,8 +295,9 @@ def wall_half_width(walls: np.ndarray) -> float:
     return float(np.median(dist[ridge])) if ridge.any() else 0.5
 
 
-def object_labels(flat: np.ndarray, hypothesis: Hypothesis) -> tuple[np.ndarray, float]:
-    """(labels, grow): the candidate objects of a flattened frame and how far (px) their outlines lie beyond them.
+def object_labels(flat: np.ndarray, hypothesis: Hypothesis) -> tuple[np.ndarray, float, np.ndarray]:
+    """(labels, grow, structure): the candidate objects of a flattened frame, how far (px) their outlines lie
+    beyond them, and the structure mask they came from.
 
     A cell's droplet reaches halfway into the wall round it (the middle of the
     rim it shares with a neighbour); a blob's outline is its own.
@@ -291,11 +307,11 @@ def object_labels(flat: np.ndarray, hypothesis: Hypothesis) -> tuple[np.ndarray,
         # the walls closed by one pixel so a faint gap does not join two cells
         walls = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
         cells = _split_touching(ndimage.binary_opening(~walls, iterations=1))
-        return cells, 1.0 + wall_half_width(walls)
+        return cells, 1.0 + wall_half_width(walls), mask
     opened = ndimage.binary_opening(mask, iterations=1)
     objects = ndimage.binary_fill_holes(opened)
     cores = ndimage.binary_opening(objects & ~opened, iterations=1)
-    return _split_touching(objects, cores), 0.0
+    return _split_touching(objects, cores), 0.0, mask
 
 
 def edge_width(flat: np.ndarray, comp: np.ndarray, sl) -> float:
@@ -319,14 +335,37 @@ def edge_width(flat: np.ndarray, comp: np.ndarray, sl) -> float:
     return abs(float(np.median(patch[inside]) - np.median(patch[ring]))) / gradient
 
 
+def local_contrast(flat, comp, sl, structure, level) -> float:
+    """How far a blob's structure stands off the background's level, over the spread of the background round it.
+
+    The background round it is the ring 3-8 px outside the blob, less any
+    structure there (a neighbour's rim): the mottle a texture blob is made of
+    varies about as much as the blob stands out; a droplet's rim stands far
+    beyond it.
+    """
+    pad = 9
+    y0, x0 = max(0, sl[0].start - pad), max(0, sl[1].start - pad)
+    y1, x1 = min(flat.shape[0], sl[0].stop + pad), min(flat.shape[1], sl[1].stop + pad)
+    patch, struct = flat[y0:y1, x0:x1], structure[y0:y1, x0:x1]
+    inside = np.zeros(patch.shape, bool)
+    inside[sl[0].start - y0 : sl[0].stop - y0, sl[1].start - x0 : sl[1].stop - x0] = comp
+    ring = ndimage.binary_dilation(inside, iterations=8) & ~ndimage.binary_dilation(inside, iterations=3) & ~struct
+    own = inside & struct
+    if ring.sum() < 8 or not own.any():
+        return np.inf
+    spread = 1.4826 * np.median(np.abs(patch[ring] - np.median(patch[ring]))) + 1e-3
+    return float(np.mean(np.abs(patch[own] - level)) / spread)
+
+
 def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np.ndarray:
     """(N, 5) boxes ``x, y, w, h, score`` of the droplets ``hypothesis`` finds in one frame."""
     grey = without_overlay(as_grey(frame))
     flat = flatten(grey) if flat is None else flat
-    labels, grow = object_labels(flat, hypothesis)
+    labels, grow, structure = object_labels(flat, hypothesis)
+    level = background_level(flat)
     h, w = grey.shape
     min_area = np.pi * (MIN_DIAMETER_PX / 2) ** 2
-    out = []
+    out, covered = [], 0
     for k, sl in enumerate(ndimage.find_objects(labels), start=1):
         if sl is None:
             continue
@@ -336,15 +375,22 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
             continue
         if hypothesis.cells:
             comp = ndimage.binary_fill_holes(comp)  # droplet contents (cells, beads) are not walls
-        score, _ = shape_score(np.pad(comp, 1))
+        score, _ = shape_score(np.pad(comp, 1), polygons=hypothesis.polygons)
         if score < MIN_SHAPE_SCORE:
             continue
-        if not hypothesis.cells and edge_width(flat, comp, sl) > max(MAX_EDGE_PX, MAX_EDGE_SHARE * np.sqrt(area)):
-            continue
+        if not hypothesis.cells:
+            if edge_width(flat, comp, sl) > max(MAX_EDGE_PX, MAX_EDGE_SHARE * np.sqrt(area)):
+                continue
+            if local_contrast(flat, comp, sl, structure, level) < LOCAL_CONTRAST:
+                continue
+        covered += comp.sum()
         ys, xs = np.nonzero(comp)
         x0, y0 = sl[1].start + xs.min() - 0.5 - grow, sl[0].start + ys.min() - 0.5 - grow
         out.append((x0, y0, np.ptp(xs) + 1.0 + 2 * grow, np.ptp(ys) + 1.0 + 2 * grow, score))
-    return drop_nested(np.array(out, np.float32).reshape(-1, 5))
+    boxes = drop_nested(np.array(out, np.float32).reshape(-1, 5))
+    if hypothesis.polygons and covered < FOAM_COVER * h * w:
+        return boxes[:0]  # polygons that do not tile the frame are the gaps of a channel, not a foam
+    return boxes
 
 
 def drop_nested(boxes: np.ndarray) -> np.ndarray:
@@ -361,10 +407,16 @@ def drop_nested(boxes: np.ndarray) -> np.ndarray:
     return boxes[~nested]
 
 
+#: droplets larger than this (px) are segmented on frames averaged down to it (vision.detect.scale.resample)
+SEGMENTATION_SIZE_PX = 24.0
+#: and never by more than this: a droplet's rim (2-4 px) must stay a pixel wide
+MIN_SEGMENTATION_SCALE = 0.5
 #: a container of contents: at least this shape score, this many times a median box's area, holding this many
 CONTAINER_SCORE = 0.8
 CONTAINER_AREA = 9.0
 CONTAINER_MIN_HELD = 3
+#: the outer outline of an object two looks see is at most this many times the inner one's size
+OUTLINE_GROWTH = 2.0
 #: count steadiness (:func:`steadiness`) below which a hypothesis's finds are noise
 MIN_STEADINESS = 0.5
 
@@ -405,12 +457,42 @@ def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
     best = None
     for hyp, dets in found.items():
         others = [d for h, d in found.items() if h != hyp]
-        dets = [without_contents(d, [o[k] for o in others]) for k, d in enumerate(dets)]
+        dets = [
+            outer_outlines(without_contents(d, [o[k] for o in others]), [o[k] for o in others])
+            for k, d in enumerate(dets)
+        ]
         steady = steadiness([len(d) for d in dets])
         quality = float(np.mean([d[:, 4].sum() for d in dets])) * (steady if steady >= MIN_STEADINESS else 0.0)
         if best is None or quality > best.quality:
             best = Choice(hyp, dets, quality, steady)
     return best
+
+
+def outer_outlines(boxes: np.ndarray, other_looks) -> np.ndarray:
+    """``boxes``, each replaced by the larger box another look finds round the same object, if any.
+
+    A particle's bright core inside its dark ring, a cell's interior inside
+    its rim: two looks see one object, and its outline is the outer one. A
+    box of another look is the same object's when it holds the box entirely,
+    is centred within a tenth of its size of it, and is at most
+    OUTLINE_GROWTH times as wide.
+    """
+    if not len(boxes):
+        return boxes
+    out = boxes.copy()
+    cx, cy = boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2
+    size = np.sqrt(boxes[:, 2] * boxes[:, 3])
+    for other in other_looks:
+        for x, y, w, h, score in other:
+            if score < CONTAINER_SCORE:
+                continue
+            centred = np.hypot(x + w / 2 - cx, y + h / 2 - cy) < 0.1 * size
+            holds = (x <= out[:, 0] + 0.5) & (y <= out[:, 1] + 0.5)
+            holds &= (x + w >= out[:, 0] + out[:, 2] - 0.5) & (y + h >= out[:, 1] + out[:, 3] - 0.5)
+            grows = (w * h > out[:, 2] * out[:, 3]) & (np.sqrt(w * h) <= OUTLINE_GROWTH * size)
+            k = centred & holds & grows
+            out[k, :4] = (x, y, w, h)
+    return out
 
 
 def without_contents(boxes: np.ndarray, other_looks) -> np.ndarray:
@@ -441,7 +523,11 @@ def without_contents(boxes: np.ndarray, other_looks) -> np.ndarray:
 
 
 class SegmentationDetector:
-    """The classical look as a detector: frames -> (N, 5) boxes ``x, y, w, h, score`` (vision.detect's form)."""
+    """The classical look as a detector: frames -> (N, 5) boxes ``x, y, w, h, score`` (vision.detect's form).
+
+    Frames are segmented in parallel threads (the array work releases the
+    GIL), as many as the process's thread budget (lbtrack.resources).
+    """
 
     batch = 8
 
@@ -453,4 +539,20 @@ class SegmentationDetector:
         return self.hypothesis.name
 
     def __call__(self, frames) -> list[np.ndarray]:
-        return [segment(f, self.hypothesis) for f in frames]
+        import os
+        from concurrent.futures import ThreadPoolExecutor
+
+        from lbtrack.resources import cpu_threads
+
+        frames = list(frames)
+        workers = min(len(frames), cpu_threads() or os.cpu_count() or 1)
+        if workers <= 1:
+            return [segment(f, self.hypothesis) for f in frames]
+        with ThreadPoolExecutor(workers) as pool:
+            return list(pool.map(lambda f: segment(f, self.hypothesis), frames))
+
+
+def segmentation_scale(size_px: float) -> float:
+    """The resampling (<= 1) that brings droplets of ``size_px`` down to SEGMENTATION_SIZE_PX: fewer pixels, the
+    same shapes; small droplets are segmented as they come."""
+    return float(np.clip(SEGMENTATION_SIZE_PX / size_px, MIN_SEGMENTATION_SCALE, 1.0)) if size_px > 0 else 1.0

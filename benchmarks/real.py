@@ -1,0 +1,216 @@
+"""Detection on real camera images (and renders of their looks) scored against references.
+
+    python -m benchmarks.real                      # the development sets and the rendered looks
+    python -m benchmarks.real my_images/ --look auto --json out.json
+
+Each image is read as ``pipelines.track`` reads a one-frame video: the look
+(the network in its looks, or the classical segmentation) is chosen by
+pipelines.scaling from that frame, then the frame is detected. A detection
+matches a reference box one to one (greedy by IoU) at IoU >= 0.5; recall
+and precision are summed over each set's images.
+
+The sets:
+
+- ``../shared/data/real/<set>/`` with the references of
+  ``benchmarks/real_labels/<set>/`` (benchmarks.real_reference: Hough
+  circles checked and corrected by eye);
+- any folder given: its images, with YOLO label files (``0 cx cy w h``,
+  normalised) of the same stem in a ``labels`` folder beside it or inside it
+  (the Darknet / Ultralytics layout ``images/``, ``labels/``);
+- the looks of vision.detect.optics rendered with exact boxes (``--renders``
+  seeds each): foam, backlit bubbles (grey and binarised), brightfield
+  particles, packed rimmed droplets, droplets in a channel, bare texture.
+
+Speed: the seconds the chosen look takes to detect each image, as a pixel
+rate beside the network's on 850x250 channel frames in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+
+import numpy as np
+
+from benchmarks.real_reference import LABELS, REAL
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+RENDERED = ("foam", "bubbles", "binarised bubbles", "particles", "packed droplets", "channel droplets", "texture")
+
+
+def read_yolo_labels(path: pathlib.Path, shape) -> np.ndarray:
+    """(N, 4) boxes x, y, w, h px of a YOLO label file for an image of ``shape`` (H, W); none if absent."""
+    h, w = shape
+    if not path.exists():
+        return np.zeros((0, 4))
+    if not path.read_text().strip():
+        return np.zeros((0, 4))
+    rows = np.loadtxt(path, ndmin=2)
+    if not rows.size:
+        return np.zeros((0, 4))
+    cx, cy, bw, bh = rows[:, 1] * w, rows[:, 2] * h, rows[:, 3] * w, rows[:, 4] * h
+    return np.stack([cx - bw / 2 - 0.5, cy - bh / 2 - 0.5, bw, bh], 1)
+
+
+def matches(truth: np.ndarray, found: np.ndarray, threshold=0.5) -> int:
+    """Boxes of ``found`` matched one to one to ``truth`` at IoU >= threshold (greedy, best IoU first)."""
+    from vision.conventions import iou_matrix
+
+    if not len(truth) or not len(found):
+        return 0
+    iou = iou_matrix(np.asarray(truth, float), np.asarray(found, float)[:, :4])
+    n = 0
+    while iou.size and iou.max() >= threshold:
+        i, j = np.unravel_index(iou.argmax(), iou.shape)
+        n += 1
+        iou[i, :], iou[:, j] = 0.0, 0.0
+    return n
+
+
+def folder_images(folder: pathlib.Path):
+    """(image path, label path) of every image of a folder with a ``labels`` folder beside or inside it."""
+    labels = next((p for p in (folder / "labels", folder.parent / "labels") if p.is_dir()), None)
+    if labels is None:
+        raise SystemExit(f"error: {folder}: no labels folder beside it or inside it")
+    for img in sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES):
+        yield img, labels / (img.stem + ".txt")
+
+
+def development_images():
+    """(set, image path, label path) of the development references (benchmarks/real_labels)."""
+    for label in sorted(LABELS.glob("*/*.txt")):
+        images = [p for p in (REAL / label.parent.name).glob(label.stem + ".*") if p.suffix.lower() in IMAGE_SUFFIXES]
+        if images:
+            yield label.parent.name, images[0], label
+
+
+def rendered(kind: str, seed: int):
+    """(grey image, boxes) of one rendered look."""
+    from vision.detect import optics
+
+    rng = np.random.default_rng([31, seed])
+    make = {
+        "foam": optics.foam,
+        "bubbles": optics.shadowgraph_bubbles,
+        "binarised bubbles": lambda r: optics.shadowgraph_bubbles(r, binarised=True),
+        "particles": optics.brightfield_particles,
+        "packed droplets": optics.packed_droplets,
+        "channel droplets": optics.channel_droplets,
+        "texture": optics.texture,
+    }[kind]
+    return make(rng)
+
+
+class Looks:
+    """The shipped detectors, made once, and the look pipelines.scaling chooses for one image."""
+
+    def __init__(self, look: str, backend: str):
+        from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_WEIGHTS, Detector
+
+        self.look = look
+        self.native = Detector(weights=DEFAULT_WEIGHTS, backend=backend)
+        self.camera = Detector(weights=CAMERA_WEIGHTS, backend=backend)
+
+    def detect(self, grey: np.ndarray) -> tuple[np.ndarray, str, float]:
+        """(detections, the look's name, seconds the look took to detect the image)."""
+        from pipelines.scaling import NothingDetectable, droplet_scale
+        from pipelines.sources import ArraySource
+        from vision.detect.scale import ScaledDetector
+
+        source = ArraySource(grey[None], name="image")
+        try:
+            det, scale = droplet_scale(self.native, source, camera=self.camera, look=self.look)
+        except NothingDetectable:
+            return np.zeros((0, 5)), "nothing", 0.0
+        run = ScaledDetector(det, scale["scale"])
+        t = time.perf_counter()
+        found = run([grey])[0]
+        return found, scale["detector"], time.perf_counter() - t
+
+
+def network_pixel_rate(looks: Looks, frames=16) -> float:
+    """Pixels a second the native network detects on 850x250 synthetic channel frames (batches of 8)."""
+    from vision.detect.synthetic import emulsion_image
+
+    imgs = [emulsion_image(np.random.default_rng([5, k]), shape=(250, 850))[0] for k in range(frames)]
+    looks.native(imgs[:8])  # warm-up
+    t = time.perf_counter()
+    for k in range(0, frames, 8):
+        looks.native(imgs[k : k + 8])
+    return frames * 250 * 850 / (time.perf_counter() - t)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.real", description=__doc__.split("\n\n")[0])
+    p.add_argument("folders", nargs="*", type=pathlib.Path, help="folders of images with labels beside them")
+    p.add_argument("--look", default="auto", choices=("auto", "network", "segmentation"))
+    p.add_argument("--backend", default="onnxruntime-int8")
+    p.add_argument("--renders", type=int, default=2, help="rendered images of each look (default 2; 0: none)")
+    p.add_argument("--json", type=pathlib.Path, help="write the table here too")
+    args = p.parse_args(argv)
+    from PIL import Image
+
+    from vision.conventions import as_grey
+
+    looks = Looks(args.look, args.backend)
+    cases = []  # (set, name, grey, truth)
+    if args.folders:
+        for folder in args.folders:
+            for img, lab in folder_images(folder):
+                grey = as_grey(np.asarray(Image.open(img)))
+                cases.append((folder.name, img.name, grey, read_yolo_labels(lab, grey.shape)))
+    else:
+        for name, img, lab in development_images():
+            grey = as_grey(np.asarray(Image.open(img).convert("RGB")))
+            cases.append((name, img.name, grey, read_yolo_labels(lab, grey.shape)))
+        for kind in RENDERED:
+            for seed in range(args.renders):
+                grey, truth = rendered(kind, seed)
+                cases.append((f"rendered {kind}", f"seed {seed}", grey, truth))
+
+    rows, sets = [], {}
+    for set_name, name, grey, truth in cases:
+        found, look, seconds = looks.detect(grey)
+        tp = matches(truth, found)
+        rows.append(
+            {
+                "set": set_name,
+                "image": name,
+                "look": look,
+                "truth": len(truth),
+                "found": len(found),
+                "matched": tp,
+                "seconds": round(seconds, 3),
+                "pixels": int(grey.size),
+            }
+        )
+        s = sets.setdefault(set_name, {"truth": 0, "found": 0, "matched": 0, "seconds": 0.0, "pixels": 0, "images": 0})
+        for k in ("truth", "found", "matched", "seconds", "pixels"):
+            s[k] += rows[-1][k]
+        s["images"] += 1
+        print(
+            f"{set_name:28s} {name[-28:]:28s} {look[:40]:40s} "
+            f"truth {len(truth):4d} found {len(found):4d} matched {tp:4d}"
+        )
+    peer = network_pixel_rate(looks)
+    print(f"\n{'set':28s} images truth found recall precision  Mpx/s  x network")
+    for set_name, s in sets.items():
+        recall = s["matched"] / s["truth"] if s["truth"] else float("nan")
+        precision = s["matched"] / s["found"] if s["found"] else (1.0 if not s["truth"] else float("nan"))
+        rate = s["pixels"] / s["seconds"] if s["seconds"] else float("nan")
+        s.update(recall=round(recall, 3), precision=round(precision, 3), mpx_per_s=round(rate / 1e6, 3))
+        s["x_network"] = round(rate / peer, 2)
+        print(
+            f"{set_name:28s} {s['images']:6d} {s['truth']:5d} {s['found']:5d} {recall:6.3f} {precision:9.3f} "
+            f"{rate / 1e6:6.2f} {rate / peer:9.2f}"
+        )
+    print(f"network on 850x250 channel frames: {peer / 1e6:.2f} Mpx/s ({args.backend})")
+    if args.json:
+        args.json.write_text(json.dumps({"sets": sets, "images": rows, "network_mpx_per_s": peer / 1e6}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
