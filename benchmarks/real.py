@@ -21,8 +21,9 @@ The sets:
   seeds each): foam, backlit bubbles (grey and binarised), brightfield
   particles, packed rimmed droplets, droplets in a channel, bare texture.
 
-Speed: the seconds the chosen look takes to detect each image, as a pixel
-rate beside the network's on 850x250 channel frames in the same run.
+Speed: the seconds the chosen look takes to detect each image in a batch
+of 8 copies (as the frames of a video run), as a pixel rate beside the
+network's on 850x250 channel frames, also in batches of 8, in the same run.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ import numpy as np
 
 from benchmarks.real_reference import LABELS, REAL
 
+VIDEO_BATCH = 8
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 RENDERED = ("foam", "bubbles", "binarised bubbles", "particles", "packed droplets", "channel droplets", "texture")
 
@@ -125,9 +127,11 @@ class Looks:
         except NothingDetectable:
             return np.zeros((0, 5)), "nothing", 0.0
         run = ScaledDetector(det, scale["scale"])
-        t = time.perf_counter()
         found = run([grey])[0]
-        return found, scale["detector"], time.perf_counter() - t
+        # timed as a video of this frame runs: a batch of VIDEO_BATCH frames (the segmentation's threads)
+        t = time.perf_counter()
+        run([grey] * VIDEO_BATCH)
+        return found, scale["detector"], (time.perf_counter() - t) / VIDEO_BATCH
 
 
 def network_pixel_rate(looks: Looks, frames=16) -> float:

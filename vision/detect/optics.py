@@ -135,12 +135,17 @@ def shadowgraph_bubbles(rng, shape=(320, 320), diameter=30.0, n=25, binarised=Fa
     return out, _disc_boxes(centres, radii, shape)
 
 
-def brightfield_particles(rng, shape=(320, 320), diameter=20.0, n=5, ring=3.0):
-    """A few particles, a bright core inside a dark refraction ring, on a mottled grey background."""
+def brightfield_particles(rng, shape=(320, 320), diameter=20.0, n=5, ring=3.0, centres=None, background=None):
+    """A few particles, a bright core inside a dark refraction ring, on a mottled grey background.
+
+    ``centres`` (N, 2) and ``background`` (a float image) given, the same
+    scene with the particles moved: the frames of a video.
+    """
     h, w = shape
-    pad = diameter
-    centres = _poisson_disc(rng, (h - 2 * pad, w - 2 * pad), diameter * 3)[:n] + pad
-    img = 128.0 + _mottle(rng, shape, 6.0, 8.0)
+    if centres is None:
+        pad = diameter
+        centres = _poisson_disc(rng, (h - 2 * pad, w - 2 * pad), diameter * 3)[:n] + pad
+    img = (128.0 + _mottle(rng, shape, 6.0, 8.0)) if background is None else background.astype(np.float32).copy()
     r = diameter / 2
     for x, y in centres:
         cv2.circle(img, (int(round(x * 16)), int(round(y * 16))), int(round(r * 16)), 60.0, -1, cv2.LINE_AA, 4)
@@ -148,6 +153,11 @@ def brightfield_particles(rng, shape=(320, 320), diameter=20.0, n=5, ring=3.0):
             img, (int(round(x * 16)), int(round(y * 16))), int(round((r - ring) * 16)), 200.0, -1, cv2.LINE_AA, 4
         )
     return camera(rng, img, noise=3.0, blur=1.0, vignette=0.1), _disc_boxes(centres, np.full(len(centres), r))
+
+
+def mottled_background(rng, shape=(320, 320)) -> np.ndarray:
+    """The mottled grey background of :func:`brightfield_particles` (float)."""
+    return 128.0 + _mottle(rng, shape, 6.0, 8.0)
 
 
 def channel_droplets(rng, shape=(200, 480), diameter=34.0, n=5, rim=3.0):

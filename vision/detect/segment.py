@@ -36,6 +36,8 @@ from scipy import ndimage
 from ..conventions import as_grey
 from .overlay import overlay_rows
 
+#: the illumination is the median over windows of this share of the frame's larger side
+BACKGROUND_WINDOW = 0.25
 #: droplets smaller than this (equivalent diameter, px) are not looked for: too few pixels to be sure
 MIN_DIAMETER_PX = 7.0
 #: a component covering more than this share of the frame is background, not a droplet
@@ -48,10 +50,12 @@ ROUND_FIT = (0.12, 0.03)
 POLYGON_FIT = (0.2, 0.06)
 #: a foam's cells cover at least this share of the frame
 FOAM_COVER = 0.5
+#: an object the frame cuts counts when this share of its fitted ellipse is in the frame
+MIN_VISIBLE = 0.5
 #: longest / shortest axis of the fitted ellipse beyond which a component is a strip (a wall, a channel)
 MAX_ASPECT = 4.0
 #: two distance maxima are one object unless the distance between them dips below this share of a radius
-NECK = 0.75
+NECK = 0.6
 #: holes smaller than this share of the median hole are gaps between rings, not droplet cores
 MIN_CORE_SHARE = 0.25
 #: a rimmed droplet reaches this many ring widths beyond its core
@@ -101,29 +105,20 @@ HYPOTHESES = (
 def flatten(grey: np.ndarray) -> np.ndarray:
     """The frame divided by its illumination (float32, background ~1): uneven light and vignetting undone.
 
-    The illumination is a degree-2 polynomial in (x, y) fitted, by least
-    squares with two rounds of rejecting outliers (the droplets themselves),
-    to the frame averaged down to at most 64 x 64 cells.
+    The illumination is the median of the frame over windows of
+    BACKGROUND_WINDOW of its larger side (on the frame averaged down to ~128
+    px, then brought back up smoothly): wider than a droplet cluster, so
+    that the droplets do not count in it, narrow enough to follow a lamp's
+    falloff or a shadow across the field.
     """
     g = grey.astype(np.float32) + 1.0
     h, w = g.shape
-    k = max(1, int(np.ceil(max(h, w) / 64)))
-    small = cv2.resize(g, (max(1, w // k), max(1, h // k)), interpolation=cv2.INTER_AREA)
-    sy, sx = np.mgrid[0 : small.shape[0], 0 : small.shape[1]]
-    u, v = sx.ravel() / max(1, small.shape[1] - 1), sy.ravel() / max(1, small.shape[0] - 1)
-    basis = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], 1)
-    z = small.ravel()
-    keep = np.ones(z.size, bool)
-    for _ in range(3):
-        coef, *_ = np.linalg.lstsq(basis[keep], z[keep], rcond=None)
-        resid = z - basis @ coef
-        mad = np.median(np.abs(resid[keep])) + 1e-6
-        keep = np.abs(resid) < 2.5 * 1.4826 * mad
-        if keep.sum() < 6:
-            break
-    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
-    u, v = xx / max(1, w - 1), yy / max(1, h - 1)
-    light = coef[0] + coef[1] * u + coef[2] * v + coef[3] * u * u + coef[4] * u * v + coef[5] * v * v
+    k = max(1.0, max(h, w) / 128.0)
+    small = cv2.resize(g, (max(1, round(w / k)), max(1, round(h / k))), interpolation=cv2.INTER_AREA)
+    window = max(3, int(BACKGROUND_WINDOW * max(small.shape)) | 1)
+    light = ndimage.median_filter(small, size=window, mode="reflect")
+    light = cv2.GaussianBlur(light, (0, 0), window / 4)
+    light = cv2.resize(light, (w, h), interpolation=cv2.INTER_LINEAR)
     return g / np.maximum(light, 1.0)
 
 
@@ -246,17 +241,23 @@ def _split_touching(mask: np.ndarray, cores: np.ndarray | None = None) -> np.nda
     return watershed(height, markers, mask=mask).astype(np.int32)
 
 
-def shape_score(component: np.ndarray, polygons: bool = False) -> tuple[float, float]:
-    """(score in [0, 1], aspect) of one component's pixel mask: how surely it is a droplet's outline.
+def shape_score(component: np.ndarray, polygons: bool = False, cut=(False, False, False, False)) -> tuple[float, float]:
+    """(score in [0, 1], aspect) of one component's pixel mask (padded by 1): how surely it is a droplet's outline.
 
     The product of its solidity mapped from [0.8, 0.95] to [0, 1] and its
     outline's fit to the ellipse of the same moments (mean radial deviation
     mapped from ROUND_FIT[0] to ROUND_FIT[1] of the radius onto [0, 1]; from
     POLYGON_FIT's with ``polygons``: a foam's cells); 0 for strips
-    (aspect > MAX_ASPECT).
+    (aspect > MAX_ASPECT). ``cut`` (top, bottom, left, right): the sides
+    where the frame cuts the object; its outline there is the frame's, and
+    the rest is fitted by its own ellipse (cv2.fitEllipse) instead.
     """
     cnts, _ = cv2.findContours(component.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     c = max(cnts, key=cv2.contourArea)
+    if sum(cut) > 1:  # a frame's corner: too little of the outline is the object's to tell
+        return 0.0, np.inf
+    if any(cut):
+        return _cut_shape_score(component, c, polygons, cut)
     area = float(component.sum())
     hull = cv2.contourArea(cv2.convexHull(c)) + 0.5 * cv2.arcLength(cv2.convexHull(c), True) + 1.0
     solidity = min(1.0, area / hull)
@@ -274,6 +275,38 @@ def shape_score(component: np.ndarray, polygons: bool = False) -> tuple[float, f
     worst, best = POLYGON_FIT if polygons else ROUND_FIT
     fit = np.clip((worst - deviation) / (worst - best), 0.0, 1.0)
     solid = np.clip((solidity - 0.8) / 0.15, 0.0, 1.0)
+    return float(fit * solid), aspect
+
+
+def _cut_shape_score(component, contour, polygons, cut) -> tuple[float, float]:
+    """shape_score of an object the frame cuts: its visible outline against the ellipse fitted to it."""
+    h, w = component.shape
+    pts = contour[:, 0, :].astype(float)
+    on_frame = np.zeros(len(pts), bool)
+    top, bottom, left, right = cut
+    on_frame |= (pts[:, 1] <= 1) if top else False
+    on_frame |= (pts[:, 1] >= h - 2) if bottom else False
+    on_frame |= (pts[:, 0] <= 1) if left else False
+    on_frame |= (pts[:, 0] >= w - 2) if right else False
+    arc = pts[~on_frame]
+    if len(arc) < 8:
+        return 0.0, np.inf
+    (cx, cy), (d1, d2), angle = cv2.fitEllipse(arc.astype(np.float32))
+    if not (np.isfinite(d1) and np.isfinite(d2)) or min(d1, d2) < 2:
+        return 0.0, np.inf
+    aspect = float(max(d1, d2) / min(d1, d2))
+    # at least half the object in the frame: a sliver's ellipse is guessed from too little of its outline
+    if aspect > MAX_ASPECT or component.sum() < MIN_VISIBLE * np.pi * d1 * d2 / 4:
+        return 0.0, aspect
+    t = np.deg2rad(angle)
+    rot = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+    local = (arc - [cx, cy]) @ rot
+    rho = np.sqrt((local[:, 0] / (d1 / 2)) ** 2 + (local[:, 1] / (d2 / 2)) ** 2)
+    deviation = float(np.mean(np.abs(rho - 1.0)))
+    worst, best = POLYGON_FIT if polygons else ROUND_FIT
+    fit = np.clip((worst - deviation) / (worst - best), 0.0, 1.0)
+    hull = cv2.contourArea(cv2.convexHull(contour)) + 1.0
+    solid = np.clip((min(1.0, component.sum() / hull) - 0.8) / 0.15, 0.0, 1.0)
     return float(fit * solid), aspect
 
 
@@ -375,7 +408,8 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
             continue
         if hypothesis.cells:
             comp = ndimage.binary_fill_holes(comp)  # droplet contents (cells, beads) are not walls
-        score, _ = shape_score(np.pad(comp, 1), polygons=hypothesis.polygons)
+        cut = (sl[0].start <= 1, sl[0].stop >= h - 1, sl[1].start <= 1, sl[1].stop >= w - 1)  # the opening's pixel
+        score, _ = shape_score(np.pad(comp, 1), polygons=hypothesis.polygons, cut=cut)
         if score < MIN_SHAPE_SCORE:
             continue
         if not hypothesis.cells:
@@ -386,7 +420,9 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
         covered += comp.sum()
         ys, xs = np.nonzero(comp)
         x0, y0 = sl[1].start + xs.min() - 0.5 - grow, sl[0].start + ys.min() - 0.5 - grow
-        out.append((x0, y0, np.ptp(xs) + 1.0 + 2 * grow, np.ptp(ys) + 1.0 + 2 * grow, score))
+        x1, y1 = x0 + np.ptp(xs) + 1.0 + 2 * grow, y0 + np.ptp(ys) + 1.0 + 2 * grow
+        x0, y0, x1, y1 = max(x0, -0.5), max(y0, -0.5), min(x1, w - 0.5), min(y1, h - 0.5)  # in the frame
+        out.append((x0, y0, x1 - x0, y1 - y0, score))
     boxes = drop_nested(np.array(out, np.float32).reshape(-1, 5))
     if hypothesis.polygons and covered < FOAM_COVER * h * w:
         return boxes[:0]  # polygons that do not tile the frame are the gaps of a channel, not a foam

@@ -1,0 +1,144 @@
+"""The classical second look (vision.detect.segment) on the looks cameras give, and how the pipelines choose it."""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import pytest
+
+REAL = pathlib.Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
+
+
+def _scores(found, truth):
+    """(recall, precision) one to one at IoU >= 0.5."""
+    from benchmarks.real import matches
+
+    tp = matches(truth, found)
+    return tp / max(1, len(truth)), (tp / len(found) if len(found) else float(not len(truth)))
+
+
+@pytest.mark.parametrize(
+    "kind, recall, precision",
+    [
+        ("foam", 0.9, 0.95),
+        ("bubbles", 0.9, 0.95),
+        ("binarised bubbles", 0.85, 0.95),
+        ("particles", 1.0, 1.0),
+        ("packed droplets", 0.8, 0.95),
+        ("channel droplets", 1.0, 0.8),
+    ],
+)
+def test_each_camera_look_is_segmented(kind, recall, precision):
+    """Rendered with exact boxes: the hypothesis chosen from the frame finds its droplets, cells or bubbles."""
+    from benchmarks.real import rendered
+    from vision.detect.segment import choose_hypothesis
+
+    grey, truth = rendered(kind, 0)
+    found = choose_hypothesis([grey]).detections[0]
+    r, p = _scores(found, truth)
+    assert r >= recall and p >= precision, (kind, r, p, len(found), len(truth))
+
+
+def test_texture_alone_is_not_taken_for_droplets():
+    """A mottled background with dust: the network's confident boxes there are not trusted, nothing is found."""
+    from benchmarks.real import rendered
+    from pipelines.scaling import NothingDetectable, droplet_scale
+    from pipelines.sources import ArraySource
+    from vision.detect.detector import CAMERA_WEIGHTS, Detector
+
+    grey, _ = rendered("texture", 1)
+    with pytest.raises(NothingDetectable):
+        droplet_scale(Detector(), ArraySource(grey[None]), camera=Detector(weights=CAMERA_WEIGHTS))
+
+
+def test_a_particle_video_gives_one_track_per_particle(tmp_path):
+    """Five brightfield particles drifting over a mottled background: five tracks, none spurious beyond 5 frames."""
+    import cv2
+
+    from pipelines.track import main
+    from vision.detect import optics
+
+    rng = np.random.default_rng(3)
+    background = optics.mottled_background(rng, (240, 320))
+    start = np.array([[40.0, 50.0], [120.0, 60.0], [200.0, 120.0], [80.0, 170.0], [260.0, 190.0]])
+    velocity = rng.uniform(-1.5, 1.5, (5, 2))
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for t in range(24):
+        img, _ = optics.brightfield_particles(rng, (240, 320), centres=start + t * velocity, background=background)
+        cv2.imwrite(str(frames / f"{t:03d}.png"), img)
+    out = tmp_path / "out"
+    assert main([str(frames), "--out", str(out), "--no-video", "--no-progress", "--no-embedder"]) == 0
+    tracks = np.loadtxt(out / "tracks.txt", delimiter=",", ndmin=2)
+    ids, lengths = np.unique(tracks[:, 1], return_counts=True)
+    assert (lengths > 5).sum() == 5, lengths
+
+
+def test_camera_text_strips_are_found_and_ignored():
+    """A timestamp strip burnt into the bottom rows: found; its round glyphs are not droplets; binarised frames
+    (at the grey scale's ends everywhere) have no strip."""
+    import cv2
+
+    from benchmarks.real import rendered
+    from vision.detect.overlay import overlay_rows
+    from vision.detect.segment import HYPOTHESES, segment
+
+    grey, truth = rendered("bubbles", 0)
+    framed = np.vstack([grey, np.full((30, grey.shape[1]), 255, np.uint8)])
+    cv2.putText(framed, "00:04:30,484 0000000 563fps", (4, grey.shape[0] + 20), cv2.FONT_HERSHEY_SIMPLEX, 0.4, 0, 1)
+    assert overlay_rows(framed) == (0, 30)
+    for hyp in HYPOTHESES:
+        found = segment(framed, hyp)
+        assert not np.any(found[:, 1] + found[:, 3] / 2 > grey.shape[0]), hyp.name
+    binarised, _ = rendered("binarised bubbles", 0)
+    assert overlay_rows(binarised) == (0, 0)
+
+
+def test_contents_of_a_droplet_are_not_droplets():
+    """A large rimmed droplet holding dark beads is one droplet (the beads are its contents)."""
+    import cv2
+
+    from vision.detect.segment import choose_hypothesis
+
+    img = np.full((300, 300), 200, np.uint8)
+    cv2.circle(img, (150, 150), 110, 60, 4, cv2.LINE_AA)
+    rng = np.random.default_rng(0)
+    for x, y in rng.uniform(90, 210, (12, 2)):
+        cv2.circle(img, (int(x), int(y)), 5, 70, -1, cv2.LINE_AA)
+    found = choose_hypothesis([img]).detections[0]
+    assert len(found) == 1 and abs(found[0, 2] - 224) < 8, found
+
+
+def test_sixteen_bit_frames_are_read_at_their_sensor_depth():
+    from vision.conventions import as_grey
+
+    twelve_bit = np.array([[0, 2048, 4095]], np.uint16)
+    assert as_grey(twelve_bit).tolist() == [[0, 128, 255]]
+    assert as_grey(np.array([[0, 200]], np.uint16)).tolist() == [[0, 200]]  # an 8-bit picture in a 16-bit file
+    assert as_grey(np.array([[0, 65535]], np.uint16)).tolist() == [[0, 255]]
+
+
+@pytest.mark.skipif(not (REAL / "reinjected_droplet").is_dir(), reason="the real development images are not here")
+def test_the_reinjected_droplet_is_one_droplet_in_every_frame():
+    """Real high-speed frames: a droplet holding beads, a camera text strip: one droplet a frame, on its reference."""
+    from PIL import Image
+
+    from benchmarks.real import matches, read_yolo_labels
+    from benchmarks.real_reference import LABELS
+    from pipelines.scaling import droplet_scale
+    from pipelines.sources import ArraySource
+    from vision.conventions import as_grey
+    from vision.detect.detector import CAMERA_WEIGHTS, Detector
+    from vision.detect.scale import ScaledDetector
+
+    paths = sorted((REAL / "reinjected_droplet").glob("*.jpg"))
+    frames = np.stack([as_grey(np.asarray(Image.open(p).convert("RGB"))) for p in paths])
+    det, scale = droplet_scale(Detector(), ArraySource(frames[:4]), camera=Detector(weights=CAMERA_WEIGHTS))
+    assert scale["detector"].startswith("segmentation")
+    found = ScaledDetector(det, scale["scale"])(list(frames))
+    assert [len(f) for f in found] == [1] * len(frames)
+    for p, f in zip(paths, found):
+        label = LABELS / "reinjected_droplet" / (p.stem + ".txt")
+        if label.exists():
+            assert matches(read_yolo_labels(label, frames[0].shape), f) == 1
