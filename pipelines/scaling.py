@@ -64,7 +64,7 @@ def candidate_looks(detector, probe, name="native", camera=None) -> list:
 
 
 #: the network's finds and the segmentation's agree this well (F1 at IoU 0.5) on frames the network can read
-AGREEMENT = 0.8
+AGREEMENT = 0.5
 #: the median confidence the network's finds need where the segmentation does not agree with them
 UNSUPPORTED_MEDIAN = 0.95
 #: the segmentation is trusted alone when its droplets are this round (median shape score) ...

@@ -453,8 +453,9 @@ CONTAINER_AREA = 9.0
 CONTAINER_MIN_HELD = 3
 #: the outer outline of an object two looks see is at most this many times the inner one's size
 OUTLINE_GROWTH = 2.0
-#: count steadiness (:func:`steadiness`) below which a hypothesis's finds are noise
-MIN_STEADINESS = 0.5
+#: how much an unsteady count costs a hypothesis: its quality times 1 - STEADINESS_WEIGHT (1 - steadiness);
+#: a flow's count may jump (a burst of droplets, a frame between trains), so it weighs, never vetoes
+STEADINESS_WEIGHT = 0.5
 
 
 @dataclasses.dataclass
@@ -483,9 +484,10 @@ def steadiness(counts) -> float:
 def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
     """The hypothesis whose droplets in ``frames`` are roundest and steadiest in number.
 
-    Quality = the summed shape score per frame times the steadiness of the
-    count; texture, walls and noise give few round components and counts that
-    jump from frame to frame, droplets many round ones and a steady count.
+    Quality = the summed shape score per frame, lowered by up to half where
+    the count is unsteady (STEADINESS_WEIGHT); texture, walls and noise give
+    few round components and counts that jump from frame to frame, droplets
+    many round ones and a steadier count.
     """
     grey = [without_overlay(as_grey(f)) for f in frames]
     flats = [flatten(g) for g in grey]
@@ -498,7 +500,7 @@ def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
             for k, d in enumerate(dets)
         ]
         steady = steadiness([len(d) for d in dets])
-        quality = float(np.mean([d[:, 4].sum() for d in dets])) * (steady if steady >= MIN_STEADINESS else 0.0)
+        quality = float(np.mean([d[:, 4].sum() for d in dets])) * (1.0 - STEADINESS_WEIGHT * (1.0 - steady))
         if best is None or quality > best.quality:
             best = Choice(hyp, dets, quality, steady)
     return best
