@@ -180,8 +180,9 @@ def channel_droplets(rng, shape=(200, 480), diameter=34.0, n=5, rim=3.0):
 def texture(rng, shape=(320, 320), dust=4):
     """A mottled background with a few blurred dust specks and nothing to find."""
     img = 140.0 + _mottle(rng, shape, 8.0, 10.0) + _mottle(rng, shape, 2.0, 4.0)
-    for _ in range(dust):
+    specks = np.zeros(shape, np.float32)
+    for _ in range(dust):  # out of focus: far from the focal plane, as dust on a lens or a cover slip
         x, y = rng.uniform(20, shape[1] - 20), rng.uniform(20, shape[0] - 20)
-        cv2.circle(img, (int(x), int(y)), int(rng.uniform(8, 20)), 110.0, -1)
-    img = cv2.GaussianBlur(img, (0, 0), 4.0) * 0.5 + img * 0.5
+        cv2.circle(specks, (int(x), int(y)), int(rng.uniform(8, 20)), 30.0, -1)
+    img = img - cv2.GaussianBlur(specks, (0, 0), 6.0)
     return camera(rng, img, noise=3.0), np.zeros((0, 4))

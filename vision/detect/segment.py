@@ -65,6 +65,8 @@ MAX_EDGE_PX = 7.0
 MAX_EDGE_SHARE = 0.15
 #: pixels deviating from the illumination by less than this many noise sigmas are background
 NOISE_SIGMAS = 4.0
+#: a cell's wall must stand this many times further off its interior than the interior varies
+WALL_CONTRAST = 2.8
 #: a blob must stand this many times further off the background's level than the background round it varies
 LOCAL_CONTRAST = 4.0
 #: and by less than this fraction of the illumination (weak texture under a clean sensor)
@@ -390,6 +392,27 @@ def local_contrast(flat, comp, sl, structure, level) -> float:
     return float(np.mean(np.abs(patch[own] - level)) / spread)
 
 
+def wall_contrast(flat, comp, sl, structure) -> float:
+    """How far the wall round a cell stands off the cell's interior, over the spread of that interior.
+
+    A droplet's rim or a foam's film is far darker (or brighter) than the
+    droplet's core is uneven; the patches a mottled background encloses
+    differ from their surroundings by about as much as they vary inside.
+    """
+    pad = 4
+    y0, x0 = max(0, sl[0].start - pad), max(0, sl[1].start - pad)
+    y1, x1 = min(flat.shape[0], sl[0].stop + pad), min(flat.shape[1], sl[1].stop + pad)
+    patch, struct = flat[y0:y1, x0:x1], structure[y0:y1, x0:x1]
+    inside = np.zeros(patch.shape, bool)
+    inside[sl[0].start - y0 : sl[0].stop - y0, sl[1].start - x0 : sl[1].stop - x0] = comp
+    wall = ndimage.binary_dilation(inside, iterations=3) & ~inside & struct
+    core = ndimage.binary_erosion(inside, iterations=2)
+    if wall.sum() < 8 or core.sum() < 8:
+        return np.inf
+    spread = 1.4826 * np.median(np.abs(patch[core] - np.median(patch[core]))) + 1e-3
+    return float(abs(np.median(patch[wall]) - np.median(patch[core])) / spread)
+
+
 def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np.ndarray:
     """(N, 5) boxes ``x, y, w, h, score`` of the droplets ``hypothesis`` finds in one frame."""
     grey = without_overlay(as_grey(frame))
@@ -411,6 +434,8 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
         cut = (sl[0].start <= 1, sl[0].stop >= h - 1, sl[1].start <= 1, sl[1].stop >= w - 1)  # the opening's pixel
         score, _ = shape_score(np.pad(comp, 1), polygons=hypothesis.polygons, cut=cut)
         if score < MIN_SHAPE_SCORE:
+            continue
+        if hypothesis.cells and wall_contrast(flat, comp, sl, structure) < WALL_CONTRAST:
             continue
         if not hypothesis.cells:
             if edge_width(flat, comp, sl) > max(MAX_EDGE_PX, MAX_EDGE_SHARE * np.sqrt(area)):
