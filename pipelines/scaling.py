@@ -152,13 +152,14 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
     if use_segmentation:
         boxes = np.concatenate(seg.detections)
         size = float(np.median(np.sqrt(boxes[:, 2] * boxes[:, 3]))) if droplet_size is None else float(droplet_size)
-        segmenter = SegmentationDetector(seg.hypothesis)
+        segmenter = SegmentationDetector(seg.hypothesis, seg.partners)
         scale = segmentation_scale(size)
         # averaged down, thin rims may fade: the smaller frames are used only where they find the same droplets
         if scale < 1.0 and agreement(seg.detections, ScaledDetector(segmenter, scale)(probe), CONFIDENT_ANY) < 0.9:
             scale = 1.0
+        partners = "".join(f" + {p.name.removeprefix('segmentation, ')}" for p in seg.partners)
         return segmenter, {
-            "detector": seg.hypothesis.name,
+            "detector": seg.hypothesis.name + partners,
             "droplet_size_px": round(size, 2),
             "droplet_size_from": origin,
             "scale": scale,

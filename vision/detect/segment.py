@@ -490,7 +490,8 @@ class Choice:
     hypothesis: Hypothesis
     detections: list  # (N, 5) per frame
     quality: float  # summed shape scores per frame, times the count's steadiness
-    steadiness: float  # 1 - coefficient of variation of the per-frame counts (1 for one frame)
+    steadiness: float  # in [0, 1] (:func:`steadiness`)
+    partners: tuple = ()  # the hypotheses whose outlines or containers the detections use
 
 
 def steadiness(counts) -> float:
@@ -506,9 +507,18 @@ def steadiness(counts) -> float:
     return float(np.clip(1.0 - excess / c.mean(), 0.0, 1.0))
 
 
+def combined(boxes: np.ndarray, other_looks, used: set | None = None) -> np.ndarray:
+    """One look's boxes with what other looks say of the same objects: contents out, outer outlines in."""
+    return outer_outlines(without_contents(boxes, other_looks, used), other_looks, used)
+
+
 def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
     """The hypothesis whose droplets in ``frames`` are roundest and steadiest in number.
 
+    Each hypothesis's finds are first combined with the others' (contents
+    inside a larger droplet out, an object's outer outline in: see
+    :func:`combined`); the hypotheses whose boxes were used are the
+    choice's ``partners``, which detect beside it on every frame.
     Quality = the summed shape score per frame, lowered by up to half where
     the count is unsteady (STEADINESS_WEIGHT); texture, walls and noise give
     few round components and counts that jump from frame to frame, droplets
@@ -519,33 +529,32 @@ def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
     found = {hyp: [segment(g, hyp, fl) for g, fl in zip(grey, flats)] for hyp in hypotheses}
     best = None
     for hyp, dets in found.items():
-        others = [d for h, d in found.items() if h != hyp]
-        dets = [
-            outer_outlines(without_contents(d, [o[k] for o in others]), [o[k] for o in others])
-            for k, d in enumerate(dets)
-        ]
+        others = [h for h in found if h != hyp]
+        used: set = set()
+        dets = [combined(d, [found[o][k] for o in others], used) for k, d in enumerate(dets)]
         steady = steadiness([len(d) for d in dets])
         quality = float(np.mean([d[:, 4].sum() for d in dets])) * (1.0 - STEADINESS_WEIGHT * (1.0 - steady))
         if best is None or quality > best.quality:
-            best = Choice(hyp, dets, quality, steady)
+            best = Choice(hyp, dets, quality, steady, tuple(others[i] for i in sorted(used)))
     return best
 
 
-def outer_outlines(boxes: np.ndarray, other_looks) -> np.ndarray:
+def outer_outlines(boxes: np.ndarray, other_looks, used: set | None = None) -> np.ndarray:
     """``boxes``, each replaced by the larger box another look finds round the same object, if any.
 
     A particle's bright core inside its dark ring, a cell's interior inside
     its rim: two looks see one object, and its outline is the outer one. A
     box of another look is the same object's when it holds the box entirely,
     is centred within a tenth of its size of it, and is at most
-    OUTLINE_GROWTH times as wide.
+    OUTLINE_GROWTH times as wide. ``used`` collects the indices of the looks
+    that gave an outline.
     """
     if not len(boxes):
         return boxes
     out = boxes.copy()
     cx, cy = boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2
     size = np.sqrt(boxes[:, 2] * boxes[:, 3])
-    for other in other_looks:
+    for index, other in enumerate(other_looks):
         for x, y, w, h, score in other:
             if score < CONTAINER_SCORE:
                 continue
@@ -555,16 +564,19 @@ def outer_outlines(boxes: np.ndarray, other_looks) -> np.ndarray:
             grows = (w * h > out[:, 2] * out[:, 3]) & (np.sqrt(w * h) <= OUTLINE_GROWTH * size)
             k = centred & holds & grows
             out[k, :4] = (x, y, w, h)
+            if k.any() and used is not None:
+                used.add(index)
     return out
 
 
-def without_contents(boxes: np.ndarray, other_looks) -> np.ndarray:
+def without_contents(boxes: np.ndarray, other_looks, used: set | None = None) -> np.ndarray:
     """``boxes`` with what lies inside a larger droplet another look found taken out (beads, cells, specks).
 
     A droplet holding beads is one object: where a confident box of another
     look (score >= CONTAINER_SCORE, CONTAINER_AREA times the median box's
     area) holds at least CONTAINER_MIN_HELD of ``boxes``' centres inside its
     ellipse, those boxes are contents and the container counts instead.
+    ``used`` collects the indices of the looks that gave a container.
     """
     if len(boxes) < CONTAINER_MIN_HELD:
         return boxes
@@ -572,7 +584,7 @@ def without_contents(boxes: np.ndarray, other_looks) -> np.ndarray:
     big_area = CONTAINER_AREA * np.median(boxes[:, 2] * boxes[:, 3])
     held = np.zeros(len(boxes), bool)
     hosts = []
-    for other in other_looks:
+    for index, other in enumerate(other_looks):
         for x, y, w, h, score in other:
             if score < CONTAINER_SCORE or w * h < big_area:
                 continue
@@ -580,6 +592,8 @@ def without_contents(boxes: np.ndarray, other_looks) -> np.ndarray:
             if inside.sum() >= CONTAINER_MIN_HELD:
                 held |= inside
                 hosts.append((x, y, w, h, score))
+                if used is not None:
+                    used.add(index)
     if not hosts:
         return boxes
     return np.concatenate([boxes[~held], np.array(hosts, np.float32).reshape(-1, 5)])
@@ -588,18 +602,29 @@ def without_contents(boxes: np.ndarray, other_looks) -> np.ndarray:
 class SegmentationDetector:
     """The classical look as a detector: frames -> (N, 5) boxes ``x, y, w, h, score`` (vision.detect's form).
 
-    Frames are segmented in parallel threads (the array work releases the
-    GIL), as many as the process's thread budget (lbtrack.resources).
+    ``hypothesis`` finds the droplets, its ``partners`` (Choice.partners)
+    their outer outlines and containers, on each frame as on the frames it
+    was chosen from. Frames are segmented in parallel threads (the array
+    work releases the GIL), as many as the process's thread budget
+    (lbtrack.resources).
     """
 
     batch = 8
 
-    def __init__(self, hypothesis: Hypothesis):
-        self.hypothesis = hypothesis
+    def __init__(self, hypothesis: Hypothesis, partners=()):
+        self.hypothesis, self.partners = hypothesis, tuple(partners)
 
     @property
     def name(self) -> str:
         return self.hypothesis.name
+
+    def one(self, frame) -> np.ndarray:
+        grey = without_overlay(as_grey(frame))
+        flat = flatten(grey)
+        boxes = segment(grey, self.hypothesis, flat)
+        if not self.partners:
+            return boxes
+        return combined(boxes, [segment(grey, p, flat) for p in self.partners])
 
     def __call__(self, frames) -> list[np.ndarray]:
         import os
@@ -610,9 +635,9 @@ class SegmentationDetector:
         frames = list(frames)
         workers = min(len(frames), cpu_threads() or os.cpu_count() or 1)
         if workers <= 1:
-            return [segment(f, self.hypothesis) for f in frames]
+            return [self.one(f) for f in frames]
         with ThreadPoolExecutor(workers) as pool:
-            return list(pool.map(lambda f: segment(f, self.hypothesis), frames))
+            return list(pool.map(self.one, frames))
 
 
 def segmentation_scale(size_px: float) -> float:
