@@ -118,7 +118,8 @@ def flatten(grey: np.ndarray) -> np.ndarray:
     k = max(1.0, max(h, w) / 128.0)
     small = cv2.resize(g, (max(1, round(w / k)), max(1, round(h / k))), interpolation=cv2.INTER_AREA)
     window = max(3, int(BACKGROUND_WINDOW * max(small.shape)) | 1)
-    light = ndimage.median_filter(small, size=window, mode="reflect")
+    # OpenCV's median of uint8 images runs in constant time per pixel whatever the window
+    light = cv2.medianBlur(np.clip(np.round(small), 1, 255).astype(np.uint8), window).astype(np.float32)
     light = cv2.GaussianBlur(light, (0, 0), window / 4)
     light = cv2.resize(light, (w, h), interpolation=cv2.INTER_LINEAR)
     return g / np.maximum(light, 1.0)
