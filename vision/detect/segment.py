@@ -477,6 +477,8 @@ MIN_SEGMENTATION_SCALE = 0.5
 CONTAINER_SCORE = 0.8
 CONTAINER_AREA = 9.0
 CONTAINER_MIN_HELD = 3
+#: a partner hypothesis detects beside the chosen one where it changed this share of its probe finds
+PARTNER_SHARE = 0.2
 #: the outer outline of an object two looks see is at most this many times the inner one's size
 OUTLINE_GROWTH = 2.0
 #: how much an unsteady count costs a hypothesis: its quality times 1 - STEADINESS_WEIGHT (1 - steadiness);
@@ -508,7 +510,7 @@ def steadiness(counts) -> float:
     return float(np.clip(1.0 - excess / c.mean(), 0.0, 1.0))
 
 
-def combined(boxes: np.ndarray, other_looks, used: set | None = None) -> np.ndarray:
+def combined(boxes: np.ndarray, other_looks, used: dict | None = None) -> np.ndarray:
     """One look's boxes with what other looks say of the same objects: contents out, outer outlines in."""
     return outer_outlines(without_contents(boxes, other_looks, used), other_looks, used)
 
@@ -518,8 +520,9 @@ def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
 
     Each hypothesis's finds are first combined with the others' (contents
     inside a larger droplet out, an object's outer outline in: see
-    :func:`combined`); the hypotheses whose boxes were used are the
-    choice's ``partners``, which detect beside it on every frame.
+    :func:`combined`); the hypotheses whose boxes changed PARTNER_SHARE of
+    its finds are the choice's ``partners``, which detect beside it on every
+    frame.
     Quality = the summed shape score per frame, lowered by up to half where
     the count is unsteady (STEADINESS_WEIGHT); texture, walls and noise give
     few round components and counts that jump from frame to frame, droplets
@@ -531,24 +534,27 @@ def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
     best = None
     for hyp, dets in found.items():
         others = [h for h in found if h != hyp]
-        used: set = set()
+        used: dict = {}
+        raw = sum(len(d) for d in dets)
         dets = [combined(d, [found[o][k] for o in others], used) for k, d in enumerate(dets)]
         steady = steadiness([len(d) for d in dets])
         quality = float(np.mean([d[:, 4].sum() for d in dets])) * (1.0 - STEADINESS_WEIGHT * (1.0 - steady))
         if best is None or quality > best.quality:
-            best = Choice(hyp, dets, quality, steady, tuple(others[i] for i in sorted(used)))
+            # a partner costs a segmentation a frame: kept where it changes a good share of the finds
+            partners = tuple(others[i] for i, n in sorted(used.items()) if n >= PARTNER_SHARE * raw)
+            best = Choice(hyp, dets, quality, steady, partners)
     return best
 
 
-def outer_outlines(boxes: np.ndarray, other_looks, used: set | None = None) -> np.ndarray:
+def outer_outlines(boxes: np.ndarray, other_looks, used: dict | None = None) -> np.ndarray:
     """``boxes``, each replaced by the larger box another look finds round the same object, if any.
 
     A particle's bright core inside its dark ring, a cell's interior inside
     its rim: two looks see one object, and its outline is the outer one. A
     box of another look is the same object's when it holds the box entirely,
     is centred within a tenth of its size of it, and is at most
-    OUTLINE_GROWTH times as wide. ``used`` collects the indices of the looks
-    that gave an outline.
+    OUTLINE_GROWTH times as wide. ``used`` counts, by the index of each
+    look, the boxes it gave an outline to.
     """
     if not len(boxes):
         return boxes
@@ -566,18 +572,18 @@ def outer_outlines(boxes: np.ndarray, other_looks, used: set | None = None) -> n
             k = centred & holds & grows
             out[k, :4] = (x, y, w, h)
             if k.any() and used is not None:
-                used.add(index)
+                used[index] = used.get(index, 0) + int(k.sum())
     return out
 
 
-def without_contents(boxes: np.ndarray, other_looks, used: set | None = None) -> np.ndarray:
+def without_contents(boxes: np.ndarray, other_looks, used: dict | None = None) -> np.ndarray:
     """``boxes`` with what lies inside a larger droplet another look found taken out (beads, cells, specks).
 
     A droplet holding beads is one object: where a confident box of another
     look (score >= CONTAINER_SCORE, CONTAINER_AREA times the median box's
     area) holds at least CONTAINER_MIN_HELD of ``boxes``' centres inside its
     ellipse, those boxes are contents and the container counts instead.
-    ``used`` collects the indices of the looks that gave a container.
+    ``used`` counts, by the index of each look, the boxes it held.
     """
     if len(boxes) < CONTAINER_MIN_HELD:
         return boxes
@@ -594,7 +600,7 @@ def without_contents(boxes: np.ndarray, other_looks, used: set | None = None) ->
                 held |= inside
                 hosts.append((x, y, w, h, score))
                 if used is not None:
-                    used.add(index)
+                    used[index] = used.get(index, 0) + int(inside.sum())
     if not hosts:
         return boxes
     return np.concatenate([boxes[~held], np.array(hosts, np.float32).reshape(-1, 5)])
