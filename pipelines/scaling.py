@@ -130,7 +130,7 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
     ("network", "segmentation"). Raises NothingDetectable when neither finds
     droplets.
     """
-    from vision.detect.segment import SegmentationDetector, choose_hypothesis, segmentation_scale
+    from vision.detect.segment_look import SegmentationDetector, choose_hypothesis, segmentation_scale
 
     if look not in LOOK_CHOICES:
         raise ValueError(f"look {look!r}: expected one of {', '.join(LOOK_CHOICES)}")

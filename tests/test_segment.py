@@ -32,7 +32,7 @@ def _scores(found, truth):
 def test_each_camera_look_is_segmented(kind, recall, precision):
     """Rendered with exact boxes: the hypothesis chosen from the frame finds its droplets, cells or bubbles."""
     from benchmarks.real import rendered
-    from vision.detect.segment import choose_hypothesis
+    from vision.detect.segment_look import choose_hypothesis
 
     grey, truth = rendered(kind, 0)
     found = choose_hypothesis([grey]).detections[0]
@@ -99,7 +99,7 @@ def test_contents_of_a_droplet_are_not_droplets():
     """A large rimmed droplet holding dark beads is one droplet (the beads are its contents)."""
     import cv2
 
-    from vision.detect.segment import choose_hypothesis
+    from vision.detect.segment_look import choose_hypothesis
 
     img = np.full((300, 300), 200, np.uint8)
     cv2.circle(img, (150, 150), 110, 60, 4, cv2.LINE_AA)

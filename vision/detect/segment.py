@@ -15,10 +15,10 @@ Each of the four (``Hypothesis``: polarity x structure) yields components;
 touching blobs are split along the ridges of their distance transform
 (watershed from its maxima). A component counts as a droplet when it is
 round enough (:func:`shape_score`: solid, its outline close to its fitted
-ellipse, not a long strip), and the score is how round: texture, walls and
-interstitial triangles do not pass. Which hypothesis fits a video is chosen
-from the first frames (:func:`choose_hypothesis`), by the summed shape score
-of what it finds and by how steady its count is from frame to frame.
+ellipse, not a long strip), in focus and clear of the background round it,
+and the score is how round: texture, walls and interstitial triangles do
+not pass. Which hypothesis fits a video, and how looks are combined, is
+vision.detect.segment_look's.
 
 Boxes follow ``vision.conventions`` (x, y, w, h px, pixel centres at
 integers): the box of a component's pixels, widened by half a pixel on each
@@ -63,6 +63,8 @@ RING_SLACK = 1.3
 #: a blob whose outline's grey-level step is wider than this (px), or this share of its size, is out of focus
 MAX_EDGE_PX = 7.0
 MAX_EDGE_SHARE = 0.15
+#: a box CONTAINER_AREA times larger than another, round its centre, holds it (contents, not a droplet)
+CONTAINER_AREA = 9.0
 #: pixels deviating from the illumination by less than this many noise sigmas are background
 NOISE_SIGMAS = 4.0
 #: a cell's wall must stand this many times further off its interior than the interior varies
@@ -350,18 +352,29 @@ def object_labels(flat: np.ndarray, hypothesis: Hypothesis) -> tuple[np.ndarray,
     return _split_touching(objects, cores), 0.0, mask
 
 
+def _around(comp: np.ndarray, sl, pad: int, *images) -> tuple[np.ndarray, list]:
+    """(the component's mask, the images' patches) over its box widened by ``pad`` px (clipped to the frame)."""
+    shape = images[0].shape
+    y0, x0 = max(0, sl[0].start - pad), max(0, sl[1].start - pad)
+    y1, x1 = min(shape[0], sl[0].stop + pad), min(shape[1], sl[1].stop + pad)
+    inside = np.zeros((y1 - y0, x1 - x0), bool)
+    inside[sl[0].start - y0 : sl[0].stop - y0, sl[1].start - x0 : sl[1].stop - x0] = comp
+    return inside, [im[y0:y1, x0:x1] for im in images]
+
+
+def _spread(values: np.ndarray) -> float:
+    """The robust standard deviation (1.4826 MAD) of a sample, floored at 1e-3."""
+    return float(1.4826 * np.median(np.abs(values - np.median(values)))) + 1e-3
+
+
 def edge_width(flat: np.ndarray, comp: np.ndarray, sl) -> float:
     """How wide (px) the grey-level step at a component's outline is: its contrast over the mean gradient there.
 
     An object in focus steps within a few pixels; out-of-focus dust and the
     mottle of a background ramp over many.
     """
-    pad = 4
-    y0, x0 = max(0, sl[0].start - pad), max(0, sl[1].start - pad)
-    y1, x1 = min(flat.shape[0], sl[0].stop + pad), min(flat.shape[1], sl[1].stop + pad)
-    patch = cv2.GaussianBlur(flat[y0:y1, x0:x1], (0, 0), 1.0)
-    inside = np.zeros(patch.shape, bool)
-    inside[sl[0].start - y0 : sl[0].stop - y0, sl[1].start - x0 : sl[1].stop - x0] = comp
+    inside, (patch,) = _around(comp, sl, 4, flat)
+    patch = cv2.GaussianBlur(patch, (0, 0), 1.0)
     ring = ndimage.binary_dilation(inside, iterations=3) & ~ndimage.binary_dilation(inside, iterations=1)
     outline = inside & ~ndimage.binary_erosion(inside)
     if not ring.any() or not outline.any():
@@ -379,18 +392,12 @@ def local_contrast(flat, comp, sl, structure, level) -> float:
     varies about as much as the blob stands out; a droplet's rim stands far
     beyond it.
     """
-    pad = 9
-    y0, x0 = max(0, sl[0].start - pad), max(0, sl[1].start - pad)
-    y1, x1 = min(flat.shape[0], sl[0].stop + pad), min(flat.shape[1], sl[1].stop + pad)
-    patch, struct = flat[y0:y1, x0:x1], structure[y0:y1, x0:x1]
-    inside = np.zeros(patch.shape, bool)
-    inside[sl[0].start - y0 : sl[0].stop - y0, sl[1].start - x0 : sl[1].stop - x0] = comp
+    inside, (patch, struct) = _around(comp, sl, 9, flat, structure)
     ring = ndimage.binary_dilation(inside, iterations=8) & ~ndimage.binary_dilation(inside, iterations=3) & ~struct
     own = inside & struct
     if ring.sum() < 8 or not own.any():
         return np.inf
-    spread = 1.4826 * np.median(np.abs(patch[ring] - np.median(patch[ring]))) + 1e-3
-    return float(np.mean(np.abs(patch[own] - level)) / spread)
+    return float(np.mean(np.abs(patch[own] - level)) / _spread(patch[ring]))
 
 
 def wall_contrast(flat, comp, sl, structure) -> float:
@@ -400,17 +407,12 @@ def wall_contrast(flat, comp, sl, structure) -> float:
     droplet's core is uneven; the patches a mottled background encloses
     differ from their surroundings by about as much as they vary inside.
     """
-    pad = 4
-    y0, x0 = max(0, sl[0].start - pad), max(0, sl[1].start - pad)
-    y1, x1 = min(flat.shape[0], sl[0].stop + pad), min(flat.shape[1], sl[1].stop + pad)
-    patch, struct = flat[y0:y1, x0:x1], structure[y0:y1, x0:x1]
-    inside = np.zeros(patch.shape, bool)
-    inside[sl[0].start - y0 : sl[0].stop - y0, sl[1].start - x0 : sl[1].stop - x0] = comp
+    inside, (patch, struct) = _around(comp, sl, 4, flat, structure)
     wall = ndimage.binary_dilation(inside, iterations=3) & ~inside & struct
     core = ndimage.binary_erosion(inside, iterations=2)
     if wall.sum() < 8 or core.sum() < 8:
         return np.inf
-    spread = 1.4826 * np.median(np.abs(patch[core] - np.median(patch[core]))) + 1e-3
+    spread = _spread(patch[core])
     return float(abs(np.median(patch[wall]) - np.median(patch[core])) / spread)
 
 
@@ -467,187 +469,3 @@ def drop_nested(boxes: np.ndarray) -> np.ndarray:
         inside = ((cx - x - w / 2) / (w / 2)) ** 2 + ((cy - y - h / 2) / (h / 2)) ** 2 < 1.0
         nested |= inside & (area * CONTAINER_AREA <= area[k])
     return boxes[~nested]
-
-
-#: droplets larger than this (px) are segmented on frames averaged down to it (vision.detect.scale.resample)
-SEGMENTATION_SIZE_PX = 24.0
-#: and never by more than this: a droplet's rim (2-4 px) must stay a pixel wide
-MIN_SEGMENTATION_SCALE = 0.5
-#: a container of contents: at least this shape score, this many times a median box's area, holding this many
-CONTAINER_SCORE = 0.8
-CONTAINER_AREA = 9.0
-CONTAINER_MIN_HELD = 3
-#: a partner hypothesis detects beside the chosen one where it changed this share of its probe finds
-PARTNER_SHARE = 0.2
-#: the outer outline of an object two looks see is at most this many times the inner one's size
-OUTLINE_GROWTH = 2.0
-#: how much an unsteady count costs a hypothesis: its quality times 1 - STEADINESS_WEIGHT (1 - steadiness);
-#: a flow's count may jump (a burst of droplets, a frame between trains), so it weighs, never vetoes
-STEADINESS_WEIGHT = 0.5
-
-
-@dataclasses.dataclass
-class Choice:
-    """The hypothesis that fits a few frames, what it found there and how surely."""
-
-    hypothesis: Hypothesis
-    detections: list  # (N, 5) per frame
-    quality: float  # summed shape scores per frame, times the count's steadiness
-    steadiness: float  # in [0, 1] (:func:`steadiness`)
-    partners: tuple = ()  # the hypotheses whose outlines or containers the detections use
-
-
-def steadiness(counts) -> float:
-    """How steady per-frame counts are, in [0, 1]: 1 minus their spread beyond Poisson's, over their mean.
-
-    Droplets flowing through a field of view come and go (a Poisson count,
-    spread sqrt(mean)); finds in noise and texture jump far beyond that.
-    """
-    c = np.asarray(counts, float)
-    if not len(c) or c.mean() == 0:
-        return 0.0
-    excess = max(0.0, c.std() - np.sqrt(c.mean()))
-    return float(np.clip(1.0 - excess / c.mean(), 0.0, 1.0))
-
-
-def combined(boxes: np.ndarray, other_looks, used: dict | None = None) -> np.ndarray:
-    """One look's boxes with what other looks say of the same objects: contents out, outer outlines in."""
-    return outer_outlines(without_contents(boxes, other_looks, used), other_looks, used)
-
-
-def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
-    """The hypothesis whose droplets in ``frames`` are roundest and steadiest in number.
-
-    Each hypothesis's finds are first combined with the others' (contents
-    inside a larger droplet out, an object's outer outline in: see
-    :func:`combined`); the hypotheses whose boxes changed PARTNER_SHARE of
-    its finds are the choice's ``partners``, which detect beside it on every
-    frame.
-    Quality = the summed shape score per frame, lowered by up to half where
-    the count is unsteady (STEADINESS_WEIGHT); texture, walls and noise give
-    few round components and counts that jump from frame to frame, droplets
-    many round ones and a steadier count.
-    """
-    grey = [without_overlay(as_grey(f)) for f in frames]
-    flats = [flatten(g) for g in grey]
-    found = {hyp: [segment(g, hyp, fl) for g, fl in zip(grey, flats)] for hyp in hypotheses}
-    best = None
-    for hyp, dets in found.items():
-        others = [h for h in found if h != hyp]
-        used: dict = {}
-        raw = sum(len(d) for d in dets)
-        dets = [combined(d, [found[o][k] for o in others], used) for k, d in enumerate(dets)]
-        steady = steadiness([len(d) for d in dets])
-        quality = float(np.mean([d[:, 4].sum() for d in dets])) * (1.0 - STEADINESS_WEIGHT * (1.0 - steady))
-        if best is None or quality > best.quality:
-            # a partner costs a segmentation a frame: kept where it changes a good share of the finds
-            partners = tuple(others[i] for i, n in sorted(used.items()) if n >= PARTNER_SHARE * raw)
-            best = Choice(hyp, dets, quality, steady, partners)
-    return best
-
-
-def outer_outlines(boxes: np.ndarray, other_looks, used: dict | None = None) -> np.ndarray:
-    """``boxes``, each replaced by the larger box another look finds round the same object, if any.
-
-    A particle's bright core inside its dark ring, a cell's interior inside
-    its rim: two looks see one object, and its outline is the outer one. A
-    box of another look is the same object's when it holds the box entirely,
-    is centred within a tenth of its size of it, and is at most
-    OUTLINE_GROWTH times as wide. ``used`` counts, by the index of each
-    look, the boxes it gave an outline to.
-    """
-    if not len(boxes):
-        return boxes
-    out = boxes.copy()
-    cx, cy = boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2
-    size = np.sqrt(boxes[:, 2] * boxes[:, 3])
-    for index, other in enumerate(other_looks):
-        for x, y, w, h, score in other:
-            if score < CONTAINER_SCORE:
-                continue
-            centred = np.hypot(x + w / 2 - cx, y + h / 2 - cy) < 0.1 * size
-            holds = (x <= out[:, 0] + 0.5) & (y <= out[:, 1] + 0.5)
-            holds &= (x + w >= out[:, 0] + out[:, 2] - 0.5) & (y + h >= out[:, 1] + out[:, 3] - 0.5)
-            grows = (w * h > out[:, 2] * out[:, 3]) & (np.sqrt(w * h) <= OUTLINE_GROWTH * size)
-            k = centred & holds & grows
-            out[k, :4] = (x, y, w, h)
-            if k.any() and used is not None:
-                used[index] = used.get(index, 0) + int(k.sum())
-    return out
-
-
-def without_contents(boxes: np.ndarray, other_looks, used: dict | None = None) -> np.ndarray:
-    """``boxes`` with what lies inside a larger droplet another look found taken out (beads, cells, specks).
-
-    A droplet holding beads is one object: where a confident box of another
-    look (score >= CONTAINER_SCORE, CONTAINER_AREA times the median box's
-    area) holds at least CONTAINER_MIN_HELD of ``boxes``' centres inside its
-    ellipse, those boxes are contents and the container counts instead.
-    ``used`` counts, by the index of each look, the boxes it held.
-    """
-    if len(boxes) < CONTAINER_MIN_HELD:
-        return boxes
-    cx, cy = boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2
-    big_area = CONTAINER_AREA * np.median(boxes[:, 2] * boxes[:, 3])
-    held = np.zeros(len(boxes), bool)
-    hosts = []
-    for index, other in enumerate(other_looks):
-        for x, y, w, h, score in other:
-            if score < CONTAINER_SCORE or w * h < big_area:
-                continue
-            inside = ((cx - x - w / 2) / (w / 2)) ** 2 + ((cy - y - h / 2) / (h / 2)) ** 2 < 1.0
-            if inside.sum() >= CONTAINER_MIN_HELD:
-                held |= inside
-                hosts.append((x, y, w, h, score))
-                if used is not None:
-                    used[index] = used.get(index, 0) + int(inside.sum())
-    if not hosts:
-        return boxes
-    return np.concatenate([boxes[~held], np.array(hosts, np.float32).reshape(-1, 5)])
-
-
-class SegmentationDetector:
-    """The classical look as a detector: frames -> (N, 5) boxes ``x, y, w, h, score`` (vision.detect's form).
-
-    ``hypothesis`` finds the droplets, its ``partners`` (Choice.partners)
-    their outer outlines and containers, on each frame as on the frames it
-    was chosen from. Frames are segmented in parallel threads (the array
-    work releases the GIL), as many as the process's thread budget
-    (lbtrack.resources).
-    """
-
-    batch = 8
-
-    def __init__(self, hypothesis: Hypothesis, partners=()):
-        self.hypothesis, self.partners = hypothesis, tuple(partners)
-
-    @property
-    def name(self) -> str:
-        return self.hypothesis.name
-
-    def one(self, frame) -> np.ndarray:
-        grey = without_overlay(as_grey(frame))
-        flat = flatten(grey)
-        boxes = segment(grey, self.hypothesis, flat)
-        if not self.partners:
-            return boxes
-        return combined(boxes, [segment(grey, p, flat) for p in self.partners])
-
-    def __call__(self, frames) -> list[np.ndarray]:
-        import os
-        from concurrent.futures import ThreadPoolExecutor
-
-        from lbtrack.resources import cpu_threads
-
-        frames = list(frames)
-        workers = min(len(frames), cpu_threads() or os.cpu_count() or 1)
-        if workers <= 1:
-            return [self.one(f) for f in frames]
-        with ThreadPoolExecutor(workers) as pool:
-            return list(pool.map(self.one, frames))
-
-
-def segmentation_scale(size_px: float) -> float:
-    """The resampling (<= 1) that brings droplets of ``size_px`` down to SEGMENTATION_SIZE_PX: fewer pixels, the
-    same shapes; small droplets are segmented as they come."""
-    return float(np.clip(SEGMENTATION_SIZE_PX / size_px, MIN_SEGMENTATION_SCALE, 1.0)) if size_px > 0 else 1.0
