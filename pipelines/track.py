@@ -10,9 +10,11 @@ track.json (the droplet size, the scale detected at, counts, speeds) and
 video.mp4 into ``--out``. Any magnification: the typical droplet size is
 estimated from the first frames (or given with --droplet-size PX) and frames
 whose droplets are outside 28-50 px (what the detector finds best) are resampled to ~35 px for
-detection; boxes and tracks are in the input's pixels. When the first frames
-hold no droplet the detector can find at any scale, it says so and exits 3
-(bad input: 2). No ground truth needed; for scored runs on simulated channels
+detection; boxes and tracks are in the input's pixels. Camera frames the
+network was not trained on (rimmed droplets, packed monolayers, foams,
+backlit or binarised bubbles) are read by a classical segmentation instead
+where the two disagree (--look; pipelines.scaling). When neither finds
+droplets in the first frames, it says so and exits 3 (bad input: 2). No ground truth needed; for scored runs on simulated channels
 use ``python -m pipelines.simple_channel`` / ``tapered_channel``.
 """
 
