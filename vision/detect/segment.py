@@ -63,6 +63,8 @@ RING_SLACK = 1.3
 #: a blob whose outline's grey-level step is wider than this (px), or this share of its size, is out of focus
 MAX_EDGE_PX = 7.0
 MAX_EDGE_SHARE = 0.15
+#: a cell's interior is closed by a disc of this share of its size before its shape is judged (contents at the rim)
+CONTENTS_CLOSING = 0.1
 #: a box CONTAINER_AREA times larger than another, round its centre, holds it (contents, not a droplet)
 CONTAINER_AREA = 9.0
 #: pixels deviating from the illumination by less than this many noise sigmas are background
@@ -409,7 +411,8 @@ def wall_contrast(flat, comp, sl, structure) -> float:
     """
     inside, (patch, struct) = _around(comp, sl, 4, flat, structure)
     wall = ndimage.binary_dilation(inside, iterations=3) & ~inside & struct
-    core = ndimage.binary_erosion(inside, iterations=2)
+    # the interior less its contents (cells, beads: the structure's specks the filling took in)
+    core = ndimage.binary_erosion(inside, iterations=2) & ~struct
     if wall.sum() < 8 or core.sum() < 8:
         return np.inf
     spread = _spread(patch[core])
@@ -434,6 +437,11 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
             continue
         if hypothesis.cells:
             comp = ndimage.binary_fill_holes(comp)  # droplet contents (cells, beads) are not walls
+            # contents touching the rim bite into the interior: closed at a tenth of the cell's size
+            r = max(1, int(round(CONTENTS_CLOSING * np.sqrt(area))))
+            disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+            padded = cv2.morphologyEx(np.pad(comp, r + 1).astype(np.uint8), cv2.MORPH_CLOSE, disk)
+            comp = padded[r + 1 : -r - 1, r + 1 : -r - 1].astype(bool) | comp
         cut = (sl[0].start <= 1, sl[0].stop >= h - 1, sl[1].start <= 1, sl[1].stop >= w - 1)  # the opening's pixel
         score, _ = shape_score(np.pad(comp, 1), polygons=hypothesis.polygons, cut=cut)
         if score < MIN_SHAPE_SCORE:
