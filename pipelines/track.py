@@ -14,8 +14,9 @@ detection; boxes and tracks are in the input's pixels. Camera frames the
 network was not trained on (rimmed droplets, packed monolayers, foams,
 backlit or binarised bubbles) are read by a classical segmentation instead
 where the two disagree (--look; pipelines.scaling). When neither finds
-droplets in the first frames, it says so and exits 3 (bad input: 2). No ground truth needed; for scored runs on simulated channels
-use ``python -m pipelines.simple_channel`` / ``tapered_channel``.
+droplets in the first frames, it says so and exits 3 (bad input: 2). No
+ground truth needed; for scored runs on simulated channels use
+``python -m pipelines.simple_channel`` / ``tapered_channel``.
 """
 
 from __future__ import annotations
