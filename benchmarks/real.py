@@ -58,17 +58,9 @@ def read_yolo_labels(path: pathlib.Path, shape) -> np.ndarray:
 
 def matches(truth: np.ndarray, found: np.ndarray, threshold=0.5) -> int:
     """Boxes of ``found`` matched one to one to ``truth`` at IoU >= threshold (greedy, best IoU first)."""
-    from vision.conventions import iou_matrix
+    from vision.conventions import matched_pairs
 
-    if not len(truth) or not len(found):
-        return 0
-    iou = iou_matrix(np.asarray(truth, float), np.asarray(found, float)[:, :4])
-    n = 0
-    while iou.size and iou.max() >= threshold:
-        i, j = np.unravel_index(iou.argmax(), iou.shape)
-        n += 1
-        iou[i, :], iou[:, j] = 0.0, 0.0
-    return n
+    return matched_pairs(truth, found, threshold)
 
 
 def folder_images(folder: pathlib.Path):

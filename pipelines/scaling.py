@@ -79,20 +79,14 @@ LOOK_CHOICES = ("auto", "network", "segmentation")
 
 def agreement(a, b, confident=CONFIDENT) -> float:
     """F1 of two looks' per-frame boxes matched one to one at IoU >= 0.5 (``a``'s of score >= ``confident`` only)."""
-    from vision.conventions import iou_matrix
+    from vision.conventions import matched_pairs
 
     tp = na = nb = 0
     for da, db in zip(a, b):
         da = np.asarray(da).reshape(-1, 5)
         da = da[da[:, 4] >= confident]
         db = np.asarray(db).reshape(-1, 5)
-        na, nb = na + len(da), nb + len(db)
-        if len(da) and len(db):
-            iou = iou_matrix(da[:, :4], db[:, :4])
-            while iou.size and iou.max() >= 0.5:
-                i, j = np.unravel_index(iou.argmax(), iou.shape)
-                tp += 1
-                iou[i, :], iou[:, j] = 0, 0
+        na, nb, tp = na + len(da), nb + len(db), tp + matched_pairs(da, db)
     return 2.0 * tp / (na + nb) if na + nb else 0.0
 
 
@@ -139,7 +133,7 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
     seg = choose_hypothesis(probe) if look != "network" else None
     agree = agreement(net[4], seg.detections) if net is not None and seg is not None else float("nan")
     # the network alone, where the segmentation does not see what it sees, must be surer than where it does:
-    # the boxes it puts on texture come at a median confidence of 0.78-0.84, droplets at 0.98-1.0
+    # it boxes mottled backgrounds confidently, though less surely than droplets (README, "Real camera images")
     alone = seg is not None and not agree >= AGREEMENT
     net_ok = net is not None and np.isfinite(net[3]) and detectable(net[4], UNSUPPORTED_MEDIAN if alone else None)
     seg_ok = seg is not None and _segmentation_trusted(seg)
@@ -169,8 +163,9 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
     if not net_ok:
         raise NothingDetectable(
             f"{source.path}: no droplets the detector can find in the first {len(probe)} frames {where} "
-            f"(confidence >= {CONFIDENT}, median >= {DETECTABLE_MEDIAN}), nor round objects the segmentation "
-            "finds in every frame; too little contrast, no droplets yet, or not droplets"
+            f"(confidence >= {CONFIDENT}, median >= {DETECTABLE_MEDIAN})"
+            + (", nor round objects the segmentation finds in every frame" if seg is not None else "")
+            + "; too little contrast, no droplets yet, or not droplets"
             + ("; --droplet-size PX sets the scale" if droplet_size is None else "")
         )
     _, chosen, det, size, dets = net

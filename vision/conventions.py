@@ -115,6 +115,19 @@ def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return _iou([c[:, None] for c in _corners(a)], [c[None] for c in _corners(b)])
 
 
+def matched_pairs(a: np.ndarray, b: np.ndarray, threshold: float = 0.5) -> int:
+    """How many boxes of ``a`` and ``b`` (x, y, w, h, ...) pair one to one at IoU >= threshold, best IoU first."""
+    if not len(a) or not len(b):
+        return 0
+    iou = iou_matrix(np.asarray(a, float)[:, :4], np.asarray(b, float)[:, :4])
+    n = 0
+    while iou.max() >= threshold:
+        i, j = np.unravel_index(iou.argmax(), iou.shape)
+        n += 1
+        iou[i, :], iou[:, j] = 0.0, 0.0
+    return n
+
+
 def nms(dets: np.ndarray, iou_threshold: float = 0.45) -> np.ndarray:
     """Greedy non-maximum suppression of (N, 5) x, y, w, h, score rows; the kept rows, best first."""
     if len(dets) == 0:
