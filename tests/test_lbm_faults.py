@@ -244,14 +244,23 @@ def test_a_full_disk_stops_the_run_between_writes_and_resume_completes_it(
 def test_a_kill_at_a_random_instant_resumes_to_the_uninterrupted_run(tmp_path, long_run, seed):
     rng = np.random.default_rng(seed)
     expected_arrays, window = long_run
-    proc = _child(tmp_path, frames=KILLED_FRAMES)
-    deadline = time.time() + 120
-    while not (tmp_path / "frames.h5").exists() and time.time() < deadline:  # it exists once checkpointed
-        time.sleep(0.01)
-    # somewhere in the run (stepping, labelling, appending, checkpointing), well before its end
-    time.sleep(rng.uniform(0.0, 0.7 * window))
-    proc.kill()
-    proc.communicate(timeout=60)
-    assert proc.returncode == -9, "the run ended before the kill: the test killed nothing"
-    simulate(tiny_channel(KILLED_FRAMES), tmp_path, progress=False, checkpoint_every=2, resume=True)
-    _assert_same_arrays(tmp_path / "frames.h5", expected_arrays)
+    delay = rng.uniform(0.0, 0.7 * window)
+    # the window was timed on this machine, whose load changes: a run that ends before its kill is tried
+    # again with half the delay (in a new folder), so that a kill always lands inside a run
+    for attempt in range(4):
+        out = tmp_path / f"attempt{attempt}"
+        out.mkdir()
+        proc = _child(out, frames=KILLED_FRAMES)
+        deadline = time.time() + 120
+        while not (out / "frames.h5").exists() and time.time() < deadline:  # it exists once checkpointed
+            time.sleep(0.01)
+        # somewhere in the run (stepping, labelling, appending, checkpointing), well before its end
+        time.sleep(delay)
+        proc.kill()
+        proc.communicate(timeout=60)
+        if proc.returncode == -9:
+            break
+        delay /= 2
+    assert proc.returncode == -9, "every run ended before its kill: the test killed nothing"
+    simulate(tiny_channel(KILLED_FRAMES), out, progress=False, checkpoint_every=2, resume=True)
+    _assert_same_arrays(out / "frames.h5", expected_arrays)
