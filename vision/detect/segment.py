@@ -11,9 +11,10 @@ illumination is divided out (:func:`flatten`):
 - **cells**: light regions enclosed by dark lines (packed emulsions and
   foams: interiors walled by rims and films), or the reverse.
 
-Each of the four (``Hypothesis``: polarity x structure) yields components;
-touching blobs are split along the ridges of their distance transform
-(watershed from its maxima). A component counts as a droplet when it is
+Each of the seven (``HYPOTHESES``: polarity x structure, blobs strict or
+faint, and a foam's polygons) yields components; touching blobs are split
+at their necks by a watershed seeded by the light cores of rimmed droplets
+or the maxima of the distance transform. A component counts as a droplet when it is
 round enough (:func:`shape_score`: solid, its outline close to its fitted
 ellipse, not a long strip), in focus and clear of the background round it,
 and the score is how round: texture, walls and interstitial triangles do
