@@ -51,12 +51,3 @@ def overlay_rows(grey: np.ndarray) -> tuple[int, int]:
     if top + bottom > MAX_SHARE * len(share) or not len(picture) or np.median(picture) >= BAND_SHARE:
         return 0, 0
     return top, bottom
-
-
-def picture_mask(grey: np.ndarray) -> np.ndarray:
-    """Boolean (H, W): True on the picture, False on the overlay bands."""
-    top, bottom = overlay_rows(grey)
-    keep = np.ones(np.shape(grey), bool)
-    keep[:top] = False
-    keep[len(keep) - bottom :] = False
-    return keep

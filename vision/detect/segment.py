@@ -466,15 +466,19 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
     return boxes
 
 
+def centred_inside(boxes: np.ndarray, box) -> np.ndarray:
+    """Whether each of ``boxes`` (x, y, w, h, ...) has its centre inside the ellipse inscribed in ``box``."""
+    x, y, w, h = box[:4]
+    cx, cy = boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2
+    return ((cx - x - w / 2) / (w / 2)) ** 2 + ((cy - y - h / 2) / (h / 2)) ** 2 < 1.0
+
+
 def drop_nested(boxes: np.ndarray) -> np.ndarray:
     """``boxes`` without those centred inside the ellipse of a box CONTAINER_AREA times larger (contents)."""
     if len(boxes) < 2:
         return boxes
-    cx, cy = boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2
     area = boxes[:, 2] * boxes[:, 3]
     nested = np.zeros(len(boxes), bool)
     for k in np.flatnonzero(area >= CONTAINER_AREA * area.min()):
-        x, y, w, h = boxes[k, :4]
-        inside = ((cx - x - w / 2) / (w / 2)) ** 2 + ((cy - y - h / 2) / (h / 2)) ** 2 < 1.0
-        nested |= inside & (area * CONTAINER_AREA <= area[k])
+        nested |= centred_inside(boxes, boxes[k]) & (area * CONTAINER_AREA <= area[k])
     return boxes[~nested]

@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 
 from ..conventions import as_grey
-from .segment import CONTAINER_AREA, HYPOTHESES, Hypothesis, flatten, segment, without_overlay
+from .segment import CONTAINER_AREA, HYPOTHESES, Hypothesis, centred_inside, flatten, segment, without_overlay
 
 #: droplets larger than this (px) are segmented on frames averaged down to it (vision.detect.scale.resample)
 SEGMENTATION_SIZE_PX = 24.0
@@ -134,18 +134,17 @@ def without_contents(boxes: np.ndarray, other_looks, used: dict | None = None) -
     """
     if len(boxes) < CONTAINER_MIN_HELD:
         return boxes
-    cx, cy = boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2
     big_area = CONTAINER_AREA * np.median(boxes[:, 2] * boxes[:, 3])
     held = np.zeros(len(boxes), bool)
     hosts = []
     for index, other in enumerate(other_looks):
-        for x, y, w, h, score in other:
-            if score < CONTAINER_SCORE or w * h < big_area:
+        for host in other:
+            if host[4] < CONTAINER_SCORE or host[2] * host[3] < big_area:
                 continue
-            inside = ((cx - x - w / 2) / (w / 2)) ** 2 + ((cy - y - h / 2) / (h / 2)) ** 2 < 1.0
+            inside = centred_inside(boxes, host)
             if inside.sum() >= CONTAINER_MIN_HELD:
                 held |= inside
-                hosts.append((x, y, w, h, score))
+                hosts.append(tuple(host))
                 if used is not None:
                     used[index] = used.get(index, 0) + int(inside.sum())
     if not hosts:
