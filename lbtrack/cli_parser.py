@@ -63,3 +63,17 @@ def probability(text: str) -> float:
     if not 0 < value <= 1:
         raise argparse.ArgumentTypeError(f"{value} is not in (0, 1]")
     return value
+
+
+def checked(name: str, value, kind):
+    """``value`` checked by one of the number types above, for the Python API: ValueError ``NAME: message``.
+
+    The same rule and the same message as the option on a command line (``kind(str(value))``); a bool is no
+    number here either.
+    """
+    try:
+        if isinstance(value, bool):
+            raise argparse.ArgumentTypeError(f"{value!r} is not a number")
+        return kind(str(value))
+    except argparse.ArgumentTypeError as exc:
+        raise ValueError(f"{name}: {exc}") from None

@@ -1,19 +1,27 @@
-"""Frame sources: a frames file, a folder of images or a video, read as grey uint8 (ny, nx) frames.
+"""Frame sources: a frames file, a folder of images, a TIFF stack, an image or a video, as grey uint8 (ny, nx) frames.
 
 ``open_source(path)`` picks the reader from what ``path`` is and raises
-ValueError with one clear line when it cannot be read.
+ValueError with one clear line when it cannot be read. Image folders are read
+in natural order (``f2.png`` before ``f10.png``: the numbers in a name
+compare as numbers), TIFF files as stacks of pages (multi-page TIFF, ImageJ
+hyperstacks, OME-TIFF: ``tifffile``), 16-bit frames at the bit depth they
+use (vision.conventions.as_grey).
 """
 
 from __future__ import annotations
 
 import itertools
 import pathlib
+import re
 import sys
 
 import numpy as np
 
-from vision.conventions import as_grey
+from lbtrack.resources import check_memory
+from vision.conventions import as_grey, stack_depth
 
+#: frames of a long 16-bit recording read to find the white level they share
+DEPTH_SAMPLE = 16
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v")
 
@@ -48,27 +56,50 @@ class FramesFileSource:
         self.h5.close()
 
 
+def natural_key(name: str) -> tuple:
+    """Sort key comparing the digit runs of a name as numbers: ``f2`` before ``f10``, ``img_9`` before ``img_10``."""
+    return tuple((0, int(part), part) if part.isdigit() else (1, 0, part.lower()) for part in re.split(r"(\d+)", name))
+
+
+def read_image(p) -> np.ndarray:
+    """One image file as its array (the first page of a TIFF; 8 or 16 bits, grey or colour); ValueError naming it."""
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(p) as im:
+            return np.asarray(im)
+    except Image.DecompressionBombError:  # PIL refuses images over ~179 Mpx before decoding them
+        raise ValueError(f"{p}: image too large to read (a decompression bomb or a mosaic)") from None
+    except (UnidentifiedImageError, OSError):
+        raise ValueError(f"{p}: not a readable image") from None
+
+
 class ImageFolderSource:
-    """Images of a folder in name order (all of one size)."""
+    """Images of a folder in natural name order (``f2`` before ``f10``), all of one size; or one image file."""
 
     kind = "image folder"
 
-    def __init__(self, path):
+    def __init__(self, path, files=None):
         self.path = pathlib.Path(path)
-        self.files = sorted(p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        if files is None:
+            files = [
+                p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith(".")
+            ]
+        else:
+            self.kind = "image"
+        self.files = sorted(files, key=lambda p: natural_key(p.name))
         if not self.files:
             raise ValueError(f"{path}: no images ({', '.join(IMAGE_SUFFIXES)}) in this folder")
+        sample = np.linspace(0, len(self.files) - 1, min(len(self.files), DEPTH_SAMPLE)).astype(int)
+        first = read_image(self.files[0])
+        self.depth = (
+            stack_depth([first] + [read_image(self.files[k]) for k in sample[1:]]) if first.dtype == np.uint16 else None
+        )
         self.shape = self._read(self.files[0]).shape
 
-    def _read(self, p):
-        from PIL import Image, UnidentifiedImageError
-
+    def _read(self, p) -> np.ndarray:
         try:
-            return as_grey(np.asarray(Image.open(p)))
-        except Image.DecompressionBombError:  # PIL refuses images over ~179 Mpx before decoding them
-            raise ValueError(f"{p}: image too large to read (a decompression bomb or a mosaic)") from None
-        except (UnidentifiedImageError, OSError):
-            raise ValueError(f"{p}: not a readable image") from None
+            return as_grey(read_image(p), self.depth)
         except ValueError as exc:
             raise ValueError(f"{p}: {exc}") from None
 
@@ -130,26 +161,107 @@ class VideoSource:
         self.cap.release()
 
 
+class TiffStackSource:
+    """The frames of a TIFF file: every page of a multi-page TIFF, the time series of an ImageJ or OME hyperstack.
+
+    A plain stack (one page a frame) is read a page at a time, so a long
+    high-speed recording need not fit in memory; a hyperstack's extra axes
+    (Z, channels) are reduced to their first plane, and colour samples are
+    averaged to grey, as for any frame (vision.conventions.as_grey).
+    """
+
+    kind = "TIFF stack"
+
+    def __init__(self, path):
+        import tifffile
+
+        self.path = pathlib.Path(path)
+        self.frames = None
+        try:
+            self.tif = tifffile.TiffFile(self.path)
+            series = self.tif.series[0]
+            axes, shape = series.axes, tuple(series.shape)
+            if not axes.endswith(("YX", "YXS")):
+                raise ValueError(f"axes {axes}: no image plane")
+            plane = 2 if axes.endswith("YX") else 3
+            if (
+                len(axes) == plane + 1 and axes[0] in "TQIZ" and len(self.tif.pages) == shape[0]
+            ):  # one page a frame: read lazily
+                self.n, self.shape = shape[0], shape[1:3]
+                sample = np.linspace(0, self.n - 1, min(self.n, DEPTH_SAMPLE)).astype(int)
+                self.depth = stack_depth(self.tif.pages[int(k)].asarray() for k in sample)
+            else:
+                check_memory(int(np.prod(shape)) * series.dtype.itemsize, f"{path}'s TIFF series {shape}")
+                self.frames = _time_series(series.asarray(), axes, shape, path)
+                self.n, self.shape = len(self.frames), tuple(self.frames.shape[1:3])
+                self.depth = stack_depth([self.frames.max(axis=0)]) if self.frames.dtype == np.uint16 else None
+                self.tif.close()
+        except (tifffile.TiffFileError, OSError, ValueError, IndexError, KeyError) as exc:
+            raise ValueError(f"{path}: not a readable TIFF stack ({exc})") from None
+
+    def __len__(self):
+        return self.n
+
+    def __iter__(self):
+        if self.frames is not None:
+            yield from (as_grey(f, self.depth) for f in self.frames)
+            return
+        for k in range(self.n):
+            try:
+                page = self.tif.pages[k].asarray()
+            except Exception as exc:  # tifffile raises many kinds on a damaged page
+                raise ValueError(f"{self.path}: page {k} cannot be read ({exc})") from None
+            yield as_grey(page, self.depth)
+
+    def close(self):
+        if self.frames is None:
+            self.tif.close()
+
+
+def _time_series(a: np.ndarray, axes: str, shape, path) -> np.ndarray:
+    """(T, Y, X[, S]) from a TIFF series with tifffile's axes letters (T/Q/I/Z frames, S colour samples)."""
+    frames_axis = next((ax for ax in "TQI" if ax in axes), "Z")  # Z is the sequence only where there is no time
+    keep = tuple(slice(None) if ax in "YXS" or ax == frames_axis else 0 for ax in axes)
+    a = a[keep]  # a hyperstack's channels and focal planes: the first of each
+    kept = [ax for ax, k in zip(axes, keep) if isinstance(k, slice)]
+    order = [kept.index(ax) for ax in (frames_axis, "Y", "X", "S") if ax in kept]
+    a = np.transpose(a, order)  # planar colour (S before Y X) to the last axis
+    if frames_axis not in kept:  # one image
+        a = a[None]
+    if a.ndim not in (3, 4) or not len(a) or (a.ndim == 4 and a.shape[3] not in (3, 4)):
+        raise ValueError(f"{path}: TIFF of shape {tuple(shape)} (axes {axes}) is not a stack of 2D frames")
+    return a
+
+
 class ArraySource:
-    """Frames held in memory: a (T, ny, nx) uint8 array (robustness variants, tests)."""
+    """Frames held in memory: a (T, ny, nx) array or a list of (ny, nx) arrays (uint8, uint16 or float in [0, 1])."""
 
     kind = "frames in memory"
 
     def __init__(self, frames, name="frames"):
+        if isinstance(frames, (list, tuple)):
+            shapes = {np.shape(f) for f in frames}
+            if len(shapes) > 1:
+                raise ValueError(f"{name}: the frames differ in size ({', '.join(map(str, sorted(shapes)))})")
         self.frames = np.asarray(frames)
-        if self.frames.ndim != 3 or not len(self.frames):
-            raise ValueError(f"{name}: frames must be a non-empty (T, ny, nx) array")
+        if self.frames.ndim == 4 and self.frames.shape[3] in (3, 4):  # colour frames (T, ny, nx, 3|4)
+            pass
+        elif self.frames.ndim == 2:  # one frame
+            self.frames = self.frames[None]
+        if self.frames.ndim not in (3, 4) or not len(self.frames) or self.frames.dtype == object:
+            raise ValueError(f"{name}: frames must be a non-empty (T, ny, nx) array or a list of (ny, nx) arrays")
         self.path = name
+        self.depth = stack_depth([self.frames.max(axis=0)]) if self.frames.dtype == np.uint16 else None
 
     def __len__(self):
         return len(self.frames)
 
     @property
     def shape(self):
-        return tuple(self.frames.shape[1:])
+        return tuple(self.frames.shape[1:3])
 
     def __iter__(self):
-        yield from (as_grey(f) for f in self.frames)
+        yield from (as_grey(f, self.depth) for f in self.frames)
 
     def close(self):
         pass
@@ -163,14 +275,17 @@ def probe_frames(source, n=4, within=100) -> list[np.ndarray]:
 
 
 def open_source(path):
-    """A frame source for a frames file (.h5/.hdf5), a folder of images or a video file."""
+    """A frame source for a frames file (.h5/.hdf5), a folder of images, a TIFF stack, one image or a video file."""
     p = pathlib.Path(path)
     if not p.exists():
         raise ValueError(f"{path}: no such file or folder")
     if p.is_dir():
         return ImageFolderSource(p)
-    if p.suffix.lower() in VIDEO_SUFFIXES:
+    suffix = p.suffix.lower()
+    if suffix in VIDEO_SUFFIXES:
         return VideoSource(p)
-    if p.suffix.lower() in IMAGE_SUFFIXES:
-        raise ValueError(f"{path}: a single image; give the folder that holds the sequence")
+    if suffix in (".tif", ".tiff"):
+        return TiffStackSource(p)
+    if suffix in IMAGE_SUFFIXES:
+        return ImageFolderSource(p.parent, files=[p])
     return FramesFileSource(p)

@@ -1,13 +1,17 @@
-"""``python -m pipelines.track INPUT``: detect and track droplets in any frames file, image folder or video.
+"""``python -m pipelines.track INPUT``: detect and track droplets in any frames file, image folder, stack or video.
 
     python -m pipelines.track runs/simple_channel/frames.h5 --out runs/my_tracks
-    python -m pipelines.track my_experiment.mp4 --out runs/experiment
+    python -m pipelines.track my_experiment.mp4 --out runs/experiment --um-per-px 1.6 --fps 2000
     python -m pipelines.track folder_of_pngs/ --out runs/experiment --no-video
-    python -m pipelines.track my_experiment.mp4 --out runs/experiment --droplet-size 120
+    python -m pipelines.track stack.tif --out runs/experiment --droplet-size 120
 
-Writes detections.csv, tracks.txt (MOTChallenge), tracks.csv (trackpy-friendly),
-track.json (the droplet size, the scale detected at, counts, speeds) and
-video.mp4 into ``--out``. Any magnification: the typical droplet size is
+Writes detections.csv, tracks.txt (MOTChallenge), tracks.csv (boxes and
+centroids), trajectories.csv (trackpy's columns: frame, particle, x, y, size,
+mass, ..., velocities, and um / s columns when --um-per-px and --fps are
+given: pipelines.tables), track.json (the droplet size, the scale detected at,
+the calibration, counts, speeds) and video.mp4 into ``--out``. Inputs: a
+frames file, a folder of images (natural order: f2 before f10), one image,
+a TIFF stack (multi-page, ImageJ, OME) or a video (AVI, MP4, ...). Any magnification: the typical droplet size is
 estimated from the first frames (or given with --droplet-size PX) and frames
 whose droplets are outside 28-50 px (what the detector finds best) are resampled to ~35 px for
 detection; boxes and tracks are in the input's pixels. Camera frames the
@@ -22,6 +26,7 @@ ground truth needed; for scored runs on simulated channels use
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import sys
@@ -29,13 +34,95 @@ import sys
 import numpy as np
 
 from lbtrack.cli_parser import CommandParser, positive_float, probability
-from vision.options import add_arch_option, add_backend_option, torch_device
+from vision.options import DEFAULT_BACKEND, add_arch_option, add_backend_option, torch_device
 
 from .atomic import replaced_atomically
 from .detection_stage import detect_all, write_detections
 from .scaling import LOOK_CHOICES, NothingDetectable, droplet_scale
 from .sources import open_source
 from .tracking_stage import add_association_option, rows_array, track_all
+
+#: DeepSORT's confirmation age (frames); a shorter input confirms its droplets in as many frames as it has
+N_INIT = 3
+
+
+@dataclasses.dataclass
+class Tracked:
+    """What :func:`track_source` found: per-frame detections, track rows and how.
+
+    detections: per frame an (N, 5) array (x, y, w, h, confidence), top-left boxes in input px;
+    rows: track rows as pipelines.tracking_stage.COLUMNS (frame, track_id, x, y, w, h, confidence, cx, cy);
+    settings: the look, droplet size and scale chosen (pipelines.scaling.droplet_scale);
+    seconds: time spent detecting, embedding and tracking.
+    """
+
+    detections: list
+    rows: list
+    settings: dict
+    seconds: dict
+
+
+def detect_source(
+    source,
+    *,
+    weights=None,
+    cfg=None,
+    backend=DEFAULT_BACKEND,
+    arch="auto",
+    conf=0.25,
+    droplet_size=None,
+    look="auto",
+    progress=True,
+) -> tuple[list, dict, float]:
+    """(per-frame detections, settings, seconds detecting) of every frame of ``source``.
+
+    The look and scale are chosen from the first frames (pipelines.scaling.droplet_scale): the shipped
+    native and camera-look detectors or ``weights``, and the classical segmentation.
+    """
+    from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
+    from vision.detect.scale import ScaledDetector
+
+    device = torch_device(arch)
+
+    def make(w):
+        return Detector(cfg or DEFAULT_CFG, w, backend=backend, device=device, conf_threshold=conf)
+
+    if weights:  # the user's detector, in the looks pipelines.scaling tries
+        detector, scale = droplet_scale(make(weights), source, droplet_size, name=pathlib.Path(weights).name, look=look)
+    else:
+        detector, scale = droplet_scale(
+            make(DEFAULT_WEIGHTS), source, droplet_size, camera=make(CAMERA_WEIGHTS), look=look
+        )
+    dets, seconds = detect_all(ScaledDetector(detector, scale["scale"]), source, progress)
+    if not dets:
+        raise ValueError(f"{source.path}: no frames")
+    return dets, scale | {"backend": backend, "device": device}, seconds
+
+
+def track_source(source, *, embedder=True, association="droplet", progress=True, **detect) -> Tracked:
+    """Detect (:func:`detect_source`, with ``detect``'s keywords) and track every frame of ``source``.
+
+    ``embedder``: DeepSORT's appearance features (False: motion only). An input shorter than
+    N_INIT frames (one image) confirms its droplets in as many frames as it has.
+    """
+    dets, settings, t_det = detect_source(source, progress=progress, **detect)
+    embed = None
+    if embedder:
+        from vision.embed.embedder import Embedder
+
+        embed = Embedder(device=settings["device"])
+    rows, t_emb, t_trk = track_all(
+        source,
+        dets,
+        embed,
+        progress,
+        dark=settings["dark_droplets"],
+        association=association,
+        n_init=min(N_INIT, len(dets)),
+    )
+    return Tracked(
+        dets, rows, settings | {"association": association}, {"detect": t_det, "embed": t_emb, "track": t_trk}
+    )
 
 
 def main(argv=None) -> int:
@@ -45,7 +132,7 @@ def main(argv=None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=__doc__.split("\n\n", 1)[1],
     )
-    p.add_argument("input", help="frames file (.h5), folder of images, or video file")
+    p.add_argument("input", help="frames file (.h5), folder of images, image, TIFF stack or video file")
     p.add_argument("--out", required=True, help="output folder")
     add_backend_option(p)
     add_arch_option(p, what="the detector and the embedder (torch)")
@@ -72,66 +159,64 @@ def main(argv=None) -> int:
     p.add_argument("--conf", type=probability, default=0.25, help="confidence threshold (default 0.25)")
     p.add_argument("--no-embedder", action="store_true", help="motion-only tracking (no appearance features)")
     add_association_option(p)
-    p.add_argument("--fps", type=positive_float, default=20, help="frame rate of video.mp4 (default 20)")
+    p.add_argument("--um-per-px", type=positive_float, metavar="UM", help="image scale: positions and sizes in um too")
+    p.add_argument("--fps", type=positive_float, help="the recording's frame rate: times in s, velocities per s too")
+    p.add_argument("--video-fps", type=positive_float, default=20, help="frame rate of video.mp4 (default 20)")
     p.add_argument("--no-video", action="store_true", help="skip video.mp4")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     progress = not args.no_progress
     out = pathlib.Path(args.out)
     try:
-        from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
-        from vision.detect.scale import ScaledDetector
-        from vision.embed.embedder import Embedder
         from vision.track.mot_io import write_tracks
 
+        from .tables import tracks_table, write_table
+
         source = open_source(args.input)
-        device = torch_device(args.arch)
-
-        def make(weights):
-            return Detector(
-                args.cfg or DEFAULT_CFG, weights, backend=args.backend, device=device, conf_threshold=args.conf
-            )
-
-        if args.weights:  # the user's detector, in the looks pipelines.scaling tries
-            detector, scale = droplet_scale(
-                make(args.weights), source, args.droplet_size, name=pathlib.Path(args.weights).name, look=args.look
-            )
-        else:
-            native, camera = make(DEFAULT_WEIGHTS), make(CAMERA_WEIGHTS)
-            detector, scale = droplet_scale(native, source, args.droplet_size, camera=camera, look=args.look)
-        embedder = None if args.no_embedder else Embedder(device=device)
-        out.mkdir(parents=True, exist_ok=True)
-        dets, t_det = detect_all(ScaledDetector(detector, scale["scale"]), source, progress)
+        tracked = track_source(
+            source,
+            weights=args.weights,
+            cfg=args.cfg,
+            backend=args.backend,
+            arch=args.arch,
+            conf=args.conf,
+            droplet_size=args.droplet_size,
+            look=args.look,
+            embedder=not args.no_embedder,
+            association=args.association,
+            progress=progress,
+        )
+        dets, rows, scale = tracked.detections, tracked.rows, tracked.settings
         n = len(dets)
-        if n == 0:
-            raise ValueError(f"{args.input}: no frames")
+        out.mkdir(parents=True, exist_ok=True)
         with replaced_atomically(out / "detections.csv") as tmp:
             write_detections(tmp, dets)
-        rows, t_emb, t_trk = track_all(
-            source, dets, embedder, progress, dark=scale["dark_droplets"], association=args.association
-        )
         with replaced_atomically(out / "tracks.txt", out / "tracks.csv") as (txt, csv):
             write_tracks(rows, txt, csv)
+        table = tracks_table(rows, source, scale["dark_droplets"], um_per_px=args.um_per_px, fps=args.fps)
+        with replaced_atomically(out / "trajectories.csv") as tmp:
+            write_table(table, tmp)
         tr = rows_array(rows)
         if not args.no_video:
             from .video import write_video
 
             tmp = out / "video.partial.mp4"
-            write_video(tmp, source, tr, fps=args.fps, progress=progress)
+            write_video(tmp, source, tr, fps=args.video_fps, progress=progress)
             tmp.replace(out / "video.mp4")
         source.close()
+        t = tracked.seconds
         summary = {
             "input": str(args.input),
+            "input_kind": source.kind,
             "frames": n,
             "frame_size": [int(source.shape[1]), int(source.shape[0])],
             **scale,
+            "um_per_px": args.um_per_px,
+            "fps": args.fps,
             "detections": int(sum(map(len, dets))),
             "tracks": int(len(np.unique(tr[:, 1]))) if len(tr) else 0,
-            "detect_fps": round(n / t_det, 2),
-            "track_fps": round(n / max(t_emb + t_trk, 1e-9), 2),
-            "backend": args.backend,
-            "device": str(device),
-            "association": args.association,
+            "detect_fps": round(n / t["detect"], 2),
+            "track_fps": round(n / max(t["embed"] + t["track"], 1e-9), 2),
         }
         with replaced_atomically(out / "track.json") as tmp:
             tmp.write_text(json.dumps(summary, indent=1) + "\n")
@@ -147,9 +232,9 @@ def main(argv=None) -> int:
     size, origin, which = scale["droplet_size_px"], scale["droplet_size_from"], scale["detector"]
     print(f"droplets ~{size:.0f} px ({origin}), detected at scale {scale['scale']:.3g} by the {which} detector")
     print(
-        f"{n} frames ({source.kind}, {source.shape[1]}x{source.shape[0]}): {sum(map(len, dets))} detections, "
-        f"{len(np.unique(tr[:, 1]))} tracks; detect {n / t_det:.1f} fps, track {n / (t_emb + t_trk):.1f} fps "
-        f"({args.backend}, {device}) -> {out}"
+        f"{n} frames ({source.kind}, {source.shape[1]}x{source.shape[0]}): {summary['detections']} detections, "
+        f"{summary['tracks']} tracks; detect {summary['detect_fps']:.1f} fps, track {summary['track_fps']:.1f} fps "
+        f"({args.backend}, {scale['device']}) -> {out}"
     )
     return 0
 

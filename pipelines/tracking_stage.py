@@ -63,7 +63,8 @@ def track_all(
     associated with (default: a droplet that grows at the nozzle or accelerates after
     pinch-off is measured where it is, not where the constant-velocity Kalman state lags);
     ``box="kalman"`` writes the filtered state, as the DeepSORT reference does.
-    ``source`` yields the frames (for the centroids and the embedder's crops); ``dark``: the
+    ``source`` yields the frames (for the centroids and the embedder's crops; None: boxes alone,
+    motion-only, the box centres as centroids, as ``association="deepsort"``); ``dark``: the
     droplets are darker than the continuous phase (the centroids read inverted grey levels).
     ``backfill``: when a track is confirmed, its tentative frames (the n_init - 1 frames
     DeepSORT holds a new track back) are written too, with its id: the run is offline,
@@ -77,24 +78,26 @@ def track_all(
     """
     if association not in ASSOCIATIONS:
         raise ValueError(f"association must be one of {ASSOCIATIONS}, not {association!r}")
-    measured = association == "droplet"
-    if measured:
+    if source is None and embedder is not None:
+        raise ValueError("the appearance embedder needs the frames")
+    measured = association == "droplet" and source is not None  # the droplets' own boxes need the frames
+    if association == "droplet":
         tracker_kw.setdefault("max_centre_distance", CENTRE_GATE)
     if box not in ("detection", "kalman"):
         raise ValueError(f"box must be 'detection' or 'kalman', not {box!r}")
     tracker = Tracker(**tracker_kw)
     rows, t_embed, t_track = [], 0.0, 0.0
     pending: dict[int, list] = {}  # tentative track id -> its rows so far
-    frames = iter(source)
+    frames = iter(source) if source is not None else None
     for k, det in enumerate(tqdm(detections, desc=desc, unit="frame", disable=not progress, mininterval=1.0)):
-        image = next(frames)
+        image = next(frames) if frames is not None else None
         feats = None
         if embedder is not None:
             t0 = time.perf_counter()
             feats = embedder(image, det[:, :4])
             t_embed += time.perf_counter() - t0
         t0 = time.perf_counter()
-        droplets = MeasuredDroplets(image, dark=dark)
+        droplets = MeasuredDroplets(image, dark=dark) if image is not None else None
         if measured:
             det = det.copy()
             det[:, :4] = droplet_boxes(image, det[:, :4], measured=droplets)
@@ -103,7 +106,10 @@ def track_all(
         views = tracker.tracks  # confirmed tracks updated now are written; tentative ones held for the backfill
         shown = [t for t in views if t.time_since_update == 0 and (t.is_confirmed() or backfill and t.is_tentative())]
         boxes = np.array([det[t.detection, :4] if box == "detection" else t.box for t in shown]).reshape(-1, 4)
-        centres = droplets.centroids_in(boxes) if measured else droplets.region_centroids(boxes)
+        if droplets is None:
+            centres = boxes[:, :2] + boxes[:, 2:4] / 2
+        else:
+            centres = droplets.centroids_in(boxes) if measured else droplets.region_centroids(boxes)
         t_track += time.perf_counter() - t0
         for t, b, c in zip(shown, boxes, centres):
             row = (k, t.track_id, *b, det[t.detection, 4], *c)
@@ -115,6 +121,9 @@ def track_all(
         if pending:  # forget the tentative tracks that died
             alive = {t.track_id for t in views}
             pending = {i: r for i, r in pending.items() if i in alive}
+    # tentative tracks with n_init hits when the input ended (a track confirms at its next match; one image has none)
+    hits = {t.track_id: t.hits for t in tracker.tracks}
+    rows += [r for i, rs in pending.items() if hits.get(i, 0) >= tracker.n_init for r in rs]
     rows.sort(key=lambda r: (r[0], r[1]))
     return rows, t_embed, t_track
 

@@ -55,22 +55,34 @@ def bit_depth_max(a: np.ndarray) -> int:
     return next(((1 << b) - 1 for b in SENSOR_BITS if top < (1 << b)), 65535)
 
 
-def as_grey(image) -> np.ndarray:
-    """Validate one frame: (H, W) or (H, W, 3|4) uint8 or uint16, or float in [0, 1] -> uint8 (H, W)."""
+def as_grey(image, depth_max: int | None = None) -> np.ndarray:
+    """Validate one frame: (H, W) or (H, W, 3|4) uint8 or uint16, or float in [0, 1] -> uint8 (H, W).
+
+    ``depth_max``: the white level of 16-bit frames (the stack's :func:`bit_depth_max`, so that every frame
+    of a recording is scaled alike); None: this frame's own.
+    """
     a = np.asarray(image)
     if a.ndim == 3 and a.shape[2] in (3, 4):
-        a = a[..., :3].mean(axis=2).astype(a.dtype) if a.dtype == np.uint8 else a[..., :3].mean(axis=2)
+        grey = a[..., :3].mean(axis=2)
+        a = np.round(grey).astype(a.dtype) if a.dtype in (np.uint8, np.uint16) else grey
     if a.ndim != 2:
         raise ValueError(f"frame of shape {a.shape}: expected (H, W) grey or (H, W, 3) colour")
     if a.dtype == np.uint8:
         return a
-    if a.dtype == np.uint16:  # 16-bit containers of 8- to 16-bit cameras: the depth the frame uses
-        return np.round(a * (255.0 / bit_depth_max(a))).astype(np.uint8)
+    if a.dtype == np.uint16:  # 16-bit containers of 8- to 16-bit cameras: the depth the frames use
+        top = bit_depth_max(a) if depth_max is None else depth_max
+        return np.round(np.minimum(a, top) * (255.0 / top)).astype(np.uint8)
     if np.issubdtype(a.dtype, np.floating):
         if a.size and (a.min() < 0 or a.max() > 1):
             raise ValueError("float frames must lie in [0, 1]")
         return np.round(a * 255).astype(np.uint8)
     raise ValueError(f"frame dtype {a.dtype} not supported (uint8, uint16, or float in [0, 1])")
+
+
+def stack_depth(frames) -> int | None:
+    """The white level every 16-bit frame of ``frames`` (a sample of a recording) fits: None when none is 16-bit."""
+    tops = [bit_depth_max(np.asarray(f)) for f in frames if np.asarray(f).dtype == np.uint16]
+    return max(tops) if tops else None
 
 
 def padded_size(n: int, multiple: int = STRIDE) -> int:
