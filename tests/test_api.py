@@ -118,7 +118,9 @@ def test_napari_tracks_and_parquet(tracks, tmp_path):
     assert np.all(np.diff(data[same, 1]) > 0)
     row = tracks[(tracks["particle"] == data[0, 0]) & (tracks["frame"] == data[0, 1])].iloc[0]
     assert (data[0, 2], data[0, 3]) == (row["y"], row["x"])
-    lineage = pd.DataFrame({"particle": [1, 1, 2, 3], "frame": [0, 1, 2, 2], "x": 0.0, "y": 0.0, "parent": [0, 0, 1, 1]})
+    lineage = pd.DataFrame(
+        {"particle": [1, 1, 2, 3], "frame": [0, 1, 2, 2], "x": 0.0, "y": 0.0, "parent": [0, 0, 1, 1]}
+    )
     assert lbtrack.to_napari_tracks(lineage)[1] == {2: [1], 3: [1]}
     tracks.to_parquet(tmp_path / "t.parquet")
     back = pd.read_parquet(tmp_path / "t.parquet")
