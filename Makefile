@@ -11,7 +11,7 @@ TORCH  ?= torch==2.13.0
 # TrackEval's metric classes; its metadata asks for opencv-python (libGL), which they never use
 TRACKEVAL ?= trackeval==1.3.0
 
-.PHONY: run test lint format bench bench-peer peer-venv venv clean
+.PHONY: run test lint format docs bench bench-peer peer-venv venv clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -40,6 +40,12 @@ lint: venv
 format: venv
 	$(PY) -m ruff check --fix .
 	$(PY) -m ruff format .
+
+# the API reference from the docstrings (pdoc), warnings as errors; tests/test_api_docs.py builds it too
+API_MODULES := lbtrack pipelines.tables
+docs: venv
+	$(PY) -W error -m pdoc --docformat numpy --no-show-source $(API_MODULES) -o docs/api
+	@echo "API reference: docs/api/index.html"
 
 bench: venv
 	$(PY) -m benchmarks.lbm

@@ -8,8 +8,8 @@ In a notebook::
     lbtrack.score(tracks, sim)["MOTA"]
     tracks = lbtrack.track("experiment.tif", um_per_px=1.6, fps=2000)   # any TIFF stack, video, image folder
 
-:func:`track`, :func:`detect`, :func:`link`, :func:`simulate`, :func:`score`, :func:`read_run` and
-:func:`to_napari_tracks` are the API (:mod:`lbtrack.api`); importing ``lbtrack`` loads none of torch,
+`track`, `detect`, `link`, `simulate`, `score`, `read_run` and
+`to_napari_tracks` are the API (in ``lbtrack/api.py``); importing ``lbtrack`` loads none of torch,
 OpenCV, Taichi or pandas until one of them is called.
 
 The code lives in three packages with one-way imports (``lbm`` -> frames

@@ -9,7 +9,7 @@
 Importing this module loads nothing heavy (no torch, OpenCV, Taichi or pandas): each function
 imports what it needs when called. Errors are exceptions with one clear line (ValueError and
 its subclasses; lbm.errors.ParameterError for solver parameters), never an exit of the
-interpreter. The tables' columns are described in :mod:`pipelines.tables`.
+interpreter. The tables' columns are described in `pipelines.tables`.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ __all__ = [
     "track",
 ]
 
-#: the scenarios :func:`simulate` knows by name
+#: the scenarios `simulate` knows by name
 SCENARIO_NAMES = ("simple", "tapered")
 
 
@@ -47,7 +47,7 @@ class FramesFile:
     attrs : dict
         The file's attributes (scenario, parameters, steps per frame, software version), JSON decoded.
 
-    The file stays open until :meth:`close` (or the end of a ``with`` block).
+    The file stays open until `close` (or the end of a ``with`` block).
     """
 
     def __init__(self, path):
@@ -123,20 +123,36 @@ class FramesFile:
 
 
 def simulate(scenario="simple", *, out=None, frames=None, quick=False, seed=0, arch="cpu", progress=True, **parameters):
-    """Simulate a channel with the lattice Boltzmann solver; return its :class:`FramesFile`.
+    """Simulate a channel with the lattice Boltzmann solver; return its `FramesFile`.
 
     Parameters
     ----------
-    scenario : "simple", "tapered" or a scenario object (lbm.scenarios.SimpleChannel / TaperedChannel)
-    out : folder for ``frames.h5`` (default: a new temporary folder)
-    frames : number of frames (default: the scenario's)
-    quick : the small, fast variant of a named scenario (seconds to a minute on a laptop)
-    seed : seed of the initial packing jitter
-    arch : Taichi arch of the solver ("cpu" runs the C kernel)
-    progress : a progress bar
-    **parameters : scenario fields (``u_inlet``, ``A``, ``A_h``, ...: lattice units), checked as the CLI checks them
+    scenario : {"simple", "tapered"} or scenario object
+        A named channel, or an ``lbm.scenarios.SimpleChannel`` / ``TaperedChannel`` of your own.
+    out : str or pathlib.Path, optional
+        Folder for ``frames.h5``; default a new temporary folder.
+    frames : int, optional
+        Number of frames (at least 2); default the scenario's.
+    quick : bool
+        The small, fast variant of a named scenario (seconds to a minute on a laptop).
+    seed : int
+        Seed of the initial packing jitter (>= 0).
+    arch : str
+        Taichi arch of the solver; "cpu" runs the native C kernel.
+    progress : bool
+        A progress bar.
+    **parameters
+        Scenario fields in lattice units (``u_inlet``, ``A``, ``A_h``, ``tau_dispersed``, ...), checked as
+        the command line checks them.
 
-    Raises ValueError (or lbm.errors.ParameterError) naming the first bad parameter, before anything is written.
+    Returns
+    -------
+    FramesFile
+
+    Raises
+    ------
+    ValueError or lbm.errors.ParameterError
+        Naming the first bad parameter, before anything is written.
     """
     from lbm.scenarios import SCENARIOS
     from lbm.simulate import simulate as run_simulation
@@ -238,25 +254,36 @@ def track(
 
     Parameters
     ----------
-    source : a path (frames file, folder of images, one image, TIFF stack, video), a :class:`FramesFile`,
-        a (T, ny, nx) array or a list of (ny, nx) arrays (uint8, uint16 or float in [0, 1]; colour is averaged)
-    droplet_size : typical droplet diameter, px (default: estimated from the first frames)
-    um_per_px : image scale, µm per px: adds ``x_um, y_um, diameter_um, area_um2`` (and µm/s velocities with fps)
-    fps : the recording's frame rate, frames per s: adds ``t_s``
-    association : "droplet" (droplet-aware, the default) or "deepsort" (DeepSORT as published)
-    look : "auto" (the network or the classical segmentation, whichever the first frames support),
-        "network" or "segmentation"
-    embedder : DeepSORT's appearance features (False: motion only)
-    weights : detector weights of your own (.pt or Darknet .weights; default the shipped detectors)
-    backend : "onnxruntime-int8" (default, fastest on CPUs), "onnxruntime" or "torch"
-    conf : the detector's confidence threshold
-    arch : "auto", "cpu" or "cuda" for torch
-    progress : progress bars
+    source : str, pathlib.Path, FramesFile, numpy.ndarray or list of numpy.ndarray
+        A path (frames file, folder of images, one image, TIFF stack, video), a `FramesFile`, a
+        (T, ny, nx) array or a list of (ny, nx) arrays (uint8, uint16 or float in [0, 1]; colour is averaged).
+    droplet_size : float, optional
+        Typical droplet diameter in px; default estimated from the first frames.
+    um_per_px : float, optional
+        Image scale in µm per px; adds ``x_um, y_um, diameter_um, area_um2`` (and ``vx_um_s, vy_um_s`` with fps).
+    fps : float, optional
+        The recording's frame rate in frames per s; adds ``t_s``.
+    association : {"droplet", "deepsort"}
+        Droplet-aware association (the default) or DeepSORT as published.
+    look : {"auto", "network", "segmentation"}
+        The network or the classical segmentation, whichever the first frames support; or that one only.
+    embedder : bool
+        DeepSORT's appearance features; False tracks by motion only.
+    weights : str or pathlib.Path, optional
+        Detector weights of your own (.pt or Darknet .weights); default the shipped detectors.
+    backend : {"onnxruntime-int8", "onnxruntime", "torch"}, optional
+        The detector's backend; default onnxruntime-int8, the fastest on CPUs.
+    conf : float
+        The detector's confidence threshold, in (0, 1].
+    arch : {"auto", "cpu", "cuda"}
+        Where torch runs.
+    progress : bool
+        Progress bars.
 
     Returns
     -------
     pandas.DataFrame
-        Columns as :mod:`pipelines.tables` describes (``frame, particle, x, y, size, mass, w, h, ...``),
+        Columns as `pipelines.tables` describes (``frame, particle, x, y, size, mass, w, h, ...``),
         the same rows as ``python -m pipelines.track`` writes; ``df.attrs`` holds the look and scale
         chosen and the calibration.
 
@@ -309,9 +336,13 @@ def detect(
 ):
     """Find the droplets of every frame (trackpy's ``batch``): one row per detection, no identities.
 
-    Parameters as :func:`track`. Returns a DataFrame with ``frame, x, y`` (box centres, px), ``size, mass,
-    w, h, box_x, box_y, diameter, area, confidence`` (:mod:`pipelines.tables`); :func:`link` (or trackpy's
-    ``tp.link``) turns it into tracks.
+    Parameters are those of `track`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``frame, x, y`` (box centres, px), ``size, mass, w, h, box_x, box_y, diameter, area, confidence``
+        (`pipelines.tables`); `link` (or trackpy's ``tp.link``) turns it into tracks.
     """
     from pipelines.tables import detections_table
     from pipelines.track import detect_source
@@ -331,18 +362,29 @@ def detect(
 def link(
     detections, frames=None, *, association="droplet", embedder=None, dark=None, um_per_px=None, fps=None, progress=True
 ):
-    """Link detections into tracks with DeepSORT (trackpy's ``link``): the table :func:`track` returns.
+    """Link detections into tracks with DeepSORT (trackpy's ``link``): the table `track` returns.
 
     Parameters
     ----------
-    detections : DataFrame with ``frame`` and boxes (``box_x, box_y, w, h``, or ``x, y`` centres with ``w, h``),
-        or features of another tool (trackpy's ``x, y, size``: discs of diameter 2.83 ``size``)
-    frames : the frames they were found in (anything :func:`track` reads), for the droplets' measured
-        centroids, appearance features and ``mass``; None: motion only, box centres as positions
-    association : "droplet" or "deepsort"
-    embedder : appearance features (default: when frames are given)
-    dark : droplets darker than their surroundings (default: as :func:`detect` found, else False)
-    um_per_px, fps, progress : as :func:`track`
+    detections : pandas.DataFrame
+        ``frame`` and boxes (``box_x, box_y, w, h``, or ``x, y`` centres with ``w, h``), px; or features of
+        another tool (trackpy's ``x, y, size``: discs of diameter 2.83 ``size``).
+    frames : optional
+        The frames they were found in (anything `track` reads), for the droplets' measured centroids,
+        appearance features and ``mass``; None tracks by motion only, with box centres as positions.
+    association : {"droplet", "deepsort"}
+    embedder : bool, optional
+        Appearance features; default when frames are given.
+    dark : bool, optional
+        Droplets darker than their surroundings; default as `detect` found, else False.
+    um_per_px, fps : float, optional
+        As in `track`.
+    progress : bool
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table `track` returns.
     """
     from pipelines.tables import boxes_of, tracks_table
     from pipelines.track import N_INIT
@@ -380,14 +422,16 @@ def score(tracks, truth) -> dict:
 
     Parameters
     ----------
-    tracks : the DataFrame of :func:`track` / :func:`link` (or a :class:`RunFolder`)
-    truth : the :class:`FramesFile` (or its path) the tracks were found in
+    tracks : pandas.DataFrame or RunFolder
+        The table of `track` or `link`, or a run folder read back.
+    truth : FramesFile, str or pathlib.Path
+        The frames file the tracks were found in.
 
     Returns
     -------
     dict
         HOTA, DetA, AssA, MOTA, MOTP, IDF1, IDSW, ... (TrackEval's metric classes, IoU 0.5) and
-        ``physics``: centroid and velocity errors (px, px/frame) and break-up outcomes.
+        ``physics``: centroid and velocity errors (px, px / frame) and break-up outcomes.
     """
     from pipelines.ground_truth import read_truth
     from pipelines.run import validate
@@ -414,9 +458,12 @@ class RunFolder:
     Attributes
     ----------
     path : pathlib.Path
-    tracks : DataFrame (:mod:`pipelines.tables`' columns) from tracks.txt and tracks.csv
-    detections : DataFrame of detections.csv (None when absent)
-    metrics : dict of metrics.json (scored pipeline runs) or track.json (pipelines.track); None when absent
+    tracks : pandas.DataFrame
+        The tracks (`pipelines.tables`' columns), from tracks.txt and tracks.csv.
+    detections : pandas.DataFrame or None
+        detections.csv, where the run wrote one.
+    metrics : dict or None
+        metrics.json (scored pipeline runs) or track.json (``pipelines.track``).
     """
 
     def __init__(self, path):
@@ -455,16 +502,24 @@ class RunFolder:
 
 
 def read_run(path) -> RunFolder:
-    """Read a run folder back (:class:`RunFolder`): tracks, detections, metrics."""
+    """Read a run folder back (`RunFolder`): tracks, detections, metrics."""
     return RunFolder(path)
 
 
 def to_napari_tracks(tracks):
-    """napari's tracks layer from a tracks table: ``(data, graph)``.
+    """napari's tracks layer from a tracks table: ``viewer.add_tracks(data, graph=graph)``.
 
-    data : float array (N, 4) of ``[track_id, t, y, x]`` rows sorted by track then time (napari's order);
-    graph : {child track id: [parent track ids]} where the table has a lineage (a ``parent`` column,
-    0 or NaN for none); {} otherwise. ``viewer.add_tracks(data, graph=graph)``.
+    Parameters
+    ----------
+    tracks : pandas.DataFrame
+        With ``particle, frame, x, y`` (and ``parent`` where a lineage is known; 0 or NaN for none).
+
+    Returns
+    -------
+    data : numpy.ndarray
+        (N, 4) float rows ``[track_id, t, y, x]``, sorted by track then time (napari's order).
+    graph : dict
+        {child track id: [parent track ids]}; {} without a lineage.
     """
     import numpy as np
 

@@ -1,25 +1,28 @@
-"""Figures of the report (PNG, matplotlib with the Agg backend)."""
+"""Figures of the report (PNG), drawn on matplotlib Figure objects.
+
+No pyplot and no global backend: the figures render to files with Agg
+whatever backend the user's session has (a notebook's inline plots keep
+working after an import of the pipelines).
+"""
 
 from __future__ import annotations
 
 import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 from .physics_metrics import with_centroids
 
 
 def id_colour(track_id: int):
     """A stable colour per id (RGB floats in [0, 1])."""
-    return plt.get_cmap("tab20")(int(track_id) * 7 % 20)[:3]
+    return matplotlib.colormaps["tab20"](int(track_id) * 7 % 20)[:3]
 
 
 def _save(fig, path, dpi):
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
-    plt.close(fig)
 
 
 def _frame_axes(ax, frame):
@@ -33,11 +36,12 @@ def _frame_axes(ax, frame):
 def snapshot(frame, rows, path, title=""):
     """One frame with its tracked boxes and ids (rows: frame, id, x, y, w, h, ...)."""
     h, w = frame.shape
-    fig, ax = plt.subplots(figsize=(9, 9 * h / w + 0.4))
+    fig = Figure(figsize=(9, 9 * h / w + 0.4))
+    ax = fig.subplots()
     _frame_axes(ax, frame)
     for r in rows:
         c = id_colour(r[1])
-        ax.add_patch(plt.Rectangle((r[2], r[3]), r[4], r[5], fill=False, ec=c, lw=1.2))
+        ax.add_patch(Rectangle((r[2], r[3]), r[4], r[5], fill=False, ec=c, lw=1.2))
         ax.text(r[2], r[3] - 1, str(int(r[1])), color=c, fontsize=6, va="bottom")
     ax.set_title(title, fontsize=9)
     _save(fig, path, 120)
@@ -50,11 +54,8 @@ def trajectories(background, tracks, truth_rows, path):
     """
     h, w = background.shape
     wide = w / h > 2
-    fig, axes = plt.subplots(
-        2 if wide else 1,
-        1 if wide else 2,
-        figsize=(9, 2 * 9 * h / w * 1.12 + 0.7) if wide else (12, 6 * h / w * 1.12 + 0.6),
-    )
+    fig = Figure(figsize=(9, 2 * 9 * h / w * 1.12 + 0.7) if wide else (12, 6 * h / w * 1.12 + 0.6))
+    axes = fig.subplots(2 if wide else 1, 1 if wide else 2)
     tracks = with_centroids(tracks)
     panels = (
         (axes[0], "tracker (DeepSORT on YOLO detections)", tracks[:, 1], tracks[:, 0], tracks[:, 7], tracks[:, 8]),
@@ -78,7 +79,8 @@ def trajectories(background, tracks, truth_rows, path):
 
 
 def counts(n_truth, n_detected, n_tracked, path):
-    fig, ax = plt.subplots(figsize=(7, 3))
+    fig = Figure(figsize=(7, 3))
+    ax = fig.subplots()
     f = np.arange(len(n_truth))
     ax.plot(f, n_truth, "k-", lw=1.5, label="ground truth")
     ax.plot(f, n_detected, "-", lw=1, label="detected")
@@ -90,7 +92,8 @@ def counts(n_truth, n_detected, n_tracked, path):
 
 
 def centroid_histogram(errors, target, path):
-    fig, ax = plt.subplots(figsize=(5, 3))
+    fig = Figure(figsize=(5, 3))
+    ax = fig.subplots()
     if len(errors):
         ax.hist(errors, bins=np.linspace(0, max(errors.max(), target * 1.5), 40), color="C0")
     ax.axvline(target, color="C3", ls="--", lw=1, label=f"target RMSE {target:g} px")
@@ -103,7 +106,8 @@ def centroid_histogram(errors, target, path):
 def positions_in_time(tracks, truth_rows, path):
     """Streamwise position of every droplet against frame: tracks (coloured) over the exact centroids (black)."""
     tracks = with_centroids(tracks)
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig = Figure(figsize=(7, 3.6))
+    ax = fig.subplots()
     for i in np.unique(truth_rows[:, 1]):
         sel = truth_rows[:, 1] == i
         o = np.argsort(truth_rows[sel, 0])

@@ -11,19 +11,15 @@ import base64
 import html
 import io
 
-import matplotlib
+from matplotlib.figure import Figure  # no pyplot, no global backend: the user's session keeps its own
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from ..report import STYLE, _fmt, _table  # noqa: E402
-from .results import OUTPUTS, TIMINGS  # noqa: E402
+from ..report import STYLE, _fmt, _table
+from .results import OUTPUTS, TIMINGS
 
 
 def _png(fig) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
-    plt.close(fig)
     return f'<img src="data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}">'
 
 
@@ -47,7 +43,8 @@ def plot_against(rows: list[dict], key: str, varied_keys: list[str]) -> str:
         families.setdefault(tuple(r.get(k) for k in others), []).append(r)
     names = list(OUTPUTS)
     cols = 4
-    fig, axes = plt.subplots((len(names) + cols - 1) // cols, cols, figsize=(14, 2.6 * ((len(names) + 3) // 4)))
+    fig = Figure(figsize=(14, 2.6 * ((len(names) + 3) // 4)))
+    axes = fig.subplots((len(names) + cols - 1) // cols, cols)
     for ax, name in zip(axes.flat, names):
         for label, members in families.items():
             members = sorted(members, key=lambda r: position(r[key]))
