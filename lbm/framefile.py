@@ -212,10 +212,19 @@ def _check_frames(path, frames, complete: bool = True) -> None:
     if frames.ndim != 3:
         raise ValueError(f"{path}: /frames has shape {frames.shape}, expected (T, ny, nx)")
     t, ny, nx = frames.shape
+    if frames.dtype not in (np.uint8, np.uint16) and frames.dtype.kind != "f":
+        raise ValueError(f"{path}: /frames are {frames.dtype}; expected uint8, uint16 or floats in [0, 1]")
     if ny * nx > MAX_FRAME_PIXELS:
         raise ValueError(f"{path}: frames of {nx} x {ny} px; at most {MAX_FRAME_PIXELS} px per frame are supported")
     if t == 0 or not complete:
         return
+    if frames.dtype.kind == "f":  # float frames must lie in [0, 1]: the first one says whether they do
+        first = frames[0]
+        if not (np.all(np.isfinite(first)) and first.min() >= 0 and first.max() <= 1):
+            raise ValueError(
+                f"{path}: /frames are {frames.dtype} with values {first.min():g} to {first.max():g} in frame 0; "
+                "float frames must lie in [0, 1]"
+            )
     if frames.chunks is None:
         stored = frames.id.get_storage_size() >= frames.size * frames.dtype.itemsize
     else:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import numbers
 
 from .errors import ParameterError  # noqa: F401  (re-exported)
 
@@ -63,6 +64,16 @@ class FluidParameters:
     check_every: int = 100
 
     def __post_init__(self):
+        for field in dataclasses.fields(self):  # numbers, and finite, before any range: inf passes ``>`` tests
+            value = getattr(self, field.name)
+            if field.name == "body_force":
+                continue
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise ParameterError(f"{field.name} = {value!r} must be a number")
+            if not math.isfinite(value):
+                raise ParameterError(f"{field.name} = {value} must be a finite number")
+        if not (self.outlet_rho > 0.0):
+            raise ParameterError(f"outlet_rho = {self.outlet_rho} must be > 0 (a density, mass/node)")
         for name in ("tau_dispersed", "tau_continuous"):
             tau = getattr(self, name)
             if not (tau > 0.5):

@@ -18,6 +18,7 @@ import importlib
 import sys
 
 from . import __version__
+from .cli_parser import one_line_errors
 
 # command -> (module with main(argv), what it does); lbm's subcommands keep their own name
 COMMANDS = {
@@ -41,6 +42,7 @@ def _usage() -> str:
     return f"usage: lbtrack COMMAND [options]   (lbtrack COMMAND --help)\n\ncommands:\n{rows}\n"
 
 
+@one_line_errors
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):

@@ -8,7 +8,14 @@ infinities and values outside their range by name.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
+import pathlib
+import sys
+
+#: the errors that are the user's (bad input, a missing or unwritable file, too little memory): one line, exit 2.
+#: Every project error class derives from one of these (ParameterError, WeightsError, NothingDetectable: ValueError).
+USER_ERRORS = (ValueError, OSError, MemoryError)
 
 
 class CommandParser(argparse.ArgumentParser):
@@ -77,3 +84,41 @@ def checked(name: str, value, kind):
         return kind(str(value))
     except argparse.ArgumentTypeError as exc:
         raise ValueError(f"{name}: {exc}") from None
+
+
+def error_line(exc: BaseException) -> str:
+    """One line for an expected error: its message, or for an OS error the file and what is wrong with it."""
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f"{exc.filename}: " if exc.filename else ""
+        return f"{where}{exc.strerror.lower() if exc.strerror[:1].isupper() else exc.strerror}"
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def one_line_errors(main):
+    """Decorate a command's ``main(argv)``: a user's error (USER_ERRORS) prints ``error: ...`` and returns 2,
+    Ctrl-C returns 130; anything else is a bug and keeps its traceback."""
+
+    @functools.wraps(main)
+    def command(*args, **kwargs):
+        try:
+            return main(*args, **kwargs)
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            return 130
+        except USER_ERRORS as exc:
+            print(f"error: {error_line(exc)}", file=sys.stderr)
+            return 2
+
+    return command
+
+
+def check_folder(path, what: str = "--out") -> pathlib.Path:
+    """``path`` as a folder that can be made, checked before any work: ValueError when it, or the nearest
+    of its parents that exists, is a file."""
+    path = pathlib.Path(path)
+    for existing in (path, *path.parents):
+        if existing.exists():
+            if not existing.is_dir():
+                raise ValueError(f"{what} {path}: {existing} is a file, not a folder")
+            break
+    return path

@@ -79,10 +79,12 @@ def trajectories(background, tracks, truth_rows, path):
 
 
 def counts(n_truth, n_detected, n_tracked, path):
+    """Droplets per frame: the truth (None where there is none), detected and tracked."""
     fig = Figure(figsize=(7, 3))
     ax = fig.subplots()
-    f = np.arange(len(n_truth))
-    ax.plot(f, n_truth, "k-", lw=1.5, label="ground truth")
+    f = np.arange(len(n_detected))
+    if n_truth is not None:
+        ax.plot(f, n_truth, "k-", lw=1.5, label="ground truth")
     ax.plot(f, n_detected, "-", lw=1, label="detected")
     ax.plot(f, n_tracked, "--", lw=1, label="tracked (confirmed)")
     ax.set_xlabel("frame")
@@ -119,4 +121,33 @@ def positions_in_time(tracks, truth_rows, path):
     ax.set_xlabel("frame")
     ax.set_ylabel("x (px)")
     ax.set_title("x against time: tracks (coloured by id) over the exact centroids (grey)", fontsize=9)
+    _save(fig, path, 110)
+
+
+def tracks_over(background, tracks, path, title=""):
+    """Each track's centroids (rows: frame, id, x, y, w, h, conf, cx, cy) over a dimmed frame, coloured by id."""
+    h, w = background.shape
+    fig = Figure(figsize=(9, 9 * h / w + 0.5))
+    ax = fig.subplots()
+    _frame_axes(ax, (background * 0.45).astype(np.uint8))
+    tracks = with_centroids(tracks)
+    for i in np.unique(tracks[:, 1]):
+        sel = tracks[:, 1] == i
+        o = np.argsort(tracks[sel, 0])
+        ax.plot(tracks[sel, 7][o], tracks[sel, 8][o], "-", lw=1.0, color=id_colour(i))
+    ax.set_title(title, fontsize=9)
+    _save(fig, path, 120)
+
+
+def size_distribution(diameters, unit, path):
+    """Histogram of the droplets' diameters (one value per track: its median)."""
+    fig = Figure(figsize=(5, 3))
+    ax = fig.subplots()
+    d = np.asarray(diameters, float)
+    if len(d):
+        ax.hist(d, bins=min(40, max(5, len(d) // 3)), color="C0")
+        ax.axvline(np.median(d), color="C3", ls="--", lw=1, label=f"median {np.median(d):.3g} {unit}")
+        ax.legend(fontsize=8)
+    ax.set_xlabel(f"droplet diameter ({unit})")
+    ax.set_ylabel("tracks")
     _save(fig, path, 110)

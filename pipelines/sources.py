@@ -11,6 +11,7 @@ use (vision.conventions.as_grey).
 from __future__ import annotations
 
 import itertools
+import logging
 import pathlib
 import re
 import sys
@@ -177,6 +178,7 @@ class TiffStackSource:
 
         self.path = pathlib.Path(path)
         self.frames = None
+        logging.getLogger("tifffile").setLevel(logging.CRITICAL)  # its warnings repeat what the error line says
         try:
             self.tif = tifffile.TiffFile(self.path)
             series = self.tif.series[0]
@@ -197,7 +199,8 @@ class TiffStackSource:
                 self.depth = stack_depth([self.frames.max(axis=0)]) if self.frames.dtype == np.uint16 else None
                 self.tif.close()
         except (tifffile.TiffFileError, OSError, ValueError, IndexError, KeyError) as exc:
-            raise ValueError(f"{path}: not a readable TIFF stack ({exc})") from None
+            why = f" ({exc})" if isinstance(exc, ValueError) and str(exc) else ""
+            raise ValueError(f"{path}: not a readable TIFF stack{why}") from None
 
     def __len__(self):
         return self.n

@@ -8,7 +8,8 @@
 Writes detections.csv, tracks.txt (MOTChallenge), tracks.csv (boxes and
 centroids), trajectories.csv (trackpy's columns: frame, particle, x, y, size,
 mass, ..., velocities, and um / s columns when --um-per-px and --fps are
-given: pipelines.tables), track.json (the droplet size, the scale detected at,
+given: pipelines.tables), report.html (the look chosen, a snapshot with ids,
+trajectories, droplets per frame, sizes), track.json (the droplet size, the scale detected at,
 the calibration, counts, speeds) and video.mp4 into ``--out``. Inputs: a
 frames file, a folder of images (natural order: f2 before f10), one image,
 a TIFF stack (multi-page, ImageJ, OME) or a video (AVI, MP4, ...). Any magnification: the typical droplet size is
@@ -33,7 +34,7 @@ import sys
 
 import numpy as np
 
-from lbtrack.cli_parser import CommandParser, positive_float, probability
+from lbtrack.cli_parser import USER_ERRORS, CommandParser, check_folder, error_line, positive_float, probability
 from vision.options import DEFAULT_BACKEND, add_arch_option, add_backend_option, torch_device
 
 from .atomic import replaced_atomically
@@ -171,8 +172,10 @@ def main(argv=None) -> int:
         from vision.track.mot_io import write_tracks
 
         from .tables import tracks_table, write_table
+        from .track_report import track_figures, write_track_report
 
         source = open_source(args.input)
+        check_folder(out)  # refused before the work, not after it
         tracked = track_source(
             source,
             weights=args.weights,
@@ -203,7 +206,6 @@ def main(argv=None) -> int:
             tmp = out / "video.partial.mp4"
             write_video(tmp, source, tr, fps=args.video_fps, progress=progress)
             tmp.replace(out / "video.mp4")
-        source.close()
         t = tracked.seconds
         summary = {
             "input": str(args.input),
@@ -220,11 +222,15 @@ def main(argv=None) -> int:
         }
         with replaced_atomically(out / "track.json") as tmp:
             tmp.write_text(json.dumps(summary, indent=1) + "\n")
+        figs = track_figures(out, source, tr, dets, table)
+        with replaced_atomically(out / "report.html") as tmp:
+            write_track_report(tmp, summary, table, figs)
+        source.close()
     except NothingDetectable as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 3
-    except (ValueError, OSError, MemoryError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except USER_ERRORS as exc:
+        print(f"error: {error_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"\ninterrupted; finished files in {out} are kept", file=sys.stderr)

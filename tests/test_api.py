@@ -227,3 +227,42 @@ def test_link_score_and_readers_refuse_bad_tables(tmp_path, sim):
         lbtrack.read_run(tmp_path)
     with pytest.raises(ValueError, match="lacks the column"):
         lbtrack.to_napari_tracks(pd.DataFrame({"x": [0]}))
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("tau_dispersed", math.inf),
+        ("tau_continuous", math.inf),
+        ("A", math.inf),
+        ("A_h", math.inf),
+        ("h_min", math.inf),
+        ("outlet_rho", math.inf),
+        ("outlet_rho", 0.0),
+        ("beta", math.nan),
+        ("wall_phi", "wet"),
+        ("max_velocity", math.inf),
+        ("check_every", True),
+    ],
+)
+def test_fluid_parameters_refuse_non_finite_and_non_numbers(field, value):
+    from lbm.errors import ParameterError
+    from lbm.parameters import FluidParameters
+
+    with pytest.raises(ParameterError, match=f"^{field} = "):
+        FluidParameters(**{field: value})
+
+
+def test_the_commands_share_one_error_handler(capsys):
+    from lbtrack.cli_parser import one_line_errors
+
+    @one_line_errors
+    def command(exc):
+        raise exc
+
+    assert command(FileExistsError(17, "File exists", "/tmp/x")) == 2
+    assert command(ValueError("bad\nvalue")) == 2
+    assert command(KeyboardInterrupt()) == 130
+    assert capsys.readouterr().err.splitlines() == ["error: /tmp/x: file exists", "error: bad value", "interrupted"]
+    with pytest.raises(ZeroDivisionError):  # a bug keeps its traceback
+        command(ZeroDivisionError("bug"))

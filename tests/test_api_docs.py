@@ -18,7 +18,9 @@ MODULES = ("lbtrack", "pipelines.tables")
 
 def _references() -> set:
     """Names in single backticks in the public API's docstrings (double-backtick literals excluded)."""
-    texts = [lbtrack.__doc__, lbtrack.api.__doc__] + [getattr(lbtrack, n).__doc__ or "" for n in lbtrack.__all__ if n != "__version__"]
+    texts = [lbtrack.__doc__, lbtrack.api.__doc__] + [
+        getattr(lbtrack, n).__doc__ or "" for n in lbtrack.__all__ if n != "__version__"
+    ]
     texts += [m.__doc__ or "" for n in ("FramesFile", "RunFolder") for m in vars(getattr(lbtrack, n)).values()]
     return {m for t in texts for m in re.findall(r"(?<!`)`([A-Za-z_][\w.]*)`(?!`)", t)}
 

@@ -84,9 +84,27 @@ CASES = [
     ("dataset-n-0", "vision.dataset", "--out {d}/new --n 0"),
     ("dataset-bad-recipe", "vision.dataset", "--out {d}/new --n 2 --recipe galaxy"),
     ("train-embedder-steps-0", "vision.train_embedder", "--steps 0 --out {d}/new/e.pt"),
+    ("export-weights-a-list", "vision.export", "--format onnx --weights {d}/list.pt --out {d}/new"),
+    ("export-weights-model-an-int", "vision.export", "--format darknet --weights {d}/modelint.pt --out {d}/new"),
+    ("export-weights-not-tensors", "vision.export", "--format onnx --weights {d}/strings.pt --out {d}/new"),
+    ("export-out-is-a-file", "vision.export", "--format onnx --out {d}/junk.h5"),
+    ("dataset-out-is-a-file", "vision.dataset", "--out {d}/junk.h5 --n 2"),
+    ("evaluate-float-frames-out-of-range", "vision.evaluate", "--frames {d}/floatframes.h5"),
+    ("evaluate-weights-a-list", "vision.evaluate", "--weights {d}/list.pt --n 2"),
+    ("train-embedder-out-under-a-file", "vision.train_embedder", "--steps 1 --out {d}/junk.h5/e.pt"),
+    ("track-weights-a-list", "pipelines.track", "{d}/good.h5 --weights {d}/list.pt --out {d}/new"),
+    ("track-tiff-junk", "pipelines.track", "{d}/junk.tif --out {d}/new"),
+    ("track-um-per-px-negative", "pipelines.track", "{d}/good.h5 --um-per-px -1 --out {d}/new"),
+    ("track-fps-nan", "pipelines.track", "{d}/good.h5 --fps nan --out {d}/new"),
+    ("track-video-fps-0", "pipelines.track", "{d}/good.h5 --video-fps 0 --out {d}/new"),
+    ("track-float-frames-out-of-range", "pipelines.track", "{d}/floatframes.h5 --out {d}/new"),
     # the umbrella command
     ("lbtrack-unknown-command", "lbtrack", "fly"),
     ("lbtrack-run-unknown-pipeline", "lbtrack", "run sideways"),
+    ("lbtrack-track-missing", "lbtrack", "track {d}/missing.mp4 --out {d}/new"),
+    ("lbtrack-export-weights-model-an-int", "lbtrack", "export --format onnx --weights {d}/modelint.pt --out {d}/new"),
+    ("lbtrack-dataset-out-is-a-file", "lbtrack", "dataset --out {d}/junk.h5 --n 2"),
+    ("lbtrack-evaluate-float-frames", "lbtrack", "evaluate --frames {d}/floatframes.h5"),
 ]
 # lines other programs print that are not ours: Taichi's banner and warnings
 FOREIGN = ("[Taichi]", "[W ", "[I ")
@@ -151,6 +169,16 @@ def make_fixture_files(d: pathlib.Path) -> pathlib.Path:
     (d / "textdir" / "notes.txt").write_text("no images here")
     (d / "run").mkdir()
     _tiny_frames(d / "run" / "frames.h5")
+    import torch
+
+    torch.save([1, 2, 3], d / "list.pt")  # valid torch files that are not state dicts
+    torch.save({"model": 3}, d / "modelint.pt")
+    torch.save({"conv.weight": "not a tensor"}, d / "strings.pt")
+    with h5py.File(d / "floatframes.h5", "w") as h:  # float frames outside [0, 1]
+        h["frames"] = np.full((2, 32, 48), 3.0)
+        h["solid"] = np.zeros((32, 48), bool)
+        h["truth"] = np.zeros(0, TRUTH_DTYPE)
+    (d / "junk.tif").write_bytes(b"II*\x00 a TIFF header and nothing else")
     (d / "junkrun").mkdir()
     (d / "junkrun" / "frames.h5").write_text("not hdf5")
     return d

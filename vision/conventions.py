@@ -64,7 +64,7 @@ def as_grey(image, depth_max: int | None = None) -> np.ndarray:
     a = np.asarray(image)
     if a.ndim == 3 and a.shape[2] in (3, 4):
         grey = a[..., :3].mean(axis=2)
-        a = np.round(grey).astype(a.dtype) if a.dtype in (np.uint8, np.uint16) else grey
+        a = grey.astype(a.dtype) if a.dtype in (np.uint8, np.uint16) else grey  # integer frames stay integer
     if a.ndim != 2:
         raise ValueError(f"frame of shape {a.shape}: expected (H, W) grey or (H, W, 3) colour")
     if a.dtype == np.uint8:

@@ -16,7 +16,7 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
-from lbtrack.cli_parser import CommandParser, positive_int
+from lbtrack.cli_parser import CommandParser, check_folder, one_line_errors, positive_int
 
 from ..conventions import yolo_labels
 from .synthetic import RECIPES, make_image
@@ -66,6 +66,7 @@ def read_split(data_dir, split="train"):
     return images, boxes
 
 
+@one_line_errors
 def main(argv=None):
     ap = CommandParser(prog="python -m vision.dataset", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True)
@@ -73,7 +74,7 @@ def main(argv=None):
     ap.add_argument("--recipe", default="emulsion", choices=RECIPES)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
-    write_dataset(a.out, a.n, a.recipe, a.seed)
+    write_dataset(check_folder(a.out), a.n, a.recipe, a.seed)
 
 
 if __name__ == "__main__":

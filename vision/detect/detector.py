@@ -20,7 +20,7 @@ from lbtrack.resources import cpu_threads
 from ..conventions import DARKNET_SHIFT, as_grey, nms, pad_to_multiple
 from ..models import model_file
 from ..options import BACKENDS
-from ..weights import WeightsError, load_torch_file
+from ..weights import WeightsError, load_torch_file, state_dict_of
 from .darknet_weights import load_darknet_weights
 from .decode import decode, to_input
 from .yolo_model import DarknetModel
@@ -43,8 +43,7 @@ def load_model(cfg=DEFAULT_CFG, weights=DEFAULT_WEIGHTS) -> DarknetModel:
     if weights.suffix == ".weights":
         load_darknet_weights(model, weights)
     else:
-        state = load_torch_file(weights)
-        state = state.get("model", state) if isinstance(state, dict) else state
+        state = state_dict_of(load_torch_file(weights), weights, "YOLOv3-tiny detector")
         try:
             model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})
         except RuntimeError:

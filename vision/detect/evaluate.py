@@ -17,10 +17,10 @@ import sys
 import numpy as np
 from tqdm import tqdm
 
-from lbtrack.cli_parser import CommandParser, positive_int
+from lbtrack.cli_parser import CommandParser, one_line_errors, positive_int
 from lbtrack.resources import check_memory
 
-from ..conventions import from_yolo_labels
+from ..conventions import as_grey, from_yolo_labels
 from ..options import add_arch_option, add_backend_option, torch_device
 from ..weights import WeightsError
 from .average_precision import average_precision
@@ -54,7 +54,12 @@ def frames_set(path, max_frames=None):
         n = t if max_frames is None else min(max_frames, t)
         # every frame is held in memory, with the detector's padded float copy of a batch
         check_memory(n * ny * nx + 8 * 3 * 4 * ny * nx * 2, f"{n} frames of {nx} x {ny} px")
-        frames = [h5["frames"][k] for k in range(n)]
+        frames = []
+        for k in range(n):  # checked as they are read: a bad frame is refused before any detection
+            try:
+                frames.append(as_grey(h5["frames"][k]))
+            except ValueError as exc:
+                raise ValueError(f"{path}: frame {k}: {exc}") from None
         truth = h5["truth"][()]
     boxes = [np.stack([truth["x"], truth["y"], truth["w"], truth["h"]], 1)[truth["frame"] == k] for k in range(n)]
     return frames, boxes
@@ -68,6 +73,7 @@ def evaluate(detector, images, truths, progress=True) -> float:
     return average_precision(dets, truths)
 
 
+@one_line_errors
 def main(argv=None):
     ap = CommandParser(prog="python -m vision.evaluate", description=__doc__.split("\n\n")[0])
     src = ap.add_mutually_exclusive_group()

@@ -6,18 +6,16 @@ ONNX: the graph of ``vision.detect.onnx_export`` (opset 17, dynamic batch and si
 
 from __future__ import annotations
 
-import pathlib
 import shutil
-import sys
 
-from lbtrack.cli_parser import CommandParser
+from lbtrack.cli_parser import CommandParser, check_folder, one_line_errors
 
-from ..weights import WeightsError
 from .darknet_weights import save_darknet_weights
 from .detector import DEFAULT_CFG, DEFAULT_WEIGHTS, load_model
 from .onnx_export import export_onnx
 
 
+@one_line_errors
 def main(argv=None):
     ap = CommandParser(prog="python -m vision.export", description=__doc__.split("\n\n")[0])
     ap.add_argument("--format", required=True, choices=("darknet", "onnx"))
@@ -25,12 +23,8 @@ def main(argv=None):
     ap.add_argument("--cfg", default=str(DEFAULT_CFG))
     ap.add_argument("--weights", default=str(DEFAULT_WEIGHTS))
     a = ap.parse_args(argv)
-    try:
-        model = load_model(a.cfg, a.weights)
-    except (WeightsError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    out = pathlib.Path(a.out)
+    out = check_folder(a.out)
+    model = load_model(a.cfg, a.weights)
     out.mkdir(parents=True, exist_ok=True)
     if a.format == "darknet":
         shutil.copy(a.cfg, out / "yolov3-tiny-droplet.cfg")

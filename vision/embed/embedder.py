@@ -16,7 +16,7 @@ import torch
 from torch import nn
 
 from ..models import model_file
-from ..weights import load_torch_file
+from ..weights import load_torch_file, state_dict_of
 from .crops import CONTEXT, CROP
 
 FEATURE_DIM = 128
@@ -80,7 +80,7 @@ class Embedder:
         weights = pathlib.Path(weights)
         if not weights.exists():
             raise ValueError(f"{weights}: embedder weights not found (train with python -m vision.train_embedder)")
-        state = load_torch_file(weights, map_location=device)
+        state = state_dict_of(load_torch_file(weights, map_location=device), weights, "droplet embedder")
         self.net = EmbedderNet()
         try:
             self.net.load_state_dict({k: v.float() for k, v in state.items()})

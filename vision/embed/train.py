@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from lbtrack.cli_parser import CommandParser, positive_float, positive_int
+from lbtrack.cli_parser import CommandParser, check_folder, one_line_errors, positive_float, positive_int
 
 from .crops import triplet_batch
 from .embedder import DEFAULT_WEIGHTS, EmbedderNet
@@ -58,6 +58,7 @@ def rank1_retrieval(net, seed=12345, n_ids=400):
     return float(np.mean(np.argmax(a @ p.T, axis=1) == np.arange(n_ids)))
 
 
+@one_line_errors
 def main(argv=None):
     ap = CommandParser(prog="python -m vision.train_embedder", description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=positive_int, default=1500)
@@ -66,6 +67,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(DEFAULT_WEIGHTS))
     args = ap.parse_args(argv)
+    check_folder(pathlib.Path(args.out).parent, "the folder of --out")
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
     net = EmbedderNet()

@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from lbtrack.cli_parser import CommandParser, positive_float, positive_int
+from lbtrack.cli_parser import CommandParser, one_line_errors, positive_float, positive_int
 
 from ...conventions import DARKNET_SHIFT, from_yolo_labels, pad_to_multiple
 from ...options import add_arch_option, torch_device
@@ -147,6 +147,7 @@ def ship(checkpoint, out, data_desc: str, extra: dict | None = None) -> pathlib.
     return out
 
 
+@one_line_errors
 def main(argv=None):
     ap = CommandParser(prog="python -m vision.train", description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", required=True, help="Darknet-layout dataset folder (python -m vision.dataset)")
