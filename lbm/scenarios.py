@@ -35,14 +35,33 @@ class _Scenario:
 
     name = "scenario"
 
+    #: the smallest value of each field (geometry in lu, times in ts); a field not named here must be >= 0
+    minima = {"nx": 1, "ny": 1, "steps_per_frame": 1, "frames": 2}
+
     def params(self) -> FluidParameters:
-        """The fluid parameters; refuses (ValueError, one line) a scenario that cannot run."""
-        for name in ("nx", "ny", "steps_per_frame", "frames"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < (2 if name == "frames" else 1):
-                raise ValueError(f"{name} = {value!r}: must be an integer >= {2 if name == 'frames' else 1}")
-        if not np.isfinite(self.u_inlet) or self.u_inlet < 0:
-            raise ValueError(f"u_inlet = {self.u_inlet!r}: must be a finite speed >= 0 lu/ts")
+        """The fluid parameters; refuses (ValueError, one line) a scenario that cannot run.
+
+        Every field is checked first: an ``int`` field must be an integer, a ``float`` field a finite
+        number, each at least its ``minima`` (0 where none is named); then the geometry must fit the box
+        (``check_geometry``); the fluid's own ranges are FluidParameters'.
+        """
+        for field in dataclasses.fields(self):
+            value, low = getattr(self, field.name), self.minima.get(field.name, 0)
+            integer = field.type in ("int", int)
+            if isinstance(value, bool) or not isinstance(
+                value, (int, np.integer) if integer else (int, float, np.number)
+            ):
+                raise ValueError(f"{field.name} = {value!r}: must be {'an integer' if integer else 'a number'}")
+            if not np.isfinite(value):
+                raise ValueError(f"{field.name} = {value!r}: must be a finite number")
+            if field.name in ("tau_dispersed", "tau_continuous", "A", "beta", "A_h", "h_min"):
+                continue  # FluidParameters says what their ranges are
+            if value < low:
+                what = "a finite speed" if field.name == "u_inlet" else "an integer" if integer else "a number"
+                raise ValueError(
+                    f"{field.name} = {value!r}: must be {what} >= {low}" + " lu/ts" * (field.name == "u_inlet")
+                )
+        self.check_geometry()
         return FluidParameters(
             tau_dispersed=self.tau_dispersed,
             tau_continuous=self.tau_continuous,
@@ -51,6 +70,9 @@ class _Scenario:
             A_h=self.A_h,
             h_min=self.h_min,
         )
+
+    def check_geometry(self) -> None:
+        """ValueError when the scenario's walls and nozzle do not fit its nx x ny box."""
 
     @property
     def shape(self):
@@ -115,6 +137,18 @@ class SimpleChannel(_Scenario):
     frames: int = 160
 
     name = "simple"
+    minima = _Scenario.minima | {"nozzle_width": 1, "wall_thickness": 1, "pulse_on": 1, "pulse_period": 1}
+
+    def check_geometry(self) -> None:
+        if self.nozzle_width + 2 * self.wall_thickness >= self.ny - 2:
+            raise ValueError(
+                f"nozzle_width + 2 wall_thickness = {self.nozzle_width + 2 * self.wall_thickness} lu: "
+                f"must be less than ny - 2 = {self.ny - 2} (the nozzle must fit the channel)"
+            )
+        if self.nozzle_length >= self.nx - 2:
+            raise ValueError(f"nozzle_length = {self.nozzle_length}: must be less than nx - 2 = {self.nx - 2}")
+        if self.pulse_on > self.pulse_period:
+            raise ValueError(f"pulse_on = {self.pulse_on}: must be at most pulse_period = {self.pulse_period}")
 
     def solid(self) -> np.ndarray:
         s = np.zeros(self.shape, bool)
@@ -207,6 +241,18 @@ class TaperedChannel(_Scenario):
     frames: int = 150
 
     name = "tapered"
+    minima = _Scenario.minima | {"wide_height": 1, "narrow_height": 1, "wide_length": 1, "droplet_diameter": 1.0}
+
+    def check_geometry(self) -> None:
+        if self.wide_height > self.ny - 2:
+            raise ValueError(f"wide_height = {self.wide_height}: must be at most ny - 2 = {self.ny - 2}")
+        if self.narrow_height > self.wide_height:
+            raise ValueError(f"narrow_height = {self.narrow_height}: must be at most wide_height = {self.wide_height}")
+        if self.wide_length + self.taper_length >= self.nx - 1:
+            raise ValueError(
+                f"wide_length + taper_length = {self.wide_length + self.taper_length}: "
+                f"must be less than nx - 1 = {self.nx - 1}"
+            )
 
     def half_height(self) -> np.ndarray:
         """Half-height of the fluid region at each column (lu)."""

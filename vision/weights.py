@@ -34,7 +34,8 @@ def _kind(value) -> str:
         return f"a {type(value).__name__} of {len(value)} items"
     if isinstance(value, dict):
         return f"a dict of {len(value)} entries"
-    return f"a {type(value).__name__}"
+    name = type(value).__name__
+    return f"{'an' if name[0] in 'aeiou' else 'a'} {name}"
 
 
 def state_dict_of(content, path, network: str) -> dict:
