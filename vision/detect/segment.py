@@ -57,6 +57,8 @@ MIN_VISIBLE = 0.5
 MAX_ASPECT = 4.0
 #: two distance maxima are one object unless the distance between them dips below this share of a radius
 NECK = 0.6
+#: pieces of one component meeting along this share of the narrower's width are one object (no neck between)
+NECK_LENGTH = 0.8
 #: holes smaller than this share of the median hole are gaps between rings, not droplet cores
 MIN_CORE_SHARE = 0.25
 #: a rimmed droplet reaches this many ring widths beyond its core
@@ -246,7 +248,49 @@ def _split_touching(mask: np.ndarray, cores: np.ndarray | None = None) -> np.nda
     from skimage.segmentation import watershed
 
     # background pixels are no basin's (mask=); each object floods from its seeds up its own relief
-    return watershed(height, markers, mask=mask).astype(np.int32)
+    return merged_without_necks(watershed(height, markers, mask=mask).astype(np.int32))
+
+
+def merged_without_necks(labels: np.ndarray) -> np.ndarray:
+    """``labels`` with the pieces joined that the watershed split where there is no neck.
+
+    Two touching round objects meet along a line much shorter than either is
+    wide; a strip (a channel, a wall's gap) that the watershed cut into
+    pieces meets its next piece along its whole width. Pieces whose shared
+    boundary is at least NECK_LENGTH of the narrower one's width (the
+    diameter of the largest disc inside it) are one object.
+    """
+    n = int(labels.max())
+    if n < 2:
+        return labels
+    pairs = []
+    for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :])):
+        across = (a != b) & (a > 0) & (b > 0)
+        pairs.append(np.stack([np.minimum(a[across], b[across]), np.maximum(a[across], b[across])], 1))
+    pairs = np.concatenate(pairs)
+    if not len(pairs):
+        return labels
+    unique, length = np.unique(pairs, axis=0, return_counts=True)
+    i, j = unique[:, 0], unique[:, 1]
+    # each piece's width: the diameter of the largest disc inside it, its neighbours' pixels counted out
+    seam = np.zeros(labels.shape, bool)
+    for axis in (0, 1):
+        for shift in (1, -1):
+            other = np.roll(labels, shift, axis)
+            seam |= (other != labels) & (other > 0)
+    inside = ndimage.distance_transform_edt((labels > 0) & ~seam)
+    width = np.zeros(n + 1)
+    width[1:] = 2.0 * np.asarray(ndimage.maximum(inside, labels, range(1, n + 1)), float)
+    join = length >= NECK_LENGTH * np.minimum(width[i], width[j])
+    if not join.any():
+        return labels
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    graph = coo_matrix((np.ones(join.sum()), (i[join], j[join])), shape=(n + 1, n + 1))
+    _, root = connected_components(graph, directed=False)
+    relabel = np.concatenate([[0], np.unique(root[1:], return_inverse=True)[1] + 1]).astype(np.int32)
+    return relabel[labels]
 
 
 def shape_score(component: np.ndarray, polygons: bool = False, cut=(False, False, False, False)) -> tuple[float, float]:
