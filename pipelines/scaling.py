@@ -65,6 +65,10 @@ def candidate_looks(detector, probe, name="native", camera=None) -> list:
 
 #: the network's finds and the segmentation's agree this well (F1 at IoU 0.5) on frames the network can read
 AGREEMENT = 0.5
+#: where the network finds all the segmentation's droplets (this share) and the segmentation supports
+#: fewer than NETWORK_SUPPORTED of the network's confident boxes, the segmentation runs
+SEGMENTATION_COVERED = 0.9
+NETWORK_SUPPORTED = 0.8
 #: the median confidence the network's finds need where the segmentation does not agree with them
 UNSUPPORTED_MEDIAN = 0.95
 #: the segmentation is trusted alone when its droplets are this round (median shape score) ...
@@ -79,6 +83,17 @@ LOOK_CHOICES = ("auto", "network", "segmentation")
 
 def agreement(a, b, confident=CONFIDENT) -> float:
     """F1 of two looks' per-frame boxes matched one to one at IoU >= 0.5 (``a``'s of score >= ``confident`` only)."""
+    tp, na, nb = _matched(a, b, confident)
+    return 2.0 * tp / (na + nb) if na + nb else 0.0
+
+
+def supported_share(a, b, confident=CONFIDENT) -> float:
+    """The share of ``a``'s boxes (score >= ``confident``) that one of ``b``'s matches at IoU >= 0.5."""
+    tp, na, _ = _matched(a, b, confident)
+    return tp / na if na else 1.0
+
+
+def _matched(a, b, confident) -> tuple[int, int, int]:
     from vision.conventions import matched_pairs
 
     tp = na = nb = 0
@@ -87,7 +102,7 @@ def agreement(a, b, confident=CONFIDENT) -> float:
         da = da[da[:, 4] >= confident]
         db = np.asarray(db).reshape(-1, 5)
         na, nb, tp = na + len(da), nb + len(db), tp + matched_pairs(da, db)
-    return 2.0 * tp / (na + nb) if na + nb else 0.0
+    return tp, na, nb
 
 
 def _network_look(detector, probe, droplet_size, camera, name):
@@ -137,7 +152,11 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
     alone = seg is not None and not agree >= AGREEMENT
     net_ok = net is not None and np.isfinite(net[3]) and detectable(net[4], UNSUPPORTED_MEDIAN if alone else None)
     seg_ok = seg is not None and _segmentation_trusted(seg)
-    use_segmentation = seg_ok and (not net_ok or not agree >= AGREEMENT)
+    # where the segmentation's round droplets are all among the network's, the network's many others are
+    # what a rimmed droplet's look also fits: the plugs of continuous phase between droplets in a channel
+    extra = seg_ok and net_ok and supported_share(seg.detections, net[4], CONFIDENT_ANY) >= SEGMENTATION_COVERED
+    extra = extra and supported_share(net[4], seg.detections) < NETWORK_SUPPORTED
+    use_segmentation = seg_ok and (not net_ok or not agree >= AGREEMENT or extra)
     if droplet_size is None:
         origin = f"estimated from {len(probe)} frames"
         where = f"at any scale from {CANDIDATE_SCALES[0]}x to {CANDIDATE_SCALES[-1]}x"

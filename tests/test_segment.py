@@ -55,6 +55,23 @@ def test_texture_alone_is_not_taken_for_droplets():
         droplet_scale(Detector(), ArraySource(grey[None]), camera=Detector(weights=CAMERA_WEIGHTS))
 
 
+@pytest.mark.parametrize("seed", [1, 2])
+def test_the_plugs_between_droplets_in_a_channel_are_not_droplets(seed):
+    """Rimmed droplets in a channel: the network also boxes the walled plugs of continuous phase between
+    them; the segmentation's round droplets, all among the network's, are what is detected."""
+    from pipelines.scaling import droplet_scale
+    from pipelines.sources import ArraySource
+    from vision.detect import optics
+    from vision.detect.detector import CAMERA_WEIGHTS, Detector
+    from vision.detect.scale import ScaledDetector
+
+    grey, truth = optics.channel_droplets(np.random.default_rng(seed))[:2]
+    det, scale = droplet_scale(Detector(), ArraySource(grey[None]), camera=Detector(weights=CAMERA_WEIGHTS))
+    found = ScaledDetector(det, scale["scale"])([grey])[0]
+    r, p = _scores(found, truth)
+    assert r == 1.0 and p == 1.0, (scale["detector"], len(found), len(truth))
+
+
 def test_a_particle_video_gives_one_track_per_particle(tmp_path):
     """Five brightfield particles drifting over a mottled background: five tracks, none spurious beyond 5 frames."""
     import cv2
