@@ -264,7 +264,7 @@ class Lattice:
     def in_near_contact(self, y, x, p0, nxu, nyu):
         """1 if the interface at node (y, x) faces another droplet's interface closer than h_min.
 
-        Local search along the normal (documented in the README): from an
+        Local search along the normal (documented in docs/solver.md): from an
         interface node x (|phi| < 0.9) with unit normal n = grad phi/|grad phi|
         (pointing into its own droplet), march outward to x - k n for
         k = 1..h_min (nearest node). If phi first drops at least 0.1 below

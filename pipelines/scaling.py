@@ -148,7 +148,7 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
     seg = choose_hypothesis(probe) if look != "network" else None
     agree = agreement(net[4], seg.detections) if net is not None and seg is not None else float("nan")
     # the network alone, where the segmentation does not see what it sees, must be surer than where it does:
-    # it boxes mottled backgrounds confidently, though less surely than droplets (README, "Real camera images")
+    # it boxes mottled backgrounds confidently, though less surely than droplets (docs/real-images.md)
     alone = seg is not None and not agree >= AGREEMENT
     net_ok = net is not None and np.isfinite(net[3]) and detectable(net[4], UNSUPPORTED_MEDIAN if alone else None)
     seg_ok = seg is not None and _segmentation_trusted(seg)

@@ -92,7 +92,7 @@ def _merges_under(G, A_h, h_min):
 
 
 def test_the_documented_limit_of_the_repulsion():
-    """README's table: at A_h 0.02 two R = 16 droplets hold against G = 1.25e-4 per node with h_min 3 and merge
+    """docs/solver.md's table: at A_h 0.02 two R = 16 droplets hold against G = 1.25e-4 per node with h_min 3 and merge
     at 1.5e-4; with h_min 5 they hold at 5.5e-4. Checked just inside each side of the limit."""
     assert not _merges_under(1.1e-4, 0.02, 3)
     assert _merges_under(1.8e-4, 0.02, 3)
