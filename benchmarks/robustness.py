@@ -21,6 +21,7 @@ import pathlib
 import sys
 
 from lbtrack.cli_parser import CommandParser, positive_int, probability
+from vision.options import add_embedder_option
 
 
 def load(path, frames=None):
@@ -61,7 +62,7 @@ def main(argv=None) -> int:
     p.add_argument("--frames", type=positive_int, help="only the first N frames of each (default all)")
     p.add_argument("--weights", help="one detector's weights (default: the better of the two shipped ones)")
     p.add_argument("--conf", type=probability, default=0.25, help="detector confidence threshold (default 0.25)")
-    p.add_argument("--no-embedder", action="store_true", help="motion-only tracking")
+    add_embedder_option(p)
     p.add_argument("--json", action="store_true", help="print the rows as JSON instead of a table")
     p.add_argument("--out", help="also write the rows to this JSON file")
     p.add_argument("--no-progress", action="store_true")
@@ -78,7 +79,7 @@ def main(argv=None) -> int:
     # as pipelines.track: the native detector in the looks pipelines.scaling tries, and the camera-look one
     detector = make(args.weights or DEFAULT_WEIGHTS)
     camera = None if args.weights else make(CAMERA_WEIGHTS)
-    embedder = None if args.no_embedder else Embedder()
+    embedder = None if args.embedder == "off" else Embedder()
     rows = []
     for channel, path in (("simple", args.simple), ("tapered", args.tapered)):
         if not pathlib.Path(path).exists():

@@ -22,9 +22,9 @@ import numpy as np
 
 from lbm.backend import ARCHES
 from lbm.errors import InstabilityError
-from lbtrack.cli_parser import CommandParser, positive_int, probability
+from lbtrack.cli_parser import CommandParser, positive_int
 from lbtrack.resources import CPU_THREADS_ENV, cpu_threads
-from vision.options import add_arch_option, add_backend_option, torch_device
+from vision.options import add_arch_option, add_backend_option, add_detector_options, add_embedder_option, torch_device
 
 from . import figures
 from .atomic import replaced_atomically
@@ -110,9 +110,7 @@ def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
     p.add_argument("--n-frames", type=positive_int, help="frames to simulate (default: the scenario's)")
     add_arch_option(p, choices=ARCHES, what="the solver (Taichi) and the networks (torch: cuda or the CPU)")
     add_backend_option(p)
-    p.add_argument("--weights", help="detector weights (.pt or Darknet .weights; default the shipped model)")
-    p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
-    p.add_argument("--conf", type=probability, default=0.25, help="detector confidence threshold (default 0.25)")
+    add_detector_options(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation's initial state (default 0)")
     p.add_argument(
         "--set",
@@ -127,13 +125,7 @@ def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
         type=positive_int,
         help="CPU threads for the solver, torch and ONNX Runtime (default all cores; a sweep sets it per point)",
     )
-    p.add_argument(
-        "--embedder",
-        choices=("on", "off"),
-        default="on" if spec.embedder else "off",
-        help="DeepSORT's appearance embedder (default "
-        f"{'on' if spec.embedder else 'off: motion only, better in this dense packing'})",
-    )
+    add_embedder_option(p, spec.embedder, "" if spec.embedder else ": motion only is better in this dense packing")
     add_association_option(p)
     p.add_argument("--no-video", action="store_true", help="skip video.mp4")
     p.add_argument("--no-ablations", action="store_true", help="skip the ablation runs of the report")

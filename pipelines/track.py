@@ -34,8 +34,15 @@ import sys
 
 import numpy as np
 
-from lbtrack.cli_parser import USER_ERRORS, CommandParser, check_folder, error_line, positive_float, probability
-from vision.options import DEFAULT_BACKEND, add_arch_option, add_backend_option, torch_device
+from lbtrack.cli_parser import USER_ERRORS, CommandParser, check_folder, error_line, positive_float
+from vision.options import (
+    DEFAULT_BACKEND,
+    add_arch_option,
+    add_backend_option,
+    add_detector_options,
+    add_embedder_option,
+    torch_device,
+)
 
 from .atomic import replaced_atomically
 from .detection_stage import detect_all, write_detections
@@ -137,13 +144,12 @@ def main(argv=None) -> int:
     p.add_argument("--out", required=True, help="output folder")
     add_backend_option(p)
     add_arch_option(p, what="the detector and the embedder (torch)")
-    p.add_argument(
-        "--weights",
-        help="detector weights (.pt or Darknet .weights; default: the shipped native detector, on frames as "
+    add_detector_options(
+        p,
+        "detector weights (.pt or Darknet .weights; default: the shipped native detector, on frames as "
         "they are, inverted or level-stretched, or the shipped camera-look one: whichever finds the droplets "
         "of the first frames best)",
     )
-    p.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
     p.add_argument(
         "--droplet-size",
         type=positive_float,
@@ -157,8 +163,7 @@ def main(argv=None) -> int:
         help="auto: the network or the classical segmentation, whichever the first frames support "
         "(pipelines.scaling); network or segmentation: that one only (default auto)",
     )
-    p.add_argument("--conf", type=probability, default=0.25, help="confidence threshold (default 0.25)")
-    p.add_argument("--no-embedder", action="store_true", help="motion-only tracking (no appearance features)")
+    add_embedder_option(p)
     add_association_option(p)
     p.add_argument("--um-per-px", type=positive_float, metavar="UM", help="image scale: positions and sizes in um too")
     p.add_argument("--fps", type=positive_float, help="the recording's frame rate: times in s, velocities per s too")
@@ -185,7 +190,7 @@ def main(argv=None) -> int:
             conf=args.conf,
             droplet_size=args.droplet_size,
             look=args.look,
-            embedder=not args.no_embedder,
+            embedder=args.embedder == "on",
             association=args.association,
             progress=progress,
         )

@@ -266,3 +266,18 @@ def test_the_commands_share_one_error_handler(capsys):
     assert capsys.readouterr().err.splitlines() == ["error: /tmp/x: file exists", "error: bad value", "interrupted"]
     with pytest.raises(ZeroDivisionError):  # a bug keeps its traceback
         command(ZeroDivisionError("bug"))
+
+
+def test_an_old_option_spelling_still_works_and_says_its_new_name(capsys):
+    from lbtrack.cli_parser import CommandParser
+    from vision.options import add_detector_options, add_embedder_option
+
+    p = CommandParser(prog="x")
+    add_embedder_option(p)
+    add_detector_options(p)
+    assert p.parse_args([]).embedder == "on" and p.parse_args(["--embedder", "off"]).embedder == "off"
+    args = p.parse_args(["--no-embedder", "--conf", "0.5"])
+    assert args.embedder == "off" and args.conf == 0.5
+    assert "warning: --no-embedder is now --embedder off" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        p.parse_args(["--conf", "0"])

@@ -89,7 +89,7 @@ def test_a_particle_video_gives_one_track_per_particle(tmp_path):
         img, _ = optics.brightfield_particles(rng, (240, 320), centres=start + t * velocity, background=background)
         cv2.imwrite(str(frames / f"{t:03d}.png"), img)
     out = tmp_path / "out"
-    assert main([str(frames), "--out", str(out), "--no-video", "--no-progress", "--no-embedder"]) == 0
+    assert main([str(frames), "--out", str(out), "--no-video", "--no-progress", "--embedder", "off"]) == 0
     tracks = np.loadtxt(out / "tracks.txt", delimiter=",", ndmin=2)
     ids, lengths = np.unique(tracks[:, 1], return_counts=True)
     assert (lengths > 5).sum() == 5, lengths
