@@ -107,7 +107,11 @@ class FramesFile:
 
     @property
     def events(self):
-        """Births, exits, break-ups and merges as a DataFrame (frame, kind, droplet_id, other_ids: list of ids)."""
+        """Births, exits, break-ups and merges as a DataFrame (frame, kind, droplet_id, other_ids: list of ids).
+
+        A break-up's ``droplet_id`` is the parent and ``other_ids`` its children; a merge's ``droplet_id``
+        is the new droplet and ``other_ids`` the droplets that merged into it (lbm.identity).
+        """
         import pandas as pd
 
         rows = self._h5["events"][()] if "events" in self._h5 else []
@@ -116,7 +120,7 @@ class FramesFile:
                 "frame": [int(r["frame"]) for r in rows],
                 "kind": [r["kind"].decode() for r in rows],
                 "droplet_id": [int(r["droplet_id"]) for r in rows],
-                "other_ids": [[int(i) for i in r["other_ids"].decode().split()] for r in rows],
+                "other_ids": [[int(i) for i in r["other_ids"].decode().split(",") if i] for r in rows],
             },
             columns=["frame", "kind", "droplet_id", "other_ids"],
         )

@@ -281,3 +281,18 @@ def test_an_old_option_spelling_still_works_and_says_its_new_name(capsys):
     assert "warning: --no-embedder is now --embedder off" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         p.parse_args(["--conf", "0"])
+
+
+def test_frames_file_events_list_the_droplets_on_each_side(tmp_path):
+    from lbm.droplets import TRUTH_DTYPE
+    from lbm.framefile import FramesWriter
+    from lbm.identity import EVENT_DTYPE
+
+    w = FramesWriter(tmp_path / "f.h5", (8, 8), np.zeros((8, 8), bool), {"scenario": "tapered"})
+    events = np.array([(1, b"breakup", 3, b"4,5"), (1, b"merge", 6, b"1,2"), (1, b"exit", 7, b"")], EVENT_DTYPE)
+    w.append(np.zeros((8, 8), np.uint8), 0, np.zeros(0, TRUTH_DTYPE), np.zeros(0, EVENT_DTYPE))
+    w.append(np.zeros((8, 8), np.uint8), 10, np.zeros(0, TRUTH_DTYPE), events)
+    w.close()
+    with lbtrack.FramesFile(tmp_path / "f.h5") as ff:
+        e = ff.events
+    assert e["other_ids"].tolist() == [[4, 5], [1, 2], []] and e["kind"].tolist() == ["breakup", "merge", "exit"]
