@@ -46,6 +46,8 @@ class _Scenario:
         (``check_geometry``); the fluid's own ranges are FluidParameters'.
         """
         for field in dataclasses.fields(self):
+            if field.type not in ("int", "float", int, float):
+                continue  # a name or a flag: the scenario's own methods say what they accept
             value, low = getattr(self, field.name), self.minima.get(field.name, 0)
             integer = field.type in ("int", int)
             if isinstance(value, bool) or not isinstance(

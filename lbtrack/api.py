@@ -468,6 +468,9 @@ class RunFolder:
         detections.csv, where the run wrote one.
     metrics : dict or None
         metrics.json (scored pipeline runs) or track.json (``pipelines.track``).
+    events : pandas.DataFrame or None
+        Break-ups and merges found from the tracks (events.csv: frame, kind, parents, children as lists
+        of track ids, x, y px), where the run wrote them.
     """
 
     def __init__(self, path):
@@ -493,6 +496,14 @@ class RunFolder:
         self.metrics = json.loads(info.read_text()) if info.exists() else None
         calib = self.metrics or {}
         self.tracks = tracks_table(rows, um_per_px=calib.get("um_per_px"), fps=calib.get("fps"))
+        self.events = None
+        if (self.path / "events.csv").exists():
+            import pandas as pd
+
+            ev = pd.read_csv(self.path / "events.csv", dtype={"parents": str, "children": str})
+            for side in ("parents", "children"):
+                ev[side] = [[int(i) for i in str(v).split()] if v == v else [] for v in ev[side]]
+            self.events = ev
         self.detections = None
         dets = self.path / "detections.csv"
         if dets.exists():

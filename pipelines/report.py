@@ -161,6 +161,23 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
             ],
         )
     )
+    events = ph.get("events")
+    if events:
+        s.append(
+            "<h3>Break-ups and merges found from the tracks</h3><p>Found from the tracks alone (areas conserved, "
+            "children where the parent was; <code>events.csv</code>, lineage in <code>res_track.txt</code>), "
+            "matched to the solver's events of the same kind within 2 frames and one diameter, with the same "
+            "droplets on each side.</p>"
+        )
+        s.append(
+            _table(
+                ["kind", "true", "found", "matched", "precision", "recall", "F1"],
+                [
+                    (k, v["true"], v["found"], v["matched"], _fmt(v["precision"]), _fmt(v["recall"]), _fmt(v["F1"]))
+                    for k, v in events.items()
+                ],
+            )
+        )
     s.append("<h3>Centroid error</h3>" + _img(figures["centroid_errors"]))
     rec = det.get("recall_by_shape")
     if rec:

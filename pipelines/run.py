@@ -30,9 +30,11 @@ from . import figures
 from .atomic import replaced_atomically
 from .detection_recall import recall_by_shape
 from .detection_stage import detect_all, write_detections
+from .event_metrics import event_scores
 from .ground_truth import gt_rows, per_frame_boxes, read_truth, write_gt
+from .lineage_stage import write_lineage
 from .mot_metrics import metric_classes, tracking_metrics
-from .physics_metrics import physics_metrics
+from .physics_metrics import match_frames, physics_metrics, with_centroids
 from .report import write_metrics, write_report
 from .sources import FramesFileSource
 from .tracking_stage import add_association_option, rows_array, track_all
@@ -273,6 +275,7 @@ class Run:
     rows: list = dataclasses.field(default_factory=list)
     t_emb: float = 0.0
     t_trk: float = 0.0
+    lineage: list = dataclasses.field(default_factory=list)  # break-ups and merges found (vision.track.lineage)
     # validation
     scores: dict = dataclasses.field(default_factory=dict)
     physics: dict = dataclasses.field(default_factory=dict)
@@ -333,9 +336,12 @@ def tracking_stage(run: Run) -> None:
     with replaced_atomically(run.out / "tracks.txt", run.out / "tracks.csv", run.out / "gt.txt") as (txt, csv, gt):
         write_tracks(run.rows, txt, csv)
         write_gt(gt, run.truth)
+    run.lineage = write_lineage(run.out, run.rows, run.n)
     print(
         f"[3/5] tracks.txt, tracks.csv: {len(np.unique(run.tracks[:, 1]))} tracks, "
-        f"{run.n / (run.t_emb + run.t_trk):.1f} fps; gt.txt"
+        f"{run.n / (run.t_emb + run.t_trk):.1f} fps; gt.txt; events.csv, res_track.txt: "
+        f"{sum(e.kind == 'breakup' for e in run.lineage)} break-ups, "
+        f"{sum(e.kind == 'merge' for e in run.lineage)} merges"
     )
 
 
@@ -418,6 +424,9 @@ def validation_stage(run: Run) -> None:
     scores = validate(run.truth, run.events, run.dets, run.rows, run.n)
     run.centroid_errors = scores.pop("_errors")
     run.physics = scores.pop("physics")
+    run.physics["events"] = event_scores(
+        run.lineage, run.events, run.truth, match_frames(run.truth, with_centroids(run.tracks), run.n)
+    )
     run.scores = scores
     if not run.args.no_ablations:
         run.ablations = _ablations(run)

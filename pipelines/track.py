@@ -8,7 +8,8 @@
 Writes detections.csv, tracks.txt (MOTChallenge), tracks.csv (boxes and
 centroids), trajectories.csv (trackpy's columns: frame, particle, x, y, size,
 mass, ..., velocities, and um / s columns when --um-per-px and --fps are
-given: pipelines.tables), report.html (the look chosen, a snapshot with ids,
+given: pipelines.tables), events.csv and res_track.txt (break-ups and merges
+found from the tracks: vision.track.lineage), report.html (the look chosen, a snapshot with ids,
 trajectories, droplets per frame, sizes), track.json (the droplet size, the scale detected at,
 the calibration, counts, speeds) and video.mp4 into ``--out``. Inputs: a
 frames file, a folder of images (natural order: f2 before f10), one image,
@@ -176,6 +177,7 @@ def main(argv=None) -> int:
     try:
         from vision.track.mot_io import write_tracks
 
+        from .lineage_stage import write_lineage
         from .tables import tracks_table, write_table
         from .track_report import track_figures, write_track_report
 
@@ -201,6 +203,7 @@ def main(argv=None) -> int:
             write_detections(tmp, dets)
         with replaced_atomically(out / "tracks.txt", out / "tracks.csv") as (txt, csv):
             write_tracks(rows, txt, csv)
+        lineage = write_lineage(out, rows, n)
         table = tracks_table(rows, source, scale["dark_droplets"], um_per_px=args.um_per_px, fps=args.fps)
         with replaced_atomically(out / "trajectories.csv") as tmp:
             write_table(table, tmp)
@@ -222,6 +225,8 @@ def main(argv=None) -> int:
             "fps": args.fps,
             "detections": int(sum(map(len, dets))),
             "tracks": int(len(np.unique(tr[:, 1]))) if len(tr) else 0,
+            "breakups": sum(e.kind == "breakup" for e in lineage),
+            "merges": sum(e.kind == "merge" for e in lineage),
             "detect_fps": round(n / t["detect"], 2),
             "track_fps": round(n / max(t["embed"] + t["track"], 1e-9), 2),
         }

@@ -64,6 +64,7 @@ def write_track_report(path, summary: dict, table, figs: dict) -> pathlib.Path:
     found = [
         ("detections", summary["detections"]),
         ("tracks", summary["tracks"]),
+        ("break-ups / merges found from the tracks (events.csv)", f"{summary['breakups']} / {summary['merges']}"),
         (f"tracks of at least {SHORT_TRACK} frames", int((lengths >= SHORT_TRACK).sum())),
         ("median track length (frames)", _fmt(float(lengths.median())) if len(lengths) else "n/a"),
         (

@@ -65,7 +65,10 @@ def test_track_returns_the_rows_pipelines_track_writes(sim, tracks, tmp_path):
     assert len(written) == len(tracks) > 50
     for column in TRACK_COLUMNS:
         assert np.allclose(written[column], tracks[column], atol=1e-4, equal_nan=True), column
+    assert (tmp_path / "events.csv").read_text().startswith("frame,kind,parents,children,x,y")
+    assert (tmp_path / "res_track.txt").exists()
     run = lbtrack.read_run(tmp_path)
+    assert list(run.events.columns) == ["frame", "kind", "parents", "children", "x", "y"]
     assert np.allclose(run.tracks[list(TRACK_COLUMNS[:4])], tracks[list(TRACK_COLUMNS[:4])], atol=1e-2)
     assert run.metrics["frames"] == 40 and len(run.detections) >= len(tracks) * 0.9
 
