@@ -21,22 +21,12 @@ resources (``resources``). ``docs/ARCHITECTURE.md`` is the map.
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .api import FramesFile, RunFolder, detect, link, read_run, score, simulate, to_napari_tracks, track
+from . import api
+from .api import FramesFile, RunFolder, detect, link, read_run, score, simulate, to_napari_tracks, track  # noqa: F401
 
 try:
     __version__ = version("lbtrack")  # pyproject.toml is the one place the version is written
 except PackageNotFoundError:  # a checkout that was never installed
     __version__ = "unknown"
 
-__all__ = [
-    "FramesFile",
-    "RunFolder",
-    "__version__",
-    "detect",
-    "link",
-    "read_run",
-    "score",
-    "simulate",
-    "to_napari_tracks",
-    "track",
-]
+__all__ = [*api.__all__, "__version__"]
