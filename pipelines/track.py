@@ -9,11 +9,12 @@ Writes detections.csv, tracks.txt (MOTChallenge), tracks.csv (boxes and
 centroids), trajectories.csv (trackpy's columns: frame, particle, x, y, size,
 mass, ..., velocities, and um / s columns when --um-per-px and --fps are
 given: pipelines.tables), events.csv and res_track.txt (break-ups and merges
-found from the tracks: vision.track.lineage), report.html (the look chosen, a snapshot with ids,
-trajectories, droplets per frame, sizes), track.json (the droplet size, the scale detected at,
-the calibration, counts, speeds) and video.mp4 into ``--out``. Inputs: a
-frames file, a folder of images (natural order: f2 before f10), one image,
-a TIFF stack (multi-page, ImageJ, OME) or a video (AVI, MP4, ...). Any magnification: the typical droplet size is
+found from the tracks: vision.track.lineage), report.html (the look chosen, a
+snapshot with ids, trajectories, droplets per frame, sizes), track.json (the
+droplet size, the scale detected at, the calibration, counts, speeds) and
+video.mp4 into ``--out``. Inputs: a frames file, a folder of images (natural
+order: f2 before f10), one image, a TIFF stack (multi-page, ImageJ, OME) or a
+video (AVI, MP4, ...). Any magnification: the typical droplet size is
 estimated from the first frames (or given with --droplet-size PX) and frames
 whose droplets are outside 28-50 px (what the detector finds best) are resampled to ~35 px for
 detection; boxes and tracks are in the input's pixels. Camera frames the
