@@ -107,3 +107,12 @@ def test_found_events_are_scored_against_the_solvers():
 def test_empty_inputs():
     assert find_events([]) == []
     assert lineage_segments(np.zeros((0, 9)), []) == []
+
+
+def test_a_fragment_boxed_for_a_few_frames_is_no_breakup():
+    """The detector boxes a piece of a droplet for three frames: the new track does not live MIN_LIFE rows."""
+    parent = (
+        _rows(1, range(10), 10, 2, D) + _rows(1, range(10, 13), 10, 2, SPLIT, 45) + _rows(1, range(13, 20), 10, 2, D)
+    )
+    rows = parent + _rows(2, range(10, 13), 10, 2, SPLIT, 56)
+    assert find_events(rows) == []

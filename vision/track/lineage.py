@@ -30,6 +30,9 @@ MAX_GAP = 2
 MIN_DROP = 0.25
 #: frames of a track averaged for its area and velocity before (after) an event
 WINDOW = 3
+#: rows a droplet must be tracked for on its side of an event (unless the video ends or begins first):
+#: a fragment the detector boxes for a frame or two, or two droplets boxed as one for a while, is no event
+MIN_LIFE = 5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,6 +74,27 @@ class _Track:
     def area_from(self, f: int) -> float:
         k = np.searchsorted(self.frames, f)
         return float(np.median(self.area[k : k + WINDOW])) if k < len(self.frames) else np.nan
+
+    def lives_after(self, f: int, n_frames: int) -> bool:
+        """Tracked for MIN_LIFE rows from frame f on, or until the video's end."""
+        rows = len(self.frames) - np.searchsorted(self.frames, f)
+        return bool(rows >= MIN_LIFE or (self.last >= n_frames - 1 and rows >= 1))
+
+    def lives_before(self, f: int) -> bool:
+        """Tracked for MIN_LIFE rows before frame f, or since the video's start."""
+        rows = int(np.searchsorted(self.frames, f))
+        return bool(rows >= MIN_LIFE or (self.first == 0 and rows >= 1))
+
+    def steady_before(self, f: int) -> bool:
+        """Its area just before f is its area over the MIN_LIFE rows before (not two droplets boxed as one)."""
+        k = int(np.searchsorted(self.frames, f))
+        longer = np.median(self.area[max(0, k - MIN_LIFE - WINDOW) : k]) if k else np.nan
+        return _conserved(longer, [self.area_before(f)])
+
+    def steady_after(self, f: int) -> bool:
+        k = int(np.searchsorted(self.frames, f))
+        longer = np.median(self.area[k : k + MIN_LIFE + WINDOW]) if k < len(self.frames) else np.nan
+        return _conserved(longer, [self.area_from(f)])
 
     def position_at(self, f: int) -> np.ndarray:
         """Centre at frame f: measured when the track has it, else extrapolated from its last or first rows."""
@@ -128,10 +152,11 @@ def find_events(rows, n_frames: int | None = None) -> list[Event]:
                 if c.id != p.id and c.id not in used_starts and f > p.first:
                     if np.hypot(*(c.position_at(f) - p.position_at(f))) <= REACH * diameter:
                         kids.append(c)
-        if len(kids) >= 2:
+        kids = [c for c in kids if c.lives_after(c.first, n_frames)]
+        if len(kids) >= 2 and p.lives_before(p.last + 1) and p.steady_before(p.last + 1):
             first = min(c.first for c in kids)
             kids = [c for c in kids if c.first <= first + MAX_GAP]
-            if _conserved(p.area_before(p.last + 1), [c.area_from(c.first) for c in kids]):
+            if len(kids) >= 2 and _conserved(p.area_before(p.last + 1), [c.area_from(c.first) for c in kids]):
                 x, y = p.position_at(p.last)
                 events.append(Event(first, "breakup", (p.id,), tuple(sorted(c.id for c in kids)), x, y))
                 used_starts.update(c.id for c in kids)
@@ -147,7 +172,13 @@ def find_events(rows, n_frames: int | None = None) -> list[Event]:
                 if p.id != c.id and p.id not in used_ends and p.first < c.first:
                     if np.hypot(*(p.position_at(c.first) - c.position_at(c.first))) <= REACH * diameter:
                         parents.append(p)
-        if len(parents) >= 2 and _conserved(c.area_from(c.first), [p.area_before(p.last + 1) for p in parents]):
+        parents = [p for p in parents if p.lives_before(p.last + 1)]
+        steady = c.lives_after(c.first, n_frames) and c.steady_after(c.first)
+        if (
+            len(parents) >= 2
+            and steady
+            and _conserved(c.area_from(c.first), [p.area_before(p.last + 1) for p in parents])
+        ):
             x, y = c.position_at(c.first)
             events.append(Event(c.first, "merge", tuple(sorted(p.id for p in parents)), (c.id,), x, y))
             used_ends.update(p.id for p in parents)
@@ -162,7 +193,14 @@ def find_events(rows, n_frames: int | None = None) -> list[Event]:
             before, after = p.area_before(t.first), p.area_from(t.first)
             d = 2 * np.sqrt(before / np.pi) if before > 0 else 0.0
             near = np.hypot(*(t.position_at(t.first) - p.position_at(t.first))) <= REACH * d
-            if near and after <= (1 - MIN_DROP) * before and _conserved(before, [after, t.area_from(t.first)]):
+            lived = p.lives_before(t.first) and p.lives_after(t.first, n_frames) and t.lives_after(t.first, n_frames)
+            steady = lived and p.steady_before(t.first) and p.steady_after(t.first)
+            if (
+                near
+                and steady
+                and after <= (1 - MIN_DROP) * before
+                and _conserved(before, [after, t.area_from(t.first)])
+            ):
                 x, y = p.position_at(t.first - 1)
                 events.append(Event(t.first, "breakup", (p.id,), tuple(sorted((p.id, t.id))), x, y))
                 used_starts.add(t.id)
@@ -177,7 +215,10 @@ def find_events(rows, n_frames: int | None = None) -> list[Event]:
             d = 2 * np.sqrt(after / np.pi) if after > 0 else 0.0
             near = np.hypot(*(t.position_at(t.last + 1) - c.position_at(t.last + 1))) <= REACH * d
             gained = after >= (1 + MIN_DROP) * before if before > 0 else False
-            if near and gained and _conserved(after, [before, t.area_before(t.last + 1)]):
+            f = t.last + 1
+            lived = c.lives_before(f) and c.lives_after(f, n_frames) and t.lives_before(f)
+            steady = lived and c.steady_before(f) and c.steady_after(f)
+            if near and gained and steady and _conserved(after, [before, t.area_before(t.last + 1)]):
                 x, y = c.position_at(t.last + 1)
                 events.append(Event(t.last + 1, "merge", tuple(sorted((c.id, t.id))), (c.id,), x, y))
                 used_ends.add(t.id)
