@@ -1,6 +1,9 @@
 """Break-ups and merges found from the tracks (vision.track.lineage) scored against the solver's exact events.
 
-A found event matches a true one of the same kind within MAX_FRAMES frames
+Births (a droplet made at a nozzle or entering) are scored the same way: a
+track that begins after the first frame as no event's child
+(vision.track.lineage.find_births) against the solver's births after frame
+0. A found event matches a true one of the same kind within MAX_FRAMES frames
 and one droplet diameter (the parent's for a break-up, the child's for a
 merge), with the right droplets on each side: the true droplets its tracks
 follow (the frame-by-frame IoU matches of pipelines.physics_metrics) are
@@ -17,7 +20,7 @@ import numpy as np
 MAX_FRAMES = 2
 #: frames of a track looked at on each side of an event to name the true droplet it follows
 SIDE_FRAMES = 3
-KINDS = ("breakup", "merge")
+KINDS = ("breakup", "merge", "birth")
 
 
 def _followed(matches: np.ndarray) -> dict:
@@ -39,8 +42,10 @@ def _true_events(events: np.ndarray, truth: np.ndarray) -> list[dict]:
             continue
         f, own = int(e["frame"]), int(e["droplet_id"])
         others = tuple(sorted(int(i) for i in e["other_ids"].decode().split(",") if i))
+        if kind == "birth" and f == 0:
+            continue  # the droplets there from the start: no track can see them begin
         parents, children = ((own,), others) if kind == "breakup" else (others, (own,))
-        # where and how large: the parent just before a break-up, the child just after a merge
+        # where and how large: the parent just before a break-up, the child just after a merge or a birth
         ref, ref_frame = (own, f - 1) if kind == "breakup" else (own, f)
         row = truth[(truth["droplet_id"] == ref) & (truth["frame"] == ref_frame)]
         x, y, d = (float(row["cx"][0]), float(row["cy"][0]), float(row["diameter"][0])) if len(row) else (0, 0, 0)

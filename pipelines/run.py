@@ -25,6 +25,7 @@ from lbm.errors import InstabilityError
 from lbtrack.cli_parser import CommandParser, positive_int
 from lbtrack.resources import CPU_THREADS_ENV, cpu_threads
 from vision.options import add_arch_option, add_backend_option, add_detector_options, add_embedder_option, torch_device
+from vision.track.lineage import find_births
 
 from . import figures
 from .atomic import replaced_atomically
@@ -424,8 +425,9 @@ def validation_stage(run: Run) -> None:
     scores = validate(run.truth, run.events, run.dets, run.rows, run.n)
     run.centroid_errors = scores.pop("_errors")
     run.physics = scores.pop("physics")
+    found = run.lineage + find_births(run.tracks, run.lineage)
     run.physics["events"] = event_scores(
-        run.lineage, run.events, run.truth, match_frames(run.truth, with_centroids(run.tracks), run.n)
+        found, run.events, run.truth, match_frames(run.truth, with_centroids(run.tracks), run.n)
     )
     run.scores = scores
     if not run.args.no_ablations:

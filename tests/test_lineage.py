@@ -116,3 +116,16 @@ def test_a_fragment_boxed_for_a_few_frames_is_no_breakup():
     )
     rows = parent + _rows(2, range(10, 13), 10, 2, SPLIT, 56)
     assert find_events(rows) == []
+
+
+def test_births_are_the_tracks_that_begin_as_no_events_child():
+    from vision.track.lineage import find_births
+
+    rows = (
+        _rows(1, range(10), 10, 2, D)
+        + _rows(2, range(10, 20), 24, 2, SPLIT, 45)
+        + _rows(3, range(10, 20), 24, 2, SPLIT, 55)
+    )
+    rows += _rows(4, range(5, 20), 0, 2, D, 120)  # enters at frame 5
+    births = find_births(rows, find_events(rows))
+    assert [(e.frame, e.kind, e.children) for e in births] == [(5, "birth", (4,))]

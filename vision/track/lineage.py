@@ -226,6 +226,17 @@ def find_events(rows, n_frames: int | None = None) -> list[Event]:
     return sorted(events, key=lambda e: (e.frame, e.kind, e.parents))
 
 
+def find_births(rows, events: list[Event]) -> list[Event]:
+    """The tracks that begin after the first frame as no event's child: droplets entering or being made
+    (at a nozzle), as ``birth`` events with no parent."""
+    children = {(c, e.frame) for e in events for c in e.children}
+    out = []
+    for t in _tracks(np.asarray(rows, float)).values() if np.size(rows) else []:
+        if t.first > 0 and not any((t.id, f) in children for f in range(t.first - MAX_GAP, t.first + MAX_GAP + 1)):
+            out.append(Event(t.first, "birth", (), (t.id,), float(t.x[0]), float(t.y[0])))
+    return sorted(out, key=lambda e: (e.frame, e.children))
+
+
 def lineage_segments(rows, events: list[Event]) -> list[tuple]:
     """The Cell Tracking Challenge's lineage: (segment id, first frame, last frame, parent segment id or 0).
 
