@@ -491,9 +491,14 @@ class RunFolder:
             raise ValueError(f"{path}: tracks.txt and tracks.csv disagree ({len(m)} and {len(c)} rows)")
         m = m[np.lexsort((m[:, 1], m[:, 0]))]
         rows = np.column_stack([m[:, 0] - 1, m[:, 1], m[:, 2:6], m[:, 6], c[:, 6:8]]) if len(m) else np.zeros((0, 9))
+        from pipelines.metrics_schema import read_metrics
+
         info = self.path / "metrics.json"
-        info = info if info.exists() else self.path / "track.json"
-        self.metrics = json.loads(info.read_text()) if info.exists() else None
+        if info.exists():
+            self.metrics = read_metrics(info)
+        else:
+            info = self.path / "track.json"
+            self.metrics = json.loads(info.read_text()) if info.exists() else None
         calib = self.metrics or {}
         self.tracks = tracks_table(rows, um_per_px=calib.get("um_per_px"), fps=calib.get("fps"))
         self.events = None

@@ -34,6 +34,7 @@ from .detection_stage import detect_all, write_detections
 from .event_metrics import event_scores
 from .ground_truth import gt_rows, per_frame_boxes, read_truth, write_gt
 from .lineage_stage import write_lineage
+from .metrics_schema import SCHEMA_VERSION, check_metrics
 from .mot_metrics import metric_classes, tracking_metrics
 from .physics_metrics import match_frames, physics_metrics, with_centroids
 from .report import write_metrics, write_report
@@ -472,6 +473,7 @@ def _metrics(run: Run) -> dict:
     device = run.detector.device
     t_all = run.t_det + run.t_emb + run.t_trk
     return {
+        "schema_version": SCHEMA_VERSION,
         "scenario": run.spec.name,
         "created": datetime.datetime.now().isoformat(timespec="seconds"),
         "machine": machine_name(),
@@ -523,7 +525,7 @@ def report_stage(run: Run) -> None:
         tmp = run.out / "video.partial.mp4"
         write_video(tmp, run.source, run.tracks, progress=run.progress)
         tmp.replace(run.out / "video.mp4")
-    metrics = _metrics(run)
+    metrics = check_metrics(_metrics(run), str(run.out))  # what the readers will expect, checked as written
     with replaced_atomically(run.out / "metrics.json", run.out / "report.html") as (metrics_tmp, report_tmp):
         write_metrics(metrics_tmp, metrics)
         write_report(report_tmp, metrics, figs)

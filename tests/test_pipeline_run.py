@@ -179,3 +179,20 @@ def test_a_failed_report_write_leaves_the_previous_results_whole(run_dir, monkey
     for name, content in before.items():  # the tracks are rewritten whole, with the same content
         assert (run_dir / name).read_bytes() == content, name
     assert not list(run_dir.glob(".*.partial"))
+
+
+def test_metrics_follow_the_schema_and_an_old_file_is_named(run_dir, tmp_path):
+    import json
+
+    from pipelines.metrics_schema import SCHEMA_VERSION, read_metrics
+
+    m = read_metrics(run_dir / "metrics.json")
+    assert m["schema_version"] == SCHEMA_VERSION and "events" in m["physics"]
+    old = {k: v for k, v in m.items() if k != "schema_version"}
+    (tmp_path / "metrics.json").write_text(json.dumps(old))
+    with pytest.raises(ValueError, match="schema version 1; this lbtrack reads version"):
+        read_metrics(tmp_path / "metrics.json")
+    renamed = dict(m, speed={k: v for k, v in m["speed"].items() if k != "detect_s"})
+    (tmp_path / "metrics.json").write_text(json.dumps(renamed))
+    with pytest.raises(ValueError, match="has no 'speed.detect_s'"):
+        read_metrics(tmp_path / "metrics.json")

@@ -26,6 +26,7 @@ import threading
 import time
 
 from ..atomic import replaced_atomically
+from ..metrics_schema import read_metrics
 from .point import REQUEST, RESULT, finished, read_json
 
 WATCH_S = 0.5  # how often the watchdog looks at the parent
@@ -93,7 +94,7 @@ def main(folder: str) -> int:
     sys.stdout.flush()
     if rc != 0:
         return rc
-    metrics = json.loads((folder / "metrics.json").read_text())
+    metrics = read_metrics(folder / "metrics.json")
     frames = folder / "frames.h5"
     flow = summarize(frames)
     if request["keep"] == "results":
