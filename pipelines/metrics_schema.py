@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+import types
 import typing
 from typing import TypedDict
 
@@ -85,7 +86,7 @@ Metrics = TypedDict(
 
 def _accepts(kind, value) -> bool:
     """Whether ``value`` (decoded JSON) fits the annotation ``kind`` (an int passes for a float)."""
-    if typing.get_origin(kind) in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+    if typing.get_origin(kind) in (typing.Union, types.UnionType):
         return any(_accepts(k, value) for k in typing.get_args(kind))
     if kind is type(None):
         return value is None

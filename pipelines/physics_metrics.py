@@ -99,14 +99,16 @@ def breakup_outcomes(events: np.ndarray, matches: np.ndarray, tracks: np.ndarray
     return out
 
 
-def physics_metrics(truth, events, tracks, n_frames: int) -> dict:
+def physics_metrics(truth, events, tracks, n_frames: int, lineage=None) -> dict:
     """(metrics, per-match centroid errors in px): centroid RMSE / max / median (px), velocity RMSE
-    (px/frame) and break-up outcomes."""
+    (px/frame) and break-up outcomes; with ``lineage`` (the break-ups and merges found from the tracks,
+    vision.track.lineage) also ``events``, those and the births scored against the solver's
+    (pipelines.event_metrics), on the same matches."""
     tracks = with_centroids(tracks)
     m = match_frames(truth, tracks, n_frames)
     e = centroid_errors(m)
     ve, speed = velocity_errors(m, truth, tracks)
-    return {
+    out = {
         "matched": int(len(m)),
         "centroid_rmse_px": float(np.sqrt(np.mean(e**2))) if len(e) else None,
         "centroid_max_px": float(e.max()) if len(e) else None,
@@ -117,4 +119,11 @@ def physics_metrics(truth, events, tracks, n_frames: int) -> dict:
         if len(ve) and speed.mean() > 0
         else None,
         "breakup": breakup_outcomes(events, m, tracks),
-    }, e
+    }
+    if lineage is not None:
+        from vision.track.lineage import find_births
+
+        from .event_metrics import event_scores
+
+        out["events"] = event_scores(list(lineage) + find_births(tracks, lineage), events, truth, m)
+    return out, e

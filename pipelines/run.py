@@ -25,18 +25,16 @@ from lbm.errors import InstabilityError
 from lbtrack.cli_parser import CommandParser, positive_int
 from lbtrack.resources import CPU_THREADS_ENV, cpu_threads
 from vision.options import add_arch_option, add_backend_option, add_detector_options, add_embedder_option, torch_device
-from vision.track.lineage import find_births
 
 from . import figures
 from .atomic import replaced_atomically
 from .detection_recall import recall_by_shape
 from .detection_stage import detect_all, write_detections
-from .event_metrics import event_scores
 from .ground_truth import gt_rows, per_frame_boxes, read_truth, write_gt
 from .lineage_stage import write_lineage
 from .metrics_schema import SCHEMA_VERSION, check_metrics
 from .mot_metrics import metric_classes, tracking_metrics
-from .physics_metrics import match_frames, physics_metrics, with_centroids
+from .physics_metrics import physics_metrics
 from .report import write_metrics, write_report
 from .sources import FramesFileSource
 from .tracking_stage import add_association_option, rows_array, track_all
@@ -230,14 +228,15 @@ def detector_for(args, weights=None):
     )
 
 
-def validate(truth, events, dets, track_rows, n_frames) -> dict:
-    """AP@0.5 of the detections, tracking metrics and physics checks of one detections+tracks pair."""
+def validate(truth, events, dets, track_rows, n_frames, lineage=None) -> dict:
+    """AP@0.5 of the detections, tracking metrics and physics checks of one detections+tracks pair
+    (and the scores of the ``lineage`` found from those tracks: pipelines.physics_metrics)."""
     from vision.detect.average_precision import average_precision
 
     tr = rows_array(track_rows)
     out = {"ap50": average_precision(dets, per_frame_boxes(truth, n_frames)) if dets is not None else None}
     out |= tracking_metrics(gt_rows(truth), tr[:, :6], n_frames)
-    phys, errors = physics_metrics(truth, events, tr, n_frames)
+    phys, errors = physics_metrics(truth, events, tr, n_frames, lineage)
     return out | {"physics": phys, "_errors": errors}
 
 
@@ -423,13 +422,9 @@ def _robustness(run: Run) -> list[dict]:
 
 
 def validation_stage(run: Run) -> None:
-    scores = validate(run.truth, run.events, run.dets, run.rows, run.n)
+    scores = validate(run.truth, run.events, run.dets, run.rows, run.n, lineage=run.lineage)
     run.centroid_errors = scores.pop("_errors")
     run.physics = scores.pop("physics")
-    found = run.lineage + find_births(run.tracks, run.lineage)
-    run.physics["events"] = event_scores(
-        found, run.events, run.truth, match_frames(run.truth, with_centroids(run.tracks), run.n)
-    )
     run.scores = scores
     if not run.args.no_ablations:
         run.ablations = _ablations(run)

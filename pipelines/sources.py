@@ -96,13 +96,16 @@ class ImageFolderSource:
         self.depth = (
             stack_depth([first] + [read_image(self.files[k]) for k in sample[1:]]) if first.dtype == np.uint16 else None
         )
-        self.shape = self._read(self.files[0]).shape
+        self.shape = self._grey(self.files[0], first).shape
 
-    def _read(self, p) -> np.ndarray:
+    def _grey(self, p, image) -> np.ndarray:
         try:
-            return as_grey(read_image(p), self.depth)
+            return as_grey(image, self.depth)
         except ValueError as exc:
             raise ValueError(f"{p}: {exc}") from None
+
+    def _read(self, p) -> np.ndarray:
+        return self._grey(p, read_image(p))
 
     def __len__(self):
         return len(self.files)
