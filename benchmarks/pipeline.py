@@ -61,7 +61,7 @@ def main(argv=None):
     add_arch_option(ap)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    from pipelines.run import machine_name
+    from lbtrack.resources import machine_name
 
     device = torch_device(a.arch)
     results = []

@@ -44,16 +44,9 @@ RENDERED = ("foam", "bubbles", "binarised bubbles", "particles", "packed droplet
 
 def read_yolo_labels(path: pathlib.Path, shape) -> np.ndarray:
     """(N, 4) boxes x, y, w, h px of a YOLO label file for an image of ``shape`` (H, W); none if absent."""
-    h, w = shape
-    if not path.exists():
-        return np.zeros((0, 4))
-    if not path.read_text().strip():
-        return np.zeros((0, 4))
-    rows = np.loadtxt(path, ndmin=2)
-    if not rows.size:
-        return np.zeros((0, 4))
-    cx, cy, bw, bh = rows[:, 1] * w, rows[:, 2] * h, rows[:, 3] * w, rows[:, 4] * h
-    return np.stack([cx - bw / 2 - 0.5, cy - bh / 2 - 0.5, bw, bh], 1)
+    from vision.detect.labelled import read_yolo_boxes
+
+    return read_yolo_boxes(path, shape)
 
 
 def matches(truth: np.ndarray, found: np.ndarray, threshold=0.5) -> int:
@@ -98,24 +91,25 @@ def rendered(kind: str, seed: int):
 
 
 class Looks:
-    """The shipped detectors, made once, and the look pipelines.scaling chooses for one image."""
+    """The shipped detectors (or ``weights``), made once, and the look pipelines.scaling chooses for one image."""
 
-    def __init__(self, look: str, backend: str):
+    def __init__(self, look: str, backend: str, weights=None):
         from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_WEIGHTS, Detector
 
         self.look = look
-        self.native = Detector(weights=DEFAULT_WEIGHTS, backend=backend)
-        self.camera = Detector(weights=CAMERA_WEIGHTS, backend=backend)
+        self.native = Detector(weights=weights or DEFAULT_WEIGHTS, backend=backend)
+        self.camera = None if weights else Detector(weights=CAMERA_WEIGHTS, backend=backend)
 
-    def detect(self, grey: np.ndarray) -> tuple[np.ndarray, str, float]:
-        """(detections, the look's name, seconds the look took to detect the image)."""
+    def detect(self, grey: np.ndarray, droplet_size=None) -> tuple[np.ndarray, str, float]:
+        """(detections, the look's name, seconds the look took to detect the image); ``droplet_size``
+        (px) as ``--droplet-size`` gives it, else estimated."""
         from pipelines.scaling import NothingDetectable, droplet_scale
         from pipelines.sources import ArraySource
         from vision.detect.scale import ScaledDetector
 
         source = ArraySource(grey[None], name="image")
         try:
-            det, scale = droplet_scale(self.native, source, camera=self.camera, look=self.look)
+            det, scale = droplet_scale(self.native, source, droplet_size, camera=self.camera, look=self.look)
         except NothingDetectable:
             return np.zeros((0, 5)), "nothing", 0.0
         run = ScaledDetector(det, scale["scale"])
@@ -138,37 +132,16 @@ def network_pixel_rate(looks: Looks, frames=16) -> float:
     return frames * 250 * 850 / (time.perf_counter() - t)
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m benchmarks.real", description=__doc__.split("\n\n")[0])
-    p.add_argument("folders", nargs="*", type=pathlib.Path, help="folders of images with labels beside them")
-    p.add_argument("--look", default="auto", choices=("auto", "network", "segmentation"))
-    p.add_argument("--backend", default="onnxruntime-int8")
-    p.add_argument("--renders", type=int, default=2, help="rendered images of each look (default 2; 0: none)")
-    p.add_argument("--json", type=pathlib.Path, help="write the table here too")
-    args = p.parse_args(argv)
-    from PIL import Image
+def score(looks: Looks, cases, sizes_given=False) -> tuple[list, dict]:
+    """(per-image rows, per-set totals) of ``looks`` on (set, name, grey, truth) cases; printed as it goes.
 
-    from vision.conventions import as_grey
-
-    looks = Looks(args.look, args.backend)
-    cases = []  # (set, name, grey, truth)
-    if args.folders:
-        for folder in args.folders:
-            for img, lab in folder_images(folder):
-                grey = as_grey(np.asarray(Image.open(img)))
-                cases.append((folder.name, img.name, grey, read_yolo_labels(lab, grey.shape)))
-    else:
-        for name, img, lab in development_images():
-            grey = as_grey(np.asarray(Image.open(img).convert("RGB")))
-            cases.append((name, img.name, grey, read_yolo_labels(lab, grey.shape)))
-        for kind in RENDERED:
-            for seed in range(args.renders):
-                grey, truth = rendered(kind, seed)
-                cases.append((f"rendered {kind}", f"seed {seed}", grey, truth))
-
+    ``sizes_given``: each image is detected with its reference's median droplet size sqrt(w h) given
+    (a user who knows the magnification), not estimated.
+    """
     rows, sets = [], {}
     for set_name, name, grey, truth in cases:
-        found, look, seconds = looks.detect(grey)
+        size = float(np.median(np.sqrt(truth[:, 2] * truth[:, 3]))) if sizes_given and len(truth) else None
+        found, look, seconds = looks.detect(grey, size)
         tp = matches(truth, found)
         rows.append(
             {
@@ -190,6 +163,39 @@ def main(argv=None) -> int:
             f"{set_name:28s} {name[-28:]:28s} {look[:40]:40s} "
             f"truth {len(truth):4d} found {len(found):4d} matched {tp:4d}"
         )
+    return rows, sets
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.real", description=__doc__.split("\n\n")[0])
+    p.add_argument("folders", nargs="*", type=pathlib.Path, help="folders of images with labels beside them")
+    p.add_argument("--look", default="auto", choices=("auto", "network", "segmentation"))
+    p.add_argument("--backend", default="onnxruntime-int8")
+    p.add_argument("--weights", help="a detector of your own (lbtrack finetune) instead of the shipped ones")
+    p.add_argument("--renders", type=int, default=2, help="rendered images of each look (default 2; 0: none)")
+    p.add_argument("--json", type=pathlib.Path, help="write the table here too")
+    args = p.parse_args(argv)
+    from PIL import Image
+
+    from vision.conventions import as_grey
+
+    looks = Looks(args.look, args.backend, args.weights)
+    cases = []  # (set, name, grey, truth)
+    if args.folders:
+        for folder in args.folders:
+            for img, lab in folder_images(folder):
+                grey = as_grey(np.asarray(Image.open(img)))
+                cases.append((folder.name, img.name, grey, read_yolo_labels(lab, grey.shape)))
+    else:
+        for name, img, lab in development_images():
+            grey = as_grey(np.asarray(Image.open(img).convert("RGB")))
+            cases.append((name, img.name, grey, read_yolo_labels(lab, grey.shape)))
+        for kind in RENDERED:
+            for seed in range(args.renders):
+                grey, truth = rendered(kind, seed)
+                cases.append((f"rendered {kind}", f"seed {seed}", grey, truth))
+
+    rows, sets = score(looks, cases)
     peer = network_pixel_rate(looks)
     print(f"\n{'set':28s} images truth found recall precision  Mpx/s  x network")
     for set_name, s in sets.items():

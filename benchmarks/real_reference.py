@@ -33,6 +33,9 @@ BANDS = {
     "microfluidic_scenes/snapshot_10.jpg": [(12, 30, 0.6, 20), (3, 8, 0.7, 6)],
     "microfluidic_scenes/snapshot_58.jpg": [(4, 20, 0.6, 8)],
     "microfluidic_scenes/none.jpg": [(5, 60, 0.7, 10)],
+    "microfluidic_scenes/snapshot_45.jpg": [(14, 26, 0.5, 20), (7, 13, 0.6, 10)],
+    "microfluidic_scenes/snapshot_52.jpg": [(4, 12, 0.6, 7)],
+    "microfluidic_scenes/snapshot_56.jpg": [(12, 30, 0.6, 20)],
     "reinjected_droplet/20170616_Reinjection_at_00h02min0000000000.jpg": [(140, 190, 0.7, 100)],
     "reinjected_droplet/20170616_Reinjection_at_00h02min0000000006.jpg": [(140, 190, 0.7, 100)],
     "reinjected_droplet/20170616_Reinjection_at_00h02min0000000011.jpg": [(140, 190, 0.7, 100)],
@@ -43,6 +46,8 @@ REMOVED: dict[str, list[int]] = {
     # bends of the serpentine channels (4-9) and an out-of-focus speck (10)
     "microfluidic_scenes/snapshot_10.jpg": [1, 2, 4, 5, 6, 7, 8, 9, 10],
     "microfluidic_scenes/snapshot_58.jpg": [20],  # a circle on the channel floor below the chain
+    # the dispersed thread's tip at the junction (8), the serpentines' bends (2-7) and a speck (9)
+    "microfluidic_scenes/snapshot_56.jpg": [2, 3, 4, 5, 6, 7, 8, 9],
 }
 #: image -> droplets the circles missed, (cx, cy, r) px read off the overlay by eye
 ADDED: dict[str, list[tuple[float, float, float]]] = {
@@ -51,6 +56,15 @@ ADDED: dict[str, list[tuple[float, float, float]]] = {
     # two droplets in the clusters and one cut by the top edge
     "microfluidic_scenes/droplets.png": [(521.5, 29.0, 9.5), (484.5, 637.0, 12.5), (569.5, 5.5, 9.5)],
     "microfluidic_scenes/snapshot_58.jpg": [(55.0, 290.0, 10.0)],  # between circles 17 and 16
+    "microfluidic_scenes/snapshot_56.jpg": [(1021.0, 283.0, 18.0)],  # cut by the right edge
+    # five droplets of the chain the circles skipped (two darker ones, three in the widening)
+    "microfluidic_scenes/snapshot_52.jpg": [
+        (518.0, 263.0, 9.0),
+        (516.0, 490.0, 9.0),
+        (517.0, 568.0, 9.0),
+        (534.0, 727.0, 9.0),
+        (535.0, 758.0, 9.0),
+    ],
 }
 
 

@@ -76,7 +76,7 @@ def main(argv=None):
     ap.add_argument("--default-points", action="store_true", help="also one point of each default channel")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    from pipelines.run import machine_name
+    from lbtrack.resources import machine_name
 
     result = {"machine": machine_name(), "points": args.points, "frames": args.frames, "workers": {}}
     with tempfile.TemporaryDirectory() as tmp:

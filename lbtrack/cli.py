@@ -7,6 +7,7 @@
     lbtrack track INPUT --out DIR                  python -m pipelines.track
     lbtrack sweep SWEEP.toml --out DIR             python -m pipelines.sweep
     lbtrack dataset | train | evaluate | export    python -m vision.dataset / train / evaluate / export
+    lbtrack finetune LABELLED --out DIR            python -m vision.finetune
     lbtrack train-embedder                         python -m vision.train_embedder
 
 ``lbtrack COMMAND --help`` shows the command's own options.
@@ -30,6 +31,7 @@ COMMANDS = {
     "sweep": ("pipelines.sweep.cli", "a parameter sweep of whole pipeline runs on Dask (SWEEP.toml)"),
     "dataset": ("vision.detect.dataset", "write a synthetic Darknet dataset"),
     "train": ("vision.detect.training.train", "train the YOLOv3-tiny detector"),
+    "finetune": ("vision.detect.training.finetune", "fine-tune the detector on your own labelled frames"),
     "evaluate": ("vision.detect.evaluate", "AP@0.5 of the detector"),
     "export": ("vision.detect.export", "export the detector (ONNX, Darknet)"),
     "train-embedder": ("vision.embed.train", "train the appearance embedder"),

@@ -72,6 +72,14 @@ def probability(text: str) -> float:
     return value
 
 
+def share(text: str) -> float:
+    """A number in [0, 1) (a part of a whole that leaves some of the rest)."""
+    value = _number(text, float)
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not in [0, 1)")
+    return value
+
+
 def checked(name: str, value, kind):
     """``value`` checked by one of the number types above, for the Python API: ValueError ``NAME: message``.
 

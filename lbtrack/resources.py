@@ -11,6 +11,8 @@ clear line instead of a swap storm or an out-of-memory kill.
 from __future__ import annotations
 
 import os
+import pathlib
+import platform
 import shutil
 
 # Threads one process may use for its compute (Taichi, torch, ONNX Runtime); unset: all cores.
@@ -61,3 +63,31 @@ def check_disk(folder, need: int, what: str) -> None:
     free = shutil.disk_usage(folder).free
     if need > free:
         raise ValueError(f"{what} needs about {need / 1e6:.0f} MB free in {folder}; {free / 1e6:.0f} MB are free")
+
+
+#: the vector instruction sets speed figures depend on, widest first (flags of /proc/cpuinfo)
+ISA_FLAGS = (("avx512_vnni", "VNNI"), ("avx512f", "AVX-512"), ("avx2", "AVX2"))
+
+
+def machine_name() -> str:
+    """CPU model, its vector ISA and core count (and the GPU torch sees, if torch is loaded), for speed tables."""
+    import sys
+
+    model, flags = platform.processor() or platform.machine(), set()
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+            elif line.startswith("flags"):
+                flags = set(line.split(":", 1)[1].split())
+            if flags:  # the first CPU's lines end with its flags
+                break
+    except OSError:
+        pass
+    isa = [name for flag, name in ISA_FLAGS if flag in flags]
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    name = f"{cores} cores of {model}" + (f" ({' + '.join(reversed(isa))})" if isa else "")
+    torch = sys.modules.get("torch")
+    if torch is not None and torch.cuda.is_available():
+        name += f", GPU {torch.cuda.get_device_name(0)}"
+    return name

@@ -15,7 +15,6 @@ import datetime
 import json
 import os
 import pathlib
-import platform
 import sys
 
 import numpy as np
@@ -23,7 +22,7 @@ import numpy as np
 from lbm.backend import ARCHES
 from lbm.errors import InstabilityError
 from lbtrack.cli_parser import CommandParser, positive_int
-from lbtrack.resources import CPU_THREADS_ENV, cpu_threads
+from lbtrack.resources import CPU_THREADS_ENV, cpu_threads, machine_name
 from vision.options import add_arch_option, add_backend_option, add_detector_options, add_embedder_option, torch_device
 
 from . import figures
@@ -77,25 +76,6 @@ SPECS = {
     ),
 }
 MAXIMA = ("centroid_rmse_px",)  # targets that are upper bounds
-
-
-def machine_name() -> str:
-    """CPU model and core count (and the GPU torch sees), for the speed tables."""
-    model = platform.processor() or platform.machine()
-    try:
-        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    name = f"{cores} cores of {model}"
-    import torch
-
-    if torch.cuda.is_available():
-        name += f", GPU {torch.cuda.get_device_name(0)}"
-    return name
 
 
 def parser(spec: PipelineSpec) -> argparse.ArgumentParser:

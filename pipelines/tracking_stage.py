@@ -73,7 +73,8 @@ def track_all(
     the solver's labelling rule (vision.track.centroid.MeasuredDroplets, IoU >= 0.5) takes that
     droplet's box and centroid before association, and the tracker's droplet-aware stage
     (``max_centre_distance`` = CENTRE_GATE) confirms droplets that move more than their size
-    per frame; ``"deepsort"``: the detector's boxes and DeepSORT as published (centroids of
+    per frame, and its edge-aware IoU stage (``frame_shape``) follows droplets growing into the
+    frame at an inlet; ``"deepsort"``: the detector's boxes and DeepSORT as published (centroids of
     the c > 1/2 regions).
     """
     if association not in ASSOCIATIONS:
@@ -83,6 +84,8 @@ def track_all(
     measured = association == "droplet" and source is not None  # the droplets' own boxes need the frames
     if association == "droplet":
         tracker_kw.setdefault("max_centre_distance", CENTRE_GATE)
+        if source is not None:  # droplets entering and leaving the frame: the edge-aware IoU stage
+            tracker_kw.setdefault("frame_shape", tuple(source.shape[:2]))
     if box not in ("detection", "kalman"):
         raise ValueError(f"box must be 'detection' or 'kalman', not {box!r}")
     tracker = Tracker(**tracker_kw)

@@ -98,6 +98,15 @@ CASES = [
     ("track-fps-nan", "pipelines.track", "{d}/good.h5 --fps nan --out {d}/new"),
     ("track-video-fps-0", "pipelines.track", "{d}/good.h5 --video-fps 0 --out {d}/new"),
     ("track-float-frames-out-of-range", "pipelines.track", "{d}/floatframes.h5 --out {d}/new"),
+    ("finetune-folder-missing", "vision.finetune", "{d}/nodata --out {d}/new"),
+    ("finetune-no-labels", "vision.finetune", "{d}/textdir --out {d}/new"),
+    ("finetune-cvat-not-xml", "vision.finetune", "{d}/cvatjunk --out {d}/new"),
+    ("finetune-cvat-box-not-numbers", "vision.finetune", "{d}/cvatbad --out {d}/new"),
+    ("finetune-labelme-image-missing", "vision.finetune", "{d}/labelmedir --out {d}/new"),
+    ("finetune-yolo-rows-junk", "vision.finetune", "{d}/yolojunk --out {d}/new"),
+    ("finetune-nothing-labelled", "vision.finetune", "{d}/yoloempty --out {d}/new"),
+    ("finetune-share-1", "vision.finetune", "{d}/yoloempty --synthetic-share 1 --out {d}/new"),
+    ("finetune-out-is-a-file", "vision.finetune", "{d}/yoloempty --out {d}/junk.h5"),
     # the umbrella command
     ("lbtrack-unknown-command", "lbtrack", "fly"),
     ("lbtrack-run-unknown-pipeline", "lbtrack", "run sideways"),
@@ -105,6 +114,7 @@ CASES = [
     ("lbtrack-export-weights-model-an-int", "lbtrack", "export --format onnx --weights {d}/modelint.pt --out {d}/new"),
     ("lbtrack-dataset-out-is-a-file", "lbtrack", "dataset --out {d}/junk.h5 --n 2"),
     ("lbtrack-evaluate-float-frames", "lbtrack", "evaluate --frames {d}/floatframes.h5"),
+    ("lbtrack-finetune-no-labels", "lbtrack", "finetune {d}/emptydir --out {d}/new"),
 ]
 # lines other programs print that are not ours: Taichi's banner and warnings
 FOREIGN = ("[Taichi]", "[W ", "[I ")
@@ -181,7 +191,28 @@ def make_fixture_files(d: pathlib.Path) -> pathlib.Path:
     (d / "junk.tif").write_bytes(b"II*\x00 a TIFF header and nothing else")
     (d / "junkrun").mkdir()
     (d / "junkrun" / "frames.h5").write_text("not hdf5")
+    _labelled_folders(d)
     return d
+
+
+def _labelled_folders(d: pathlib.Path) -> None:
+    """Folders of labelled frames (lbtrack finetune) with one thing wrong each."""
+    from PIL import Image
+
+    (d / "cvatjunk").mkdir()
+    (d / "cvatjunk" / "annotations.xml").write_text("<annotations><image name='a.png'>")
+    (d / "cvatbad").mkdir()
+    Image.fromarray(np.zeros((32, 48), np.uint8)).save(d / "cvatbad" / "a.png")
+    (d / "cvatbad" / "annotations.xml").write_text(
+        "<annotations><image name='a.png'><box label='droplet' xtl='one' ytl='2' xbr='9' ybr='9'/></image>"
+        "</annotations>"
+    )
+    (d / "labelmedir").mkdir()
+    (d / "labelmedir" / "a.json").write_text('{"imagePath": "gone.png", "shapes": []}')
+    for name, rows in (("yolojunk", "0 half a droplet\n"), ("yoloempty", "")):
+        (d / name).mkdir()
+        Image.fromarray(np.zeros((32, 48), np.uint8)).save(d / name / "a.png")
+        (d / name / "a.txt").write_text(rows)
 
 
 def _checksums(d: pathlib.Path) -> dict:

@@ -212,3 +212,39 @@ def test_droplets_faster_than_their_size_per_frame_are_confirmed_by_the_centre_s
     a = run_scene(paths, size=12, noise=0.3, tracker=Tracker(max_centre_distance=0.75))
     sw, fr = id_switches_and_fragments(a[3:])
     assert sw == 0 and fr == 0 and (a[3:] >= 0).mean() > 0.95
+
+
+def _inlet(frame_shape=None, features=False):
+    """Droplets grown into the frame at its left edge every 10 frames (9 px wider a frame, then moving
+    7 px a frame), as at the simple channel's inlet; the track id of each droplet in each frame."""
+    tracker = Tracker(max_centre_distance=0.75, frame_shape=frame_shape)
+    ids = {}
+    for t in range(40):
+        boxes, owners = [], []
+        for k, born in enumerate(range(0, 40, 10)):
+            age = t - born
+            if age < 0:
+                continue
+            if age < 5:  # cut by the edge: the box grows from the border
+                boxes.append([-0.5, 100.0, 9.0 * (age + 1), 40.0])
+            else:
+                boxes.append([-0.5 + 7.0 * (age - 4), 100.0, 45.0, 40.0])
+            owners.append(k)
+        feats = np.ones((len(boxes), 8)) / np.sqrt(8) if features else None
+        tracker.predict()
+        tracker.update(np.array(boxes), None, feats)
+        det_owner = dict(enumerate(owners))
+        for tid, d in zip(tracker.ids, tracker.det):
+            if d >= 0:
+                ids.setdefault(det_owner[int(d)], set()).add(int(tid))
+    return ids
+
+
+@pytest.mark.parametrize("features", [False, True], ids=["motion only", "with appearance"])
+def test_droplets_growing_in_at_the_frame_edge_keep_one_track_each(features):
+    edge_aware = _inlet(frame_shape=(250, 850), features=features)
+    assert all(len(tracks) == 1 for tracks in edge_aware.values()), edge_aware
+    assert len(set.union(*edge_aware.values())) == len(edge_aware)  # no track takes two droplets
+    # the box model alone loses a droplet while its box grows faster than its centre moves
+    published = _inlet(frame_shape=None, features=features)
+    assert any(len(tracks) > 1 for tracks in published.values())

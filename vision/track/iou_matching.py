@@ -24,3 +24,14 @@ def centre_cost(track_boxes: np.ndarray, det_boxes: np.ndarray, max_area_ratio: 
     ratio = (d[None, :, 2] * d[None, :, 3]) / np.maximum(t[:, None, 2] * t[:, None, 3], 1e-12)
     cost[(ratio > max_area_ratio) | (ratio < 1 / max_area_ratio)] = np.inf
     return cost
+
+
+def edge_touching(boxes: np.ndarray, frame_shape, margin: float = 1.0) -> np.ndarray:
+    """Whether each box (x, y, w, h) reaches within ``margin`` px of the frame's border (H, W).
+
+    Pixel centres are at integers (vision.conventions): the frame spans -1/2 .. W - 1/2.
+    """
+    b = np.asarray(boxes, float).reshape(-1, 4)
+    h, w = frame_shape
+    lo = np.minimum(b[:, 0], b[:, 1]) <= -0.5 + margin
+    return lo | (b[:, 0] + b[:, 2] >= w - 0.5 - margin) | (b[:, 1] + b[:, 3] >= h - 0.5 - margin)

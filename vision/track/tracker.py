@@ -16,6 +16,14 @@ many track sizes (sqrt(w h)) of the predicted centre and whose area is within
 2x. A droplet that moves more than its size per frame never overlaps its
 previous box, so without it its track is never confirmed.
 
+``frame_shape`` (default None: as published) makes the IoU stage edge-aware
+too: a droplet cut by the frame's border grows or shrinks in its box as it
+enters or leaves, which the constant-velocity box model does not follow (the
+centre moves at half the far edge's speed while the aspect ratio's velocity
+barely changes), so a track whose last box touched the border is also
+compared, by IoU, with that last box against detections touching the border;
+the better of the two costs counts.
+
 Without features (``features=None``, no embedder) it runs motion only: step 1
 is skipped and all tracks enter the IoU stage against their predicted boxes,
 a SORT-like tracker for ablations.
@@ -26,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..conventions import xyah_to_xywh, xywh_to_xyah
-from .iou_matching import centre_cost, iou_cost
+from .iou_matching import centre_cost, edge_touching, iou_cost
 from .kalman_filter import CHI2INV95, KalmanFilter
 from .linear_assignment import gate_cost_matrix, matching_cascade, min_cost_matching
 from .nn_matching import NearestNeighborDistanceMetric
@@ -52,6 +60,8 @@ class Tracker:
         Squared Mahalanobis gate (default chi2inv95 with 4 dof = 9.4877).
     max_centre_distance : float or None
         Gate of the droplet-aware third stage, in track sizes (None: no such stage).
+    frame_shape : (H, W) or None
+        The frames' size in px, for the edge-aware IoU stage (None: as published).
     """
 
     def __init__(
@@ -64,9 +74,11 @@ class Tracker:
         gating_threshold: float = CHI2INV95[4],
         kalman: KalmanFilter | None = None,
         max_centre_distance: float | None = None,
+        frame_shape: tuple[int, int] | None = None,
     ):
         self.max_iou_distance = max_iou_distance
         self.max_centre_distance = max_centre_distance
+        self.frame_shape = frame_shape
         self.max_age = max_age
         self.n_init = n_init
         self.gating_threshold = gating_threshold
@@ -81,6 +93,7 @@ class Tracker:
         self.age = np.zeros(0, int)
         self.tsu = np.zeros(0, int)
         self.det = np.zeros(0, int)  # index of the detection each track got this frame, -1 if none
+        self.last = np.zeros((0, 4))  # each track's last associated detection box (x, y, w, h)
         self._features: dict[int, list] = {}  # features not yet handed to the metric, per track id
 
     # ------------------------------------------------------------------ API
@@ -104,6 +117,7 @@ class Tracker:
         if len(matches):
             t, d = matches[:, 0], matches[:, 1]
             self.det[t] = d
+            self.last[t] = boxes[d]
             self.mean[t], self.cov[t] = self.kf.update(self.mean[t], self.cov[t], z[d])
             self.hits[t] += 1
             self.tsu[t] = 0
@@ -118,12 +132,13 @@ class Tracker:
             for t, d in matches:
                 self._features.setdefault(int(self.ids[t]), []).append(features[d])
         new_ids = self._initiate(z[unmatched_dets])
+        self.last = np.concatenate([self.last, boxes[unmatched_dets]])
         self.det = np.concatenate([self.det, np.asarray(unmatched_dets, int)])
         if features is not None:
             for i, d in zip(new_ids, unmatched_dets):
                 self._features[int(i)] = [features[d]]
         alive = self.state != TrackState.DELETED
-        for name in ("mean", "cov", "ids", "state", "hits", "age", "tsu", "det"):
+        for name in ("mean", "cov", "ids", "state", "hits", "age", "tsu", "det", "last"):
             setattr(self, name, getattr(self, name)[alive])
         if features is not None:
             # as the reference: features reach the metric once their track is confirmed
@@ -201,6 +216,14 @@ class Tracker:
             matches_a, free, iou_tracks, left_over = np.zeros((0, 2), int), np.arange(n_dets), all_tracks, []
         predicted = xyah_to_xywh(self.mean[iou_tracks]) if len(iou_tracks) else np.zeros((0, 4))
         cost = iou_cost(predicted, boxes)
+        if self.frame_shape is not None and len(iou_tracks):
+            at_edge = edge_touching(self.last[iou_tracks], self.frame_shape)
+            det_at_edge = edge_touching(boxes, self.frame_shape)
+            if at_edge.any() and det_at_edge.any():
+                rows, cols = np.ix_(at_edge, det_at_edge)
+                cost[rows, cols] = np.minimum(
+                    cost[rows, cols], iou_cost(self.last[iou_tracks[at_edge]], boxes[det_at_edge])
+                )
         m, unmatched_i, free = min_cost_matching(cost, self.max_iou_distance, None, free)
         matches_b = np.stack([iou_tracks[m[:, 0]], m[:, 1]], axis=1) if len(m) else np.zeros((0, 2), int)
         if self.max_centre_distance is not None and len(unmatched_i) and len(free):

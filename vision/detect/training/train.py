@@ -180,16 +180,8 @@ def main(argv=None):
         return 2
 
 
-def _train(args) -> int:
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    torch.manual_seed(args.seed)
-    if args.init:
-        model = load_model(args.cfg, args.init).to(args.device)
-    else:
-        model = DarknetModel(args.cfg).to(args.device)
-    heads = model.yolo_heads
-    anchors, masks, anchors_per_head = heads[0].all_anchors, [h.mask for h in heads], [h.anchors for h in heads]
+def sgd(model, lr: float) -> torch.optim.SGD:
+    """Darknet's optimiser: SGD, momentum 0.9, weight decay 5e-4 on convolution weights only."""
     decay, no_decay = [], []
     for m in model.modules():
         if isinstance(m, torch.nn.Conv2d):
@@ -198,33 +190,57 @@ def _train(args) -> int:
                 no_decay.append(m.bias)
         elif isinstance(m, torch.nn.BatchNorm2d):
             no_decay += [m.weight, m.bias]
-    opt = torch.optim.SGD(
-        [{"params": decay, "weight_decay": 5e-4}, {"params": no_decay, "weight_decay": 0.0}], lr=args.lr, momentum=0.9
+    return torch.optim.SGD(
+        [{"params": decay, "weight_decay": 5e-4}, {"params": no_decay, "weight_decay": 0.0}], lr=lr, momentum=0.9
     )
-    images, boxes = read_split(args.data, "train")
-    v_images, v_boxes = read_split(args.data, "valid")
-    start, history = 0, {"loss": [], "ap": []}
-    ck = out / "last.pt"
-    if args.resume and ck.exists():
-        state = load_torch_file(ck, map_location=args.device)
-        try:
-            model.load_state_dict(state["model"])
-            opt.load_state_dict(state["opt"])
-            start, history = state["iter"], state["history"]
-        except (KeyError, TypeError, RuntimeError, ValueError):
-            raise WeightsError(f"{ck}: not a training checkpoint of this cfg (model, opt, iter, history)") from None
+
+
+def crops_of(images, boxes, size):
+    """``draw(rng, n)``: n random ``size`` crops of the images, flipped and turned at random."""
+
+    def draw(rng, n):
+        idx = rng.integers(0, len(images), n)
+        return [_augment(*random_crop(images[k], boxes[k], size, rng), rng) for k in idx]
+
+    return draw
+
+
+def resumed(checkpoint: pathlib.Path, model, opt, device) -> tuple[int, dict]:
+    """(iteration, history) of a training checkpoint, loaded into ``model`` and ``opt``."""
+    state = load_torch_file(checkpoint, map_location=device)
+    try:
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["opt"])
+        return state["iter"], state["history"]
+    except (KeyError, TypeError, RuntimeError, ValueError):
+        raise WeightsError(f"{checkpoint}: not a training checkpoint of this cfg (model, opt, iter, history)") from None
+
+
+def fit(model, opt, draw, evaluate, out, args, start=0, history=None, desc="yolo") -> int:
+    """Train ``model`` from iteration ``start`` to ``args.iters`` on batches ``draw(rng, args.batch)`` gives.
+
+    ``draw`` returns (uint8 image, normalised cxcywh boxes) pairs of ``args.input`` px squares;
+    ``evaluate(model)`` gives AP@0.5 every ``args.eval_every`` iterations. Darknet's schedule
+    (module docstring); ``out/last.pt`` checkpoints, ``training.png`` and ``history.json``.
+    Returns 0, or 130 when interrupted (the checkpoint then holds the last iteration).
+    """
+    history = history or {"loss": [], "ap": []}
+    heads = model.yolo_heads
+    anchors, masks = heads[0].all_anchors, [h.mask for h in heads]
     rng = np.random.default_rng([args.seed, start])
     net_wh = (args.input, args.input)
     t0 = time.perf_counter()
-    bar = tqdm(range(start, args.iters), initial=start, total=args.iters, desc="yolo", mininterval=2.0)
+    bar = tqdm(range(start, args.iters), initial=start, total=args.iters, desc=desc, mininterval=2.0)
 
     def save(i):
         torch.save(
-            {"model": model.state_dict(), "opt": opt.state_dict(), "iter": i, "history": history, "cfg": args.cfg}, ck
+            {"model": model.state_dict(), "opt": opt.state_dict(), "iter": i, "history": history, "cfg": args.cfg},
+            out / "last.pt",
         )
         plot_history(history, out / "training.png")
         (out / "history.json").write_text(json.dumps(history))
 
+    i = start
     try:
         for i in bar:
             lr = args.lr * min(1.0, ((i + 1) / args.burn_in) ** 4)
@@ -234,8 +250,7 @@ def _train(args) -> int:
                 lr *= 0.1
             for g in opt.param_groups:
                 g["lr"] = lr
-            idx = rng.integers(0, len(images), args.batch)
-            pairs = [_augment(*random_crop(images[k], boxes[k], args.input, rng), rng) for k in idx]
+            pairs = draw(rng, args.batch)
             x = to_input(np.stack([p[0] for p in pairs])).to(args.device)
             model.train()
             loss, parts = yolo_loss(model(x), [p[1] for p in pairs], anchors, masks, net_wh)
@@ -247,10 +262,10 @@ def _train(args) -> int:
             # SGD on track through the burn-in
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
             opt.step()
-            history["loss"].append({"iter": i + 1, "loss": float(loss), **parts})
-            bar.set_postfix(loss=f"{float(loss):.2f}", lr=f"{lr:.1e}")
+            history["loss"].append({"iter": i + 1, "loss": loss.item(), **parts})
+            bar.set_postfix(loss=f"{history['loss'][-1]['loss']:.2f}", lr=f"{lr:.1e}")
             if (i + 1) % args.eval_every == 0 or i + 1 == args.iters:
-                ap50 = evaluate_ap(model, v_images, v_boxes, anchors_per_head)
+                ap50 = evaluate(model)
                 history["ap"].append({"iter": i + 1, "ap50": ap50, "wall_s": time.perf_counter() - t0})
                 tqdm.write(f"iter {i + 1}: AP@0.5 = {ap50:.4f}")
             if (i + 1) % args.checkpoint_every == 0 or i + 1 == args.iters:
@@ -260,6 +275,33 @@ def _train(args) -> int:
         print(f"interrupted at iteration {i}; continue with --resume")
         return 130
     return 0
+
+
+def _train(args) -> int:
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(args.seed)
+    if args.init:
+        model = load_model(args.cfg, args.init).to(args.device)
+    else:
+        model = DarknetModel(args.cfg).to(args.device)
+    anchors_per_head = [h.anchors for h in model.yolo_heads]
+    opt = sgd(model, args.lr)
+    images, boxes = read_split(args.data, "train")
+    v_images, v_boxes = read_split(args.data, "valid")
+    start, history = 0, None
+    if args.resume and (out / "last.pt").exists():
+        start, history = resumed(out / "last.pt", model, opt, args.device)
+    return fit(
+        model,
+        opt,
+        crops_of(images, boxes, args.input),
+        lambda m: evaluate_ap(m, v_images, v_boxes, anchors_per_head),
+        out,
+        args,
+        start,
+        history,
+    )
 
 
 if __name__ == "__main__":
