@@ -163,6 +163,12 @@ def test_grid_and_points_make_named_points_with_typed_values(tmp_path):
     assert "--set" in p.argv() and "seed=7" in p.argv() and "--no-video" in p.argv()
 
 
+def test_the_seeds_example_runs_the_default_tapered_channel_over_five_packings():
+    sweep = load_sweep(ROOT / "examples" / "sweep_tapered_seeds.toml")
+    assert sweep.varied_keys == ["seed"] and [p.scenario["seed"] for p in sweep.points] == [0, 1, 2, 3, 4]
+    assert {p.pipeline for p in sweep.points} == {"tapered_channel"} and "--quick" not in sweep.points[0].argv()
+
+
 # ------------------------------------------------------------------------------------------ clusters
 def test_local_cluster_sweep_equals_the_points_run_one_by_one(tmp_path, one_by_one):
     out = tmp_path / "sweep"
@@ -181,6 +187,9 @@ def test_local_cluster_sweep_equals_the_points_run_one_by_one(tmp_path, one_by_o
     assert table["IDF1"] == [one_by_one[n]["IDF1"] for n in table["point"]]
     html = (out / "report.html").read_text()
     assert "Outputs against u_inlet" in html and "Outputs against seed" in html and "data:image/png;base64" in html
+    # the event counts pool over the points: the report's births are the table's, summed
+    births = sum(int(r["birth_true"]) for r in rows.values())
+    assert births > 0 and f"<td>birth</td><td>{births}</td>" in html.replace(" ", "")
 
     again = run_sweep(EXAMPLE, out)  # finished: nothing to redo
     assert again.returncode == 0 and "4 already done, 0 to run" in again.stdout

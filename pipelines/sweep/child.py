@@ -28,6 +28,7 @@ import time
 from ..atomic import replaced_atomically
 from ..metrics_schema import read_metrics
 from .point import REQUEST, RESULT, finished, read_json
+from .results import EVENT_KINDS
 
 WATCH_S = 0.5  # how often the watchdog looks at the parent
 
@@ -71,7 +72,13 @@ def outputs(metrics: dict, flow: dict) -> dict:
         "IDF1": tracking["IDF1"],
         "HOTA": tracking["HOTA"],
         "centroid_rmse_px": metrics["physics"]["centroid_rmse_px"],
+        **event_outputs(metrics["physics"].get("events") or {}),
     }
+
+
+def event_outputs(events: dict) -> dict:
+    """The event scores' counts (true, found, matched) of each kind, which pool over points."""
+    return {f"{kind}_{n}": events.get(kind, {}).get(n) for kind in EVENT_KINDS for n in ("true", "found", "matched")}
 
 
 def main(folder: str) -> int:

@@ -14,7 +14,7 @@ import io
 from matplotlib.figure import Figure  # no pyplot, no global backend: the user's session keeps its own
 
 from ..report import STYLE, _fmt, _table
-from .results import OUTPUTS, TIMINGS
+from .results import EVENT_KINDS, OUTPUTS, TIMINGS
 
 
 def _png(fig) -> str:
@@ -41,7 +41,7 @@ def plot_against(rows: list[dict], key: str, varied_keys: list[str]) -> str:
     families: dict = {}
     for r in done:
         families.setdefault(tuple(r.get(k) for k in others), []).append(r)
-    names = list(OUTPUTS)
+    names = [n for n in OUTPUTS if not n.startswith(EVENT_KINDS)]  # the event counts: pooled_events' table
     cols = 4
     fig = Figure(figsize=(14, 2.6 * ((len(names) + 3) // 4)))
     axes = fig.subplots((len(names) + cols - 1) // cols, cols)
@@ -64,6 +64,21 @@ def plot_against(rows: list[dict], key: str, varied_keys: list[str]) -> str:
         axes.flat[0].legend(fontsize=7)
     fig.tight_layout()
     return _png(fig)
+
+
+def pooled_events(rows: list[dict]) -> list[list]:
+    """Per event kind: true, found, matched summed over the done points, and the pooled precision, recall, F1."""
+    out = []
+    for kind in EVENT_KINDS:
+        n = {
+            c: sum(r.get(f"{kind}_{c}") or 0 for r in rows if r["status"] == "done")
+            for c in ("true", "found", "matched")
+        }
+        precision = n["matched"] / n["found"] if n["found"] else None
+        recall = n["matched"] / n["true"] if n["true"] else None
+        f1 = 2 * n["matched"] / (n["true"] + n["found"]) if n["true"] + n["found"] else None
+        out.append([kind, n["true"], n["found"], n["matched"], precision, recall, f1])
+    return out
 
 
 def _point_link(row) -> str:
@@ -96,6 +111,18 @@ def write_report(path, title: str, rows: list[dict], varied_keys: list[str], not
         if len({str(r.get(key)) for r in done}) > 1:
             s.append(f"<h2>Outputs against {html.escape(key)}</h2>")
             s.append(plot_against(rows, key, varied_keys))
+    s.append(
+        "<h2>Events, pooled over the points</h2><p>Break-ups, merges and births found from the tracks "
+        "(vision.track.lineage), matched to the solver's settled events of the same kind within 2 frames and "
+        "one diameter, with the right droplets on each side (pipelines.event_metrics); counts summed over the "
+        "done points.</p>"
+    )
+    s.append(
+        _table(
+            ["event", "true", "found", "matched", "precision", "recall", "F1"],
+            [[html.escape(k), *(_fmt(v) for v in rest)] for k, *rest in pooled_events(rows)],
+        )
+    )
     s.append("<h2>All points</h2><p>Every column, with the errors, is in sweep.csv and sweep.parquet.</p>")
     columns = ["point", *varied_keys, "status", *OUTPUTS, "wall_s", "cpu_s"]
     body = [[_point_link(r)] + [_fmt(r.get(c)) for c in columns[1:]] for r in rows]

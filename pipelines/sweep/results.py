@@ -26,6 +26,17 @@ OUTPUTS = {
     "HOTA": "HOTA",
     "centroid_rmse_px": "centroid RMSE of the tracks (px)",
 }
+#: the events found from the tracks, scored against the solver's (pipelines.event_metrics)
+EVENT_KINDS = ("breakup", "merge", "birth")
+OUTPUTS |= {
+    f"{kind}_{n}": f"{kind}s {what}"
+    for kind in EVENT_KINDS
+    for n, what in (
+        ("true", "in the solver's events"),
+        ("found", "found from the tracks"),
+        ("matched", "found and true"),
+    )
+}
 TIMINGS = {
     "wall_s": "wall time of the point (s)",
     "cpu_s": "CPU time of the point (s)",
