@@ -151,3 +151,33 @@ def size_distribution(diameters, unit, path):
     ax.set_xlabel(f"droplet diameter ({unit})")
     ax.set_ylabel("tracks")
     _save(fig, path, 110)
+
+
+def areas_over_time(tracked, path, truth=None, unit="px²", ks=None):
+    """The droplet areas over the frames (median and 10-90 % band) and their distribution functions.
+
+    ``tracked`` and ``truth``: (frames, areas) pairs of arrays; ``truth`` None for frames without one.
+    """
+    fig = Figure(figsize=(10, 3.2))
+    over, cdf = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
+    sides = [("tracks", "C0", tracked)] + ([("solver (phi > 0 nodes)", "C3", truth)] if truth is not None else [])
+    for label, colour, (frames, areas) in sides:
+        frames, areas = np.asarray(frames, int), np.asarray(areas, float)
+        if not len(areas):
+            continue
+        ks_ = np.unique(frames)
+        q = np.array([np.percentile(areas[frames == k], [10, 50, 90]) for k in ks_])
+        over.fill_between(ks_, q[:, 0], q[:, 2], color=colour, alpha=0.2, lw=0)
+        over.plot(ks_, q[:, 1], color=colour, lw=1.2, label=f"{label}: median, 10-90 %")
+        a = np.sort(areas)
+        cdf.step(a, np.arange(1, len(a) + 1) / len(a), where="post", color=colour, lw=1.2, label=label)
+    over.set_xlabel("frame")
+    over.set_ylabel(f"droplet area ({unit})")
+    over.legend(fontsize=7)
+    cdf.set_xlabel(f"droplet area ({unit})")
+    cdf.set_ylabel("share of droplet-frames")
+    cdf.set_title("distribution over all frames" + (f": KS distance {ks:.3f}" if ks is not None else ""), fontsize=9)
+    for ax in (over, cdf):
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+    _save(fig, path, 110)

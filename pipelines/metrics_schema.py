@@ -14,8 +14,9 @@ import types
 import typing
 from typing import TypedDict
 
-#: the layout this code writes and reads; 1: the files before the schema (no ``schema_version``)
-SCHEMA_VERSION = 2
+#: the layout this code writes and reads; 1: the files before the schema (no ``schema_version``);
+#: 3 added ``physics.sizes``
+SCHEMA_VERSION = 3
 
 
 class Arch(TypedDict):
@@ -52,6 +53,7 @@ class Physics(TypedDict):
     centroid_rmse_px: float | None
     breakup: dict
     events: dict
+    sizes: dict
 
 
 # "pass" is a keyword: the functional form

@@ -35,6 +35,7 @@ from .metrics_schema import SCHEMA_VERSION, check_metrics
 from .mot_metrics import metric_classes, tracking_metrics
 from .physics_metrics import physics_metrics
 from .report import write_metrics, write_report
+from .size_distribution import size_metrics, tracked_areas, uncut
 from .sources import FramesFileSource
 from .tracking_stage import add_association_option, rows_array, track_all
 
@@ -261,6 +262,7 @@ class Run:
     scores: dict = dataclasses.field(default_factory=dict)
     physics: dict = dataclasses.field(default_factory=dict)
     centroid_errors: np.ndarray | None = None
+    areas: np.ndarray | None = None  # px^2 of each track row (pipelines.size_distribution)
     ablations: dict = dataclasses.field(default_factory=dict)
     robustness: list = dataclasses.field(default_factory=list)
     flicker: dict = dataclasses.field(default_factory=dict)  # labelling flicker undone (lbm.flicker)
@@ -405,6 +407,8 @@ def validation_stage(run: Run) -> None:
     scores = validate(run.truth, run.events, run.dets, run.rows, run.n, lineage=run.lineage)
     run.centroid_errors = scores.pop("_errors")
     run.physics = scores.pop("physics")
+    run.areas = tracked_areas(iter(run.source), run.tracks)
+    run.physics["sizes"] = size_metrics(run.truth, run.tracks, run.areas, run.source.shape[:2])
     run.scores = scores
     if not run.args.no_ablations:
         run.ablations = _ablations(run)
@@ -428,6 +432,7 @@ def _figures(run: Run) -> dict:
         "counts": out / "counts.png",
         "positions": out / "x_vs_time.png",
         "centroid_errors": out / "centroid_errors.png",
+        "sizes": out / "sizes.png",
     }
     frames = run.source.frames
     snap_k = n // 2  # mid-run: the channel is full of droplets in both flows
@@ -440,6 +445,13 @@ def _figures(run: Run) -> dict:
     n_tracked = np.bincount(tr[:, 0].astype(int), minlength=n) if len(tr) else np.zeros(n, int)
     figures.counts(np.bincount(truth["frame"], minlength=n), [len(d) for d in run.dets], n_tracked, figs["counts"])
     figures.centroid_histogram(run.centroid_errors, run.spec.targets["centroid_rmse_px"], figs["centroid_errors"])
+    keep, true = uncut(tr, run.source.shape[:2]), ~truth["cut"]
+    figures.areas_over_time(
+        (tr[keep, 0], run.areas[keep]),
+        figs["sizes"],
+        truth=(truth["frame"][true], truth["area"][true]),
+        ks=run.physics["sizes"]["ks_distance"],
+    )
     return figs
 
 

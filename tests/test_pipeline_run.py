@@ -188,6 +188,11 @@ def test_metrics_follow_the_schema_and_an_old_file_is_named(run_dir, tmp_path):
 
     m = read_metrics(run_dir / "metrics.json")
     assert m["schema_version"] == SCHEMA_VERSION and "events" in m["physics"]
+    sizes = m["physics"]["sizes"]  # the quick channel's droplets, measured as the solver counts them
+    assert 0 <= sizes["ks_distance"] <= 0.3 and sizes["tracked_median_px2"] == pytest.approx(
+        sizes["true_median_px2"], 0.05
+    )
+    assert (run_dir / "sizes.png").exists() and "Droplet sizes" in (run_dir / "report.html").read_text()
     old = {k: v for k, v in m.items() if k != "schema_version"}
     (tmp_path / "metrics.json").write_text(json.dumps(old))
     with pytest.raises(ValueError, match="schema version 1; this lbtrack reads version"):

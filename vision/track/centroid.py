@@ -115,8 +115,9 @@ def _moments(labels: np.ndarray, n: int, c: np.ndarray, halo: int):
 class MeasuredDroplets:
     """The droplets of one frame by the solver's labelling rule (module docstring), read off the image.
 
-    ``boxes`` (M, 4) px (x, y, w, h, edges on pixel borders) and ``centroids``
-    (M, 2) px (pixel centres at integers) of the measured droplets.
+    ``boxes`` (M, 4) px (x, y, w, h, edges on pixel borders), ``centroids``
+    (M, 2) px (pixel centres at integers) and ``areas`` (M,) px^2 (their c > 1/2
+    pixels: the solver's phi > 0 node count) of the measured droplets.
     image: (H, W) grey frame; levels: (I_c, I_d) or None to estimate them
     (:func:`phase_levels`); dark: droplets darker than the continuous phase.
     """
@@ -125,7 +126,7 @@ class MeasuredDroplets:
         self.c, self.halo = _fraction(image, levels, dark), halo
         self.regions, self.n_regions = ndimage.label(self.c > 0.5, structure=_FOUR)
         self._region_moments = None
-        self.boxes, self.centroids = np.zeros((0, 4)), np.zeros((0, 2))
+        self.boxes, self.centroids, self.areas = np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(0)
         cores, n = ndimage.label(self.c > CORE_FRACTION, structure=_FOUR)
         keep = np.bincount(cores.ravel(), minlength=n + 1) >= MIN_CORE
         keep[0] = False
@@ -135,6 +136,7 @@ class MeasuredDroplets:
         cores = np.where(keep, np.cumsum(keep), 0).astype(np.int32)[cores]
         labels = _nearest_core(cores, m, self.regions, self.n_regions)
         found = ndimage.find_objects(labels, max_label=m)
+        self.areas = np.bincount(labels.ravel(), minlength=m + 1)[1:].astype(float)
         self.boxes = np.array(
             [(xs.start - 0.5, ys.start - 0.5, xs.stop - xs.start, ys.stop - ys.start) for ys, xs in found]
         )
