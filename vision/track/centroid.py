@@ -63,15 +63,17 @@ def _grow(regions: np.ndarray, steps: int) -> np.ndarray:
     return out
 
 
-def _fraction(image, levels, dark) -> np.ndarray:
-    """Dispersed-phase fraction c in [0, 1] of a frame (float32), from its two phase levels."""
+def _fraction(image, levels, dark) -> tuple[np.ndarray, float]:
+    """(dispersed-phase fraction c in [0, 1] of a frame (float32), from its two phase levels; one grey
+    level in units of c: 0 for float frames)."""
+    image = np.asarray(image)
     if dark:
-        image = np.asarray(image)
         image = 255 - image if image.dtype == np.uint8 else -image
     lo, hi = phase_levels(image) if levels is None else levels
     c = np.asarray(image, np.float32) - np.float32(lo)
     c *= np.float32(1.0 / (hi - lo))
-    return np.clip(c, 0.0, 1.0, out=c)
+    quantum = 1.0 / (hi - lo) if np.issubdtype(image.dtype, np.integer) else 0.0
+    return np.clip(c, 0.0, 1.0, out=c), quantum
 
 
 def _nearest_core(cores: np.ndarray, m: int, regions: np.ndarray, n: int) -> np.ndarray:
@@ -123,7 +125,7 @@ class MeasuredDroplets:
     """
 
     def __init__(self, image: np.ndarray, levels=None, dark=False, halo: int = 3):
-        self.c, self.halo = _fraction(image, levels, dark), halo
+        (self.c, quantum), self.halo = _fraction(image, levels, dark), halo
         self.regions, self.n_regions = ndimage.label(self.c > 0.5, structure=_FOUR)
         self._region_moments = None
         self.boxes, self.centroids, self.areas = np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(0)
@@ -136,7 +138,13 @@ class MeasuredDroplets:
         cores = np.where(keep, np.cumsum(keep), 0).astype(np.int32)[cores]
         labels = _nearest_core(cores, m, self.regions, self.n_regions)
         found = ndimage.find_objects(labels, max_label=m)
-        self.areas = np.bincount(labels.ravel(), minlength=m + 1)[1:].astype(float)
+        # a pixel whose grey level rounds to the threshold's (c = 1/2 within half a grey level) is as likely
+        # inside as outside: it counts half, to the droplet it borders (the solver counts phi > 0 nodes)
+        on_edge = (np.abs(self.c - np.float32(0.5)) <= 0.5 * quantum) & (labels == 0)
+        edge_owner = _grow(labels, 1)[on_edge]
+        self.areas = (
+            np.bincount(labels.ravel(), minlength=m + 1)[1:] + 0.5 * np.bincount(edge_owner, minlength=m + 1)[1:]
+        )
         self.boxes = np.array(
             [(xs.start - 0.5, ys.start - 0.5, xs.stop - xs.start, ys.stop - ys.start) for ys, xs in found]
         )
