@@ -118,12 +118,16 @@ class FluidParameters:
 
         sigma = (2/9) A tau (Liu, Valocchi & Kang 2012) with tau = tau_interface,
         at any viscosity ratio: the solver scales the perturbation by
-        tau_interface/tau(phi), so that A tau is the same across the interface
-        (unscaled, sigma followed tau averaged over the interface: +13 % at
-        nu_d/nu_c = 4, beta 0.5). Laplace fits (R 12 and 24, 4000 steps,
-        ``tests/test_lbm_physics.py``) give +1 to +3 % for nu_d/nu_c 0.25-4,
-        beta 0.5-0.99, tau 0.6-1.3; at tau_dispersed 2.5 (tau_continuous 1)
-        +3.5 % (beta 0.5) and +7.6 % (beta 0.99).
+        tau_interface/tau(phi), so that A tau is the same across the interface.
+        This is the flat interface's tension. Measured by Laplace's law over
+        tau_dispersed, tau_continuous 0.7-1.3, beta 0.3-0.99, A 0.005-0.04
+        (``python -m benchmarks.laplace``, lbm.laplace, radii 10-30): within
+        4 % everywhere, whether fitted through the origin or with the curvature
+        term of a diffuse interface, dp = sigma / R (1 + delta / R), delta 0.2
+        to 0.9 lu (larger at small beta): the pressure jump of a droplet of
+        radius R is that much above sigma / R (at R = 10 and beta <= 0.5 up to
+        5.5 %). A straight line with a free intercept folds that term into
+        its slope (up to +8 %); a closed box has no such offset.
         """
         return (2.0 / 9.0) * self.A * self.tau_interface
 

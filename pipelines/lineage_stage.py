@@ -12,11 +12,12 @@ import pathlib
 from .atomic import replaced_atomically
 
 
-def write_lineage(out: pathlib.Path, rows, n_frames: int) -> list:
-    """Break-ups and merges found from the tracks (vision.track.lineage) into events.csv and res_track.txt."""
+def write_lineage(out: pathlib.Path, rows, n_frames: int, areas=None) -> list:
+    """Break-ups and merges found from the tracks (vision.track.lineage) into events.csv and res_track.txt;
+    ``areas``: each row's droplet area measured in its frame (pipelines.size_distribution.tracked_areas)."""
     from vision.track.lineage import find_events, lineage_segments, write_events, write_res_track
 
-    events = find_events(rows, n_frames)
+    events = find_events(rows, n_frames, areas)
     with replaced_atomically(out / "events.csv", out / "res_track.txt") as (ev, ctc):
         write_events(ev, events)
         write_res_track(ctc, lineage_segments(rows, events))

@@ -319,7 +319,8 @@ def tracking_stage(run: Run) -> None:
     with replaced_atomically(run.out / "tracks.txt", run.out / "tracks.csv", run.out / "gt.txt") as (txt, csv, gt):
         write_tracks(run.rows, txt, csv)
         write_gt(gt, run.truth)
-    run.lineage = write_lineage(run.out, run.rows, run.n)
+    run.areas = tracked_areas(iter(run.source), run.tracks)
+    run.lineage = write_lineage(run.out, run.rows, run.n, run.areas)
     print(
         f"[3/5] tracks.txt, tracks.csv: {len(np.unique(run.tracks[:, 1]))} tracks, "
         f"{run.n / (run.t_emb + run.t_trk):.1f} fps; gt.txt; events.csv, res_track.txt: "
@@ -407,7 +408,6 @@ def validation_stage(run: Run) -> None:
     scores = validate(run.truth, run.events, run.dets, run.rows, run.n, lineage=run.lineage)
     run.centroid_errors = scores.pop("_errors")
     run.physics = scores.pop("physics")
-    run.areas = tracked_areas(iter(run.source), run.tracks)
     run.physics["sizes"] = size_metrics(run.truth, run.tracks, run.areas, run.source.shape[:2])
     run.scores = scores
     if not run.args.no_ablations:

@@ -204,7 +204,10 @@ def main(argv=None) -> int:
             write_detections(tmp, dets)
         with replaced_atomically(out / "tracks.txt", out / "tracks.csv") as (txt, csv):
             write_tracks(rows, txt, csv)
-        lineage = write_lineage(out, rows, n)
+        from .size_distribution import tracked_areas
+
+        areas = tracked_areas(iter(source), rows_array(rows), scale["dark_droplets"])
+        lineage = write_lineage(out, rows, n, areas)
         table = tracks_table(rows, source, scale["dark_droplets"], um_per_px=args.um_per_px, fps=args.fps)
         with replaced_atomically(out / "trajectories.csv") as tmp:
             write_table(table, tmp)
@@ -233,7 +236,7 @@ def main(argv=None) -> int:
         }
         with replaced_atomically(out / "track.json") as tmp:
             tmp.write_text(json.dumps(summary, indent=1) + "\n")
-        figs = track_figures(out, source, tr, dets, table)
+        figs = track_figures(out, source, tr, dets, table, areas)
         with replaced_atomically(out / "report.html") as tmp:
             write_track_report(tmp, summary, table, figs)
         source.close()

@@ -21,8 +21,9 @@ from .report import STYLE, _fmt, _img, _table
 SHORT_TRACK = 5
 
 
-def track_figures(out: pathlib.Path, source, rows: np.ndarray, detections, table) -> dict:
-    """Draw the figures into ``out``; return {name: png path}."""
+def track_figures(out: pathlib.Path, source, rows: np.ndarray, detections, table, areas=None) -> dict:
+    """Draw the figures into ``out``; return {name: png path}. ``areas``: each row's droplet area (px^2,
+    pipelines.size_distribution.tracked_areas), for the areas over time."""
     n = len(detections)
     n_tracked = np.bincount(rows[:, 0].astype(int), minlength=n) if len(rows) else np.zeros(n, int)
     snap_k = int(np.argmax(n_tracked)) if len(rows) else 0  # the frame where most droplets are tracked
@@ -34,6 +35,12 @@ def track_figures(out: pathlib.Path, source, rows: np.ndarray, detections, table
     calibrated = "diameter_um" in table
     per_track = table.groupby("particle")["diameter_um" if calibrated else "diameter"].median()
     figures.size_distribution(per_track.to_numpy(), "µm" if calibrated else "px", figs["sizes"])
+    if areas is not None and len(rows):
+        from .size_distribution import uncut
+
+        keep = uncut(rows, source.shape[:2])
+        figs["areas"] = out / "areas.png"
+        figures.areas_over_time((rows[keep, 0], np.asarray(areas)[keep]), figs["areas"])
     return figs
 
 
@@ -96,6 +103,12 @@ def write_track_report(path, summary: dict, table, figs: dict) -> pathlib.Path:
     s += [
         "<h2>Droplets per frame</h2>" + _img(figs["counts"]),
         "<h2>Sizes</h2><p>Each track's median diameter (the square root of its box's area).</p>" + _img(figs["sizes"]),
+        (
+            "<p>The droplets' areas frame by frame (measured in the frame where its grey levels are two phases, "
+            "else the box's inscribed ellipse; droplets cut by the frame's border left out).</p>" + _img(figs["areas"])
+            if "areas" in figs
+            else ""
+        ),
         "</body></html>",
     ]
     path = pathlib.Path(path)

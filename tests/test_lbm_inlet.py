@@ -8,6 +8,7 @@ dispersed, whatever the pressure in front of it.
 import numpy as np
 import pytest
 
+from benchmarks.inlet import dispersed_delivery
 from lbm.parameters import FluidParameters
 from lbm.solver import ColorGradientSolver
 
@@ -62,3 +63,13 @@ def test_inlet_and_outlet_nodes_show_the_colour_gradient_what_they_impose_not_th
     # the outlet repeats its upstream neighbour (one step late), not the inlet's jet wrapped round
     assert np.abs(phi[1:-1, -1] - phi[1:-1, -2]).max() < 0.05
     assert phi[1:-1, -1].min() > 0.9
+
+
+@pytest.mark.parametrize(
+    "layout, width, u_max",
+    [("jet", 0.1, 0.05), ("jet", 0.3, 0.01), ("jet", 0.6, 0.05), ("jet", 1.0, 0.01)]
+    + [("nozzle", 0.1, 0.01), ("nozzle", 0.3, 0.05), ("nozzle", 1.0, 0.03)],
+)
+def test_an_inlet_of_any_width_and_speed_delivers_the_prescribed_dispersed_mass(layout, width, u_max):
+    """Issue 36's inlet grid (the full grid: benchmarks/inlet.py): within 0.5 % after 2000 steps (to 1e-6)."""
+    assert abs(dispersed_delivery(width, u_max, layout=layout)) < 1e-6

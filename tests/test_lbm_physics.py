@@ -16,33 +16,22 @@ def _static_droplet(R, params, steps):
     return s, n
 
 
-def _laplace_sigma(params, radii=(12, 24), steps=4000):
-    """sigma from a Laplace fit through the origin, dp = sigma / R, over static droplets of the radii."""
-    inv_R, jumps = [], []
-    for R in radii:
-        s, n = _static_droplet(R, params, steps)
-        phi, rho = s.phi, s.rho
-        R_eq = np.sqrt(((1 + phi) / 2).sum() / np.pi)
-        y, x = np.mgrid[0:n, 0:n]
-        r = np.hypot(x - n / 2, y - n / 2)
-        inv_R.append(1 / R_eq)
-        jumps.append((rho[r < R_eq - 4].mean() - rho[r > R_eq + 6].mean()) / 3.0)
-    inv_R, jumps = np.array(inv_R), np.array(jumps)
-    return float(inv_R @ jumps / (inv_R @ inv_R)), jumps * (1 / inv_R)
-
-
-# equal viscosities, then nu_d/nu_c = 4 with the thickest interface and 1/4 with the thinnest (the
-# other two corners measured 1.025 and 1.028, BENCHMARKS.md). Before the perturbation was scaled by
-# tau_interface/tau(phi), (1.3, 0.7, 0.5) measured +13 %
-@pytest.mark.parametrize(
-    "tau_d, tau_c, A, beta",
-    [(1.0, 1.0, 0.01, 0.7), (1.3, 0.7, 0.02, 0.5), (0.7, 1.3, 0.02, 0.99)],
-)
+# the grid points where the fits were furthest from the stated sigma (benchmarks.laplace: 36 points of
+# tau_d, tau_c, beta, sigma independent of A; BENCHMARKS.md): the thickest interfaces
+@pytest.mark.parametrize("tau_d, tau_c, A, beta", [(1.3, 0.7, 0.02, 0.5), (0.7, 0.7, 0.005, 0.3)])
 def test_laplace_law_gives_the_stated_surface_tension(tau_d, tau_c, A, beta):
+    from lbm.laplace import measure
+
     params = FluidParameters(tau_dispersed=tau_d, tau_continuous=tau_c, A=A, beta=beta)
-    sigma, per_radius = _laplace_sigma(params)
-    assert sigma == pytest.approx(params.surface_tension, rel=0.05)
-    assert np.all(np.abs(per_radius / params.surface_tension - 1) < 0.05)
+    fits, pairs = measure(params, radii=(10, 15, 20, 30))
+    stated = params.surface_tension
+    # the flat interface's tension (the curvature term fitted apart) and the plain fit through the origin
+    assert fits.tolman == pytest.approx(stated, rel=0.05) and fits.r2_tolman >= 0.99
+    assert fits.origin == pytest.approx(stated, rel=0.05)
+    # a diffuse interface pulls a little inside its equimolar radius: dp R / sigma = 1 + delta / R, delta > 0
+    assert 0.1 < fits.delta < 1.5
+    ratios = [dp * r / stated for r, dp in pairs]
+    assert all(a > b for a, b in zip(ratios, ratios[1:])) and abs(ratios[-1] - 1) < 0.02
 
 
 def test_float32_colour_masses_drift_less_than_1e_6_over_10000_steps():

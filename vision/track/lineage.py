@@ -24,6 +24,9 @@ import numpy as np
 AREA_TOLERANCE = 0.3
 #: a child begins within this many parent diameters of the parent's extrapolated centre
 REACH = 1.0
+#: where the tracker kept one droplet's id through the event: the droplets' centre of mass on one side within
+#: this many diameters of the other side's (extrapolated) centre
+CENTRE_REACH = 0.25
 #: frames between the parent's last frame and a child's first (the detector may miss the frame of the split)
 MAX_GAP = 2
 #: a track continued through a break-up loses at least this share of its area
@@ -96,6 +99,21 @@ class _Track:
         longer = np.median(self.area[k : k + MIN_LIFE + WINDOW]) if k < len(self.frames) else np.nan
         return _conserved(longer, [self.area_from(f)])
 
+    def position_before(self, f: int) -> np.ndarray:
+        """Centre at frame f extrapolated from the rows before f only (where the droplet was going)."""
+        k = int(np.searchsorted(self.frames, f))
+        return (
+            _Track(self.id, self.frames[:k], self.x[:k], self.y[:k], self.area[:k]).position_at(f)
+            if k
+            else self.position_at(f)
+        )
+
+    def position_from(self, f: int) -> np.ndarray:
+        """Centre at frame f extrapolated back from the rows from f on only (where the droplet came from)."""
+        k = int(np.searchsorted(self.frames, f))
+        rest = _Track(self.id, self.frames[k:], self.x[k:], self.y[k:], self.area[k:])
+        return rest.position_at(f) if k < len(self.frames) else self.position_at(f)
+
     def position_at(self, f: int) -> np.ndarray:
         """Centre at frame f: measured when the track has it, else extrapolated from its last or first rows."""
         k = np.searchsorted(self.frames, f)
@@ -111,12 +129,13 @@ class _Track:
         return np.array([xs[ref], ys[ref]]) + v * (f - fr[ref])
 
 
-def _tracks(rows: np.ndarray) -> dict:
+def _tracks(rows: np.ndarray, areas=None) -> dict:
     rows = np.asarray(rows, float)
-    rows = rows[np.lexsort((rows[:, 0], rows[:, 1]))]
+    order = np.lexsort((rows[:, 0], rows[:, 1]))
+    rows = rows[order]
     cx = rows[:, 7] if rows.shape[1] > 8 else rows[:, 2] + rows[:, 4] / 2
     cy = rows[:, 8] if rows.shape[1] > 8 else rows[:, 3] + rows[:, 5] / 2
-    area = np.pi * rows[:, 4] * rows[:, 5] / 4
+    area = np.pi * rows[:, 4] * rows[:, 5] / 4 if areas is None else np.asarray(areas, float)[order]
     out = {}
     for tid in np.unique(rows[:, 1]):
         s = rows[:, 1] == tid
@@ -124,16 +143,26 @@ def _tracks(rows: np.ndarray) -> dict:
     return out
 
 
+def _centre_of_mass(parts: list) -> np.ndarray:
+    """The area-weighted centre of (area, position) pairs."""
+    areas = np.array([a for a, _ in parts], float)
+    return (areas[:, None] * np.array([x for _, x in parts], float)).sum(0) / max(areas.sum(), 1e-12)
+
+
 def _conserved(whole: float, parts: list) -> bool:
     return bool(np.isfinite(whole) and whole > 0 and abs(sum(parts) - whole) <= AREA_TOLERANCE * whole)
 
 
-def find_events(rows, n_frames: int | None = None) -> list[Event]:
-    """Break-ups and merges in track rows (module docstring); sorted by frame."""
+def find_events(rows, n_frames: int | None = None, areas=None) -> list[Event]:
+    """Break-ups and merges in track rows (module docstring); sorted by frame.
+
+    ``areas``: each row's droplet area in px^2 measured in its frame (pipelines.size_distribution);
+    default pi w h / 4 of the boxes, which a droplet stretched across the diagonal overstates.
+    """
     rows = np.asarray(rows, float)
     if not rows.size:
         return []
-    tracks = _tracks(rows)
+    tracks = _tracks(rows, areas)
     n_frames = int(rows[:, 0].max()) + 1 if n_frames is None else n_frames
     starts: dict = {}
     ends: dict = {}
@@ -192,7 +221,11 @@ def find_events(rows, n_frames: int | None = None) -> list[Event]:
                 continue
             before, after = p.area_before(t.first), p.area_from(t.first)
             d = 2 * np.sqrt(before / np.pi) if before > 0 else 0.0
-            near = np.hypot(*(t.position_at(t.first) - p.position_at(t.first))) <= REACH * d
+            # the children's centre of mass is where the parent's was going (momentum is conserved); the
+            # new child may start further from it than a diameter, the neck having pulled it off the end
+            f = t.first
+            centre = _centre_of_mass([(after, p.position_from(f)), (t.area_from(f), t.position_at(f))])
+            near = np.hypot(*(centre - p.position_before(f))) <= CENTRE_REACH * d
             lived = p.lives_before(t.first) and p.lives_after(t.first, n_frames) and t.lives_after(t.first, n_frames)
             steady = lived and p.steady_before(t.first) and p.steady_after(t.first)
             if (
@@ -213,9 +246,10 @@ def find_events(rows, n_frames: int | None = None) -> list[Event]:
                 continue
             before, after = c.area_before(t.last + 1), c.area_from(t.last + 1)
             d = 2 * np.sqrt(after / np.pi) if after > 0 else 0.0
-            near = np.hypot(*(t.position_at(t.last + 1) - c.position_at(t.last + 1))) <= REACH * d
-            gained = after >= (1 + MIN_DROP) * before if before > 0 else False
             f = t.last + 1
+            centre = _centre_of_mass([(before, c.position_before(f)), (t.area_before(f), t.position_at(f))])
+            near = np.hypot(*(centre - c.position_from(f))) <= CENTRE_REACH * d
+            gained = after >= (1 + MIN_DROP) * before if before > 0 else False
             lived = c.lives_before(f) and c.lives_after(f, n_frames) and t.lives_before(f)
             steady = lived and c.steady_before(f) and c.steady_after(f)
             if near and gained and steady and _conserved(after, [before, t.area_before(t.last + 1)]):
