@@ -20,9 +20,9 @@ previous box, so without it its track is never confirmed.
 too: a droplet cut by the frame's border grows or shrinks in its box as it
 enters or leaves, which the constant-velocity box model does not follow (the
 centre moves at half the far edge's speed while the aspect ratio's velocity
-barely changes), so a track whose last box touched the border is also
-compared, by IoU, with that last box against detections touching the border;
-the better of the two costs counts.
+barely changes), so a track seen in the last frame whose box touched the
+border is also compared, by IoU, with that last box against detections
+touching the border; the better of the two costs counts.
 
 Without features (``features=None``, no embedder) it runs motion only: step 1
 is skipped and all tracks enter the IoU stage against their predicted boxes,
@@ -217,7 +217,9 @@ class Tracker:
         predicted = xyah_to_xywh(self.mean[iou_tracks]) if len(iou_tracks) else np.zeros((0, 4))
         cost = iou_cost(predicted, boxes)
         if self.frame_shape is not None and len(iou_tracks):
-            at_edge = edge_touching(self.last[iou_tracks], self.frame_shape)
+            # seen in the last frame: a box grows or shrinks from one frame to the next, and a track lost at
+            # the border for longer (motion only keeps it in this stage) must not take the next droplet there
+            at_edge = edge_touching(self.last[iou_tracks], self.frame_shape) & (self.tsu[iou_tracks] == 1)
             det_at_edge = edge_touching(boxes, self.frame_shape)
             if at_edge.any() and det_at_edge.any():
                 rows, cols = np.ix_(at_edge, det_at_edge)
