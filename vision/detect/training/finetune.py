@@ -37,12 +37,12 @@ from lbtrack.cli_parser import CommandParser, check_folder, one_line_errors, pos
 from lbtrack.resources import machine_name
 
 from ...conventions import yolo_labels
-from ...options import add_arch_option, torch_device
-from ..detector import CAMERA_WEIGHTS, DEFAULT_CFG, load_model
+from ...options import torch_device
+from ..detector import CAMERA_WEIGHTS, load_model
 from ..labelled import Labelled, read_labelled
 from ..scale import detector_scale, resample
 from ..synthetic import make_image
-from .train import crops_of, evaluate_ap, fit, resumed, sgd, ship
+from .train import add_schedule_options, crops_of, evaluate_ap, fit, resumed, sgd, ship
 
 SYNTHETIC_RECIPE = "camera"
 
@@ -190,10 +190,7 @@ def main(argv=None) -> int:
     ap.add_argument("labelled", help="folder of labelled frames (YOLO txt, Labelme JSON or CVAT XML)")
     ap.add_argument("--out", required=True, help="folder for detector.pt, its card and the training curve")
     ap.add_argument("--valid", help="folder of labelled frames not trained on, scored before and after")
-    ap.add_argument("--iters", type=positive_int, default=400, help="training iterations (default 400)")
-    ap.add_argument("--batch", type=positive_int, default=8)
-    ap.add_argument("--lr", type=positive_float, default=5e-4)
-    ap.add_argument("--burn-in", type=positive_int, default=50)
+    add_schedule_options(ap, iters=400, batch=8, lr=5e-4, burn_in=50, eval_every=100)
     ap.add_argument(
         "--synthetic-share",
         type=share,
@@ -207,15 +204,8 @@ def main(argv=None) -> int:
         metavar="PX",
         help="droplet size the frames are scaled by (default: the labels' median sqrt(w h))",
     )
-    ap.add_argument("--input", type=positive_int, default=256, help="square crop size (px, multiple of 32)")
     ap.add_argument("--init", default=str(CAMERA_WEIGHTS), help="weights to start from (default: camera look)")
-    ap.add_argument("--cfg", default=str(DEFAULT_CFG))
-    ap.add_argument("--eval-every", type=positive_int, default=100)
-    ap.add_argument("--checkpoint-every", type=positive_int, default=50)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--resume", action="store_true")
     ap.add_argument("--no-progress", action="store_true")
-    add_arch_option(ap)
     args = ap.parse_args(argv)
     if args.input % 32:
         ap.error("--input must be a multiple of 32")

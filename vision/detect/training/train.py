@@ -147,17 +147,15 @@ def ship(checkpoint, out, data_desc: str, extra: dict | None = None) -> pathlib.
     return out
 
 
-@one_line_errors
-def main(argv=None):
-    ap = CommandParser(prog="python -m vision.train", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--data", required=True, help="Darknet-layout dataset folder (python -m vision.dataset)")
+def add_schedule_options(ap, *, iters: int, batch: int, lr: float, burn_in: int, eval_every: int) -> None:
+    """The training schedule's options (fit's ``args``), with a command's defaults; also --cfg, --seed,
+    --resume, --arch."""
     ap.add_argument("--cfg", default=str(DEFAULT_CFG))
-    ap.add_argument("--out", default="runs/yolo")
-    ap.add_argument("--iters", type=positive_int, default=2000)
-    ap.add_argument("--batch", type=positive_int, default=16)
-    ap.add_argument("--lr", type=positive_float, default=1e-3)
-    ap.add_argument("--burn-in", type=positive_int, default=200)
-    ap.add_argument("--eval-every", type=positive_int, default=200)
+    ap.add_argument("--iters", type=positive_int, default=iters, help=f"training iterations (default {iters})")
+    ap.add_argument("--batch", type=positive_int, default=batch, help=f"images a batch (default {batch})")
+    ap.add_argument("--lr", type=positive_float, default=lr, help=f"learning rate (default {lr:g})")
+    ap.add_argument("--burn-in", type=positive_int, default=burn_in, help=f"warm-up iterations (default {burn_in})")
+    ap.add_argument("--eval-every", type=positive_int, default=eval_every)
     ap.add_argument("--checkpoint-every", type=positive_int, default=50)
     ap.add_argument(
         "--input",
@@ -166,8 +164,16 @@ def main(argv=None):
         help="square training input (px, multiple of 32); larger images are randomly cropped to it",
     )
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     add_arch_option(ap)
-    ap.add_argument("--resume", action="store_true")
+
+
+@one_line_errors
+def main(argv=None):
+    ap = CommandParser(prog="python -m vision.train", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", required=True, help="Darknet-layout dataset folder (python -m vision.dataset)")
+    ap.add_argument("--out", default="runs/yolo")
+    add_schedule_options(ap, iters=2000, batch=16, lr=1e-3, burn_in=200, eval_every=200)
     ap.add_argument("--init", help="start from these weights (.pt or Darknet .weights) instead of random: fine-tuning")
     args = ap.parse_args(argv)
     args.device = torch_device(args.arch)
