@@ -34,7 +34,8 @@ def _droplet_of(followed: dict, track: int, frames) -> int | None:
     return max(set(ids), key=ids.count) if ids else None
 
 
-def _true_events(events: np.ndarray, truth: np.ndarray) -> list[dict]:
+def true_events(events: np.ndarray, truth: np.ndarray) -> list[dict]:
+    """The solver's events to find (births after frame 0, break-ups, merges) with where and how large."""
     out = []
     for e in events:
         kind = e["kind"].decode() if isinstance(e["kind"], bytes) else str(e["kind"])
@@ -56,7 +57,7 @@ def _true_events(events: np.ndarray, truth: np.ndarray) -> list[dict]:
 def event_scores(found, events: np.ndarray, truth: np.ndarray, matches: np.ndarray) -> dict:
     """Per kind: true, found, matched, precision, recall, F1 (None where undefined)."""
     followed = _followed(matches)
-    true = _true_events(events, truth)
+    true = true_events(events, truth)
     out = {}
     for kind in KINDS:
         t_k = [t for t in true if t["kind"] == kind]

@@ -181,3 +181,24 @@ def areas_over_time(tracked, path, truth=None, unit="px²", ks=None):
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=7)
     _save(fig, path, 110)
+
+
+def event_timeline(true_events, found_events, n_frames, path):
+    """Break-ups, merges and births along the frames: the solver's (open markers, above) and those found
+    from the tracks (crosses, below), one row per kind. Each event: (frame, kind)."""
+    kinds = ("breakup", "merge", "birth")
+    fig = Figure(figsize=(10, 2.8))
+    ax = fig.subplots()
+    for row, kind in enumerate(kinds):
+        for events, dy, style in ((true_events, 0.15, "o"), (found_events, -0.15, "x")):
+            f = [e[0] for e in events if e[1] == kind]
+            if f:
+                ax.plot(
+                    f, np.full(len(f), row + dy), style, ms=6, color=f"C{row}", mfc="none" if style == "o" else None
+                )
+    ax.set_yticks(range(len(kinds)), [f"{k}\n(o solver, x tracks)" for k in kinds], fontsize=7)
+    ax.set_ylim(-0.6, len(kinds) - 0.4)
+    ax.set_xlim(-1, n_frames)
+    ax.set_xlabel("frame")
+    ax.grid(alpha=0.3, axis="x")
+    _save(fig, path, 110)

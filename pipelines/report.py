@@ -178,6 +178,8 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
                 ],
             )
         )
+        if "events" in figures:
+            s.append(_img(figures["events"]))
     s.append("<h3>Centroid error</h3>" + _img(figures["centroid_errors"]))
     sizes = ph.get("sizes")
     if sizes and "sizes" in figures:

@@ -433,6 +433,7 @@ def _figures(run: Run) -> dict:
         "positions": out / "x_vs_time.png",
         "centroid_errors": out / "centroid_errors.png",
         "sizes": out / "sizes.png",
+        "events": out / "events.png",
     }
     frames = run.source.frames
     snap_k = n // 2  # mid-run: the channel is full of droplets in both flows
@@ -452,6 +453,13 @@ def _figures(run: Run) -> dict:
         truth=(truth["frame"][true], truth["area"][true]),
         ks=run.physics["sizes"]["ks_distance"],
     )
+    from vision.track.lineage import find_births
+
+    from .event_metrics import true_events
+
+    solver = [(e["frame"], e["kind"]) for e in true_events(run.events, truth)]
+    found = [(e.frame, e.kind) for e in [*run.lineage, *find_births(tr, run.lineage)]]
+    figures.event_timeline(solver, found, n, figs["events"])
     return figs
 
 

@@ -193,6 +193,7 @@ def test_metrics_follow_the_schema_and_an_old_file_is_named(run_dir, tmp_path):
         sizes["true_median_px2"], 0.05
     )
     assert (run_dir / "sizes.png").exists() and "Droplet sizes" in (run_dir / "report.html").read_text()
+    assert (run_dir / "events.png").exists()
     old = {k: v for k, v in m.items() if k != "schema_version"}
     (tmp_path / "metrics.json").write_text(json.dumps(old))
     with pytest.raises(ValueError, match="schema version 1; this lbtrack reads version"):
