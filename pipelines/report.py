@@ -185,7 +185,8 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
     if sizes and "sizes" in figures:
         s.append(
             "<h3>Droplet sizes</h3><p>Areas of the tracked droplets, measured in the frames by the solver's "
-            "labelling rule (c &gt; 1/2 pixels a core owns), against the solver's phi &gt; 0 node counts; "
+            "labelling rule (c &gt; 1/2 pixels a core owns, a pixel at the threshold's grey level counting half), "
+            "against the solver's phi &gt; 0 node counts; "
             f"droplets cut by the frame's border left out on both sides. Medians {_fmt(sizes['tracked_median_px2'])} "
             f"and {_fmt(sizes['true_median_px2'])} px²; two-sample Kolmogorov-Smirnov distance "
             f"{_fmt(sizes['ks_distance'])} over {sizes['tracked']} and {sizes['true']} droplet-frames.</p>"
