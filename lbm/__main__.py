@@ -6,7 +6,7 @@ import argparse
 import pathlib
 import sys
 
-from lbtrack.cli_parser import CommandParser, finite_float, positive_int
+from lbtrack.cli_parser import CommandParser, Renamed, finite_float, positive_int
 
 from .backend import ARCHES
 from .errors import InstabilityError, ParameterError
@@ -32,7 +32,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     m.add_argument("scenario", choices=("simple", "tapered"))
     m.add_argument("--out", required=True, help="output folder")
-    m.add_argument("--frames", type=positive_int, help="number of frames (default: the scenario's)")
+    m.add_argument("--n-frames", type=positive_int, help="number of frames (default: the scenario's)")
+    # the pipelines' --frames is a frames file: one name per concept, the old spelling hidden for a release
+    m.add_argument(
+        "--frames", dest="n_frames", type=positive_int, action=Renamed, new="--n-frames", help=argparse.SUPPRESS
+    )
     m.add_argument("--steps-per-frame", type=positive_int, help="time steps between frames (default: the scenario's)")
     m.add_argument("--quick", action="store_true", help="small, fast variant (tests and demos)")
     m.add_argument("--resume", action="store_true", help="continue DIR/frames.h5 from its checkpoint")
@@ -59,7 +63,7 @@ def _simulate(args):
     cls = SCENARIOS[args.scenario]
     knobs = {"seed": args.seed}
     for flag, field in (
-        ("frames", "frames"),
+        ("n_frames", "frames"),
         ("steps_per_frame", "steps_per_frame"),
         ("u_inlet", "u_inlet"),
         ("A", "A"),
@@ -68,7 +72,7 @@ def _simulate(args):
         if getattr(args, flag) is not None:
             knobs[field] = getattr(args, flag)
     if knobs.get("frames", 2) < 2:
-        raise ValueError("--frames must be at least 2")
+        raise ValueError("--n-frames must be at least 2")
     scenario = cls.quick(**knobs) if args.quick else cls(**knobs)
     scenario.params()  # validate before anything is written
     if not args.resume and (pathlib.Path(args.out) / "frames.h5").exists():

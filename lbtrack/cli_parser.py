@@ -80,6 +80,24 @@ def share(text: str) -> float:
     return value
 
 
+class Renamed(argparse.Action):
+    """An option's old spelling, hidden: sets the new option and says, on stderr, what it is now called.
+
+    With ``value`` the old spelling is a flag that stands for that value (``--no-embedder``: ``--embedder
+    off``); without, it takes the new option's argument (``--frames N``: ``--n-frames N``).
+    """
+
+    def __init__(self, option_strings, dest, value=None, new=None, **kwargs):
+        if value is not None:
+            kwargs["nargs"] = 0
+        super().__init__(option_strings, dest, **kwargs)
+        self.value, self.new = value, new
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"warning: {option_string} is now {self.new}; the old spelling goes in the next release", file=sys.stderr)
+        setattr(namespace, self.dest, self.value if self.value is not None else values)
+
+
 def checked(name: str, value, kind):
     """``value`` checked by one of the number types above, for the Python API: ValueError ``NAME: message``.
 

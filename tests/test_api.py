@@ -284,6 +284,11 @@ def test_an_old_option_spelling_still_works_and_says_its_new_name(capsys):
     assert "warning: --no-embedder is now --embedder off" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         p.parse_args(["--conf", "0"])
+    from lbm.__main__ import _parser  # the solver's frame count: --n-frames, as the pipelines spell it
+
+    assert _parser().parse_args(["simulate", "simple", "--out", "x", "--n-frames", "7"]).n_frames == 7
+    assert _parser().parse_args(["simulate", "simple", "--out", "x", "--frames", "7"]).n_frames == 7
+    assert "warning: --frames is now --n-frames" in capsys.readouterr().err
 
 
 def test_frames_file_events_list_the_droplets_on_each_side(tmp_path):

@@ -22,7 +22,7 @@ from lbm.framefile import FramesWriter
 # (id, module, arguments); in arguments, {d} is the folder of the fixture files
 CASES = [
     # the solver's command line
-    ("simulate-frames-1", "lbm", "simulate simple --quick --frames 1 --out {d}/new"),
+    ("simulate-frames-1", "lbm", "simulate simple --quick --n-frames 1 --out {d}/new"),
     ("simulate-spf-0", "lbm", "simulate simple --quick --steps-per-frame 0 --out {d}/new"),
     ("simulate-spf-negative", "lbm", "simulate simple --quick --steps-per-frame -10 --out {d}/new"),
     ("simulate-u-too-fast", "lbm", "simulate simple --quick --u-inlet 0.5 --out {d}/new"),

@@ -184,7 +184,7 @@ def test_the_documented_inlet_limit_holds_in_float32():
 
 def test_a_blow_up_ends_in_instability_error_not_a_crash(tmp_path):
     # A = 1e6 makes the normal non-finite within a step; the near-contact march used to index with it
-    cmd = [sys.executable, "-m", "lbm", "simulate", "simple", "--quick", "--frames", "3", "--A", "1e6"]
+    cmd = [sys.executable, "-m", "lbm", "simulate", "simple", "--quick", "--n-frames", "3", "--A", "1e6"]
     out = subprocess.run([*cmd, "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert out.returncode == 2, out.stderr
     assert out.stderr.strip().splitlines()[-1].startswith("error: unstable at step")

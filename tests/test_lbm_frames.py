@@ -99,7 +99,7 @@ def test_ctrl_c_leaves_a_resumable_file(tmp_path):
     import time
 
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "lbm", "simulate", "simple", "--quick", "--frames", "30", "--out", str(out)]
+    cmd = [sys.executable, "-m", "lbm", "simulate", "simple", "--quick", "--n-frames", "30", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     deadline = time.time() + 120
     while time.time() < deadline:  # wait until a few frames are on disk

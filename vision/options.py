@@ -8,7 +8,8 @@ them, is still accepted. Importing this module imports no torch.
 from __future__ import annotations
 
 import argparse
-import sys
+
+from lbtrack.cli_parser import Renamed
 
 #: what torch can run on; the pipelines add Taichi's vulkan and metal, which mean the CPU for torch
 TORCH_ARCHES = ("auto", "cpu", "cuda")
@@ -46,18 +47,6 @@ def torch_device(arch: str) -> str:
     return "cuda" if torch.cuda.is_available() else "cpu"
 
 
-class _Renamed(argparse.Action):
-    """An option's old spelling, hidden: sets the new option's value and says, once, what it is now called."""
-
-    def __init__(self, option_strings, dest, value=None, new=None, **kwargs):
-        super().__init__(option_strings, dest, nargs=0, **kwargs)
-        self.value, self.new = value, new
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        print(f"warning: {option_string} is now {self.new}; the old spelling goes in the next release", file=sys.stderr)
-        setattr(namespace, self.dest, self.value)
-
-
 def add_embedder_option(parser: argparse.ArgumentParser, default: bool = True, why: str = "") -> None:
     """``--embedder on|off`` (DeepSORT's appearance features), the one spelling of every command that tracks;
     ``--no-embedder`` is kept hidden as an old spelling of ``--embedder off``."""
@@ -68,7 +57,7 @@ def add_embedder_option(parser: argparse.ArgumentParser, default: bool = True, w
         help=f"DeepSORT's appearance embedder (default {'on' if default else 'off'}{why}); off: motion only",
     )
     parser.add_argument(
-        "--no-embedder", dest="embedder", action=_Renamed, value="off", new="--embedder off", help=argparse.SUPPRESS
+        "--no-embedder", dest="embedder", action=Renamed, value="off", new="--embedder off", help=argparse.SUPPRESS
     )
 
 
