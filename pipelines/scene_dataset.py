@@ -1,6 +1,6 @@
 """Training data made by the solver: random scenes, labelled with their exact droplets, mixed with synthetic tiles.
 
-    python -m pipelines.scene_dataset --out data_scenes [--scenes 24] [--frames 16] [--synthetic 1200]
+    python -m pipelines.scene_dataset --out data_scenes [--scenes 24] [--n-frames 16] [--synthetic 1200]
 
 Each scene (``lbm.training_scenes.TrainingScene.draw(seed)``, seeds from
 10000 up: random constrictions, expansions, steps and obstacles; emulsions of
@@ -18,6 +18,7 @@ no frame, geometry or seed of the validation channels.
 
 from __future__ import annotations
 
+import argparse
 import json
 import pathlib
 import sys
@@ -31,7 +32,7 @@ from lbm.errors import InstabilityError
 from lbm.framefile import read_frames_file
 from lbm.render import CONTINUOUS_LEVEL, DISPERSED_LEVEL
 from lbm.training_scenes import FIRST_SEED, VALIDATION_SHAPES, TrainingScene
-from lbtrack.cli_parser import CommandParser, positive_int
+from lbtrack.cli_parser import CommandParser, Renamed, positive_int
 from vision.detect.appearance import camera_image
 from vision.detect.dataset import write_images
 from vision.detect.synthetic import RECIPES, make_image
@@ -171,19 +172,22 @@ def main(argv=None) -> int:
         "--out", required=True, help="folder: scenes/ (frames files), dataset/ (Darknet layout), recipe.json"
     )
     ap.add_argument("--scenes", type=positive_int, default=24, help="random scenes to simulate (default 24)")
-    ap.add_argument("--frames", type=positive_int, default=16, help="frames per scene (default 16)")
+    ap.add_argument("--n-frames", type=positive_int, default=16, help="frames per scene (default 16)")
+    ap.add_argument(
+        "--frames", dest="n_frames", type=positive_int, action=Renamed, new="--n-frames", help=argparse.SUPPRESS
+    )
     ap.add_argument("--synthetic", type=int, default=1200, help="synthetic tiles mixed in (default 1200)")
     ap.add_argument("--recipe", default="camera", choices=RECIPES, help="their recipe (default camera)")
     ap.add_argument("--camera-share", type=float, default=0.5, help="share of scene frames in a camera look (0.5)")
     ap.add_argument("--seed", type=int, default=0, help="scene seeds start at 10000 + SEED; tiles drawn from it")
     ap.add_argument("--arch", default="cpu", choices=ARCHES, help="where the solver runs")
     a = ap.parse_args(argv)
-    if a.frames < 2:
-        ap.error("--frames must be >= 2")
+    if a.n_frames < 2:
+        ap.error("--n-frames must be >= 2")
     if a.synthetic < 0 or not 0 <= a.camera_share <= 1:
         ap.error("--synthetic must be >= 0 and --camera-share in [0, 1]")
     try:
-        r = build(a.out, a.scenes, a.frames, a.synthetic, a.recipe, a.camera_share, a.seed, a.arch)
+        r = build(a.out, a.scenes, a.n_frames, a.synthetic, a.recipe, a.camera_share, a.seed, a.arch)
     except (ValueError, OSError, MemoryError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -70,7 +70,7 @@ def test_the_dataset_holds_every_frame_with_the_solvers_boxes_and_a_rerun_simula
     from pipelines.scene_dataset import main
 
     out = tmp_path / "scenes"
-    args = ["--out", str(out), "--scenes", "1", "--frames", "2", "--synthetic", "3", "--camera-share", "0.5"]
+    args = ["--out", str(out), "--scenes", "1", "--n-frames", "2", "--synthetic", "3", "--camera-share", "0.5"]
     assert main(args) == 0
     recipe = json.loads((out / "recipe.json").read_text())
     assert recipe["scenes_used"] == 1 and recipe["scene_frames"] == 2 and "validation channel" in recipe["rule"]
