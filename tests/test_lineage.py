@@ -129,3 +129,22 @@ def test_births_are_the_tracks_that_begin_as_no_events_child():
     rows += _rows(4, range(5, 20), 0, 2, D, 120)  # enters at frame 5
     births = find_births(rows, find_events(rows))
     assert [(e.frame, e.kind, e.children) for e in births] == [(5, "birth", (4,))]
+
+
+def test_a_parent_stretched_across_the_diagonal_is_read_by_its_measured_area():
+    """A droplet pinching off lies along the box's diagonal: pi w h / 4 of its box is twice its area, so
+    only the area measured in the frame conserves mass through the break-up (pipelines.size_distribution)."""
+    rows, areas = [], []
+    for f in range(20):  # the parent, 800 px^2, moving 5 px a frame; from frame 7 stretched, its box 45 px wide
+        if f < 10:
+            d = 32.0 if f < 7 else 45.0
+            rows.append((f, 1, 5 * f - d / 2, 100 - d / 2, d, d, 1.0, 5 * f, 100.0))
+            areas.append(800.0)
+        else:  # the children: 580 px^2 keeps the id, 220 px^2 behind it; their centre of mass where the parent went
+            for tid, x, area in ((1, 5 * f + 8.0, 580.0), (2, 5 * f - 580 * 8.0 / 220, 220.0)):
+                d = 2 * np.sqrt(area / np.pi)
+                rows.append((f, tid, x - d / 2, 100 - d / 2, d, d, 1.0, x, 100.0))
+                areas.append(area)
+    assert find_events(rows) == []  # the boxes say the parent lost two thirds of itself
+    events = find_events(rows, areas=areas)
+    assert [(e.frame, e.kind, e.parents, e.children) for e in events] == [(10, "breakup", (1,), (1, 2))]

@@ -8,7 +8,10 @@ same read backwards in time. Each needs what the images show and nothing
 else: the droplets' areas conserved within AREA_TOLERANCE (2D: the dispersed
 phase's area is its mass), the children within REACH parent diameters of the
 parent's centre, extrapolated to their first frame, and all of it within
-MAX_GAP frames. Positions are px, areas px^2 (pi w h / 4 of the boxes).
+MAX_GAP frames; where the tracker kept one id through the event, the
+droplets' centre of mass on each side agrees (CENTRE_REACH). Positions are
+px, areas px^2: measured in the frames where given (``areas``), else
+pi w h / 4 of the boxes.
 
 Rows are ``(frame, track_id, x, y, w, h, ...)`` (pipelines.tracking_stage)
 with the centroid in columns 7-8 when present (the box centre otherwise).
