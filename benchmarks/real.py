@@ -36,17 +36,11 @@ import time
 import numpy as np
 
 from benchmarks.real_reference import LABELS, REAL
+from vision.conventions import IMAGE_SUFFIXES
+from vision.detect.labelled import read_yolo_boxes
 
 VIDEO_BATCH = 8
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 RENDERED = ("foam", "bubbles", "binarised bubbles", "particles", "packed droplets", "channel droplets", "texture")
-
-
-def read_yolo_labels(path: pathlib.Path, shape) -> np.ndarray:
-    """(N, 4) boxes x, y, w, h px of a YOLO label file for an image of ``shape`` (H, W); none if absent."""
-    from vision.detect.labelled import read_yolo_boxes
-
-    return read_yolo_boxes(path, shape)
 
 
 def matches(truth: np.ndarray, found: np.ndarray, threshold=0.5) -> int:
@@ -138,9 +132,11 @@ def score(looks: Looks, cases, sizes_given=False) -> tuple[list, dict]:
     ``sizes_given``: each image is detected with its reference's median droplet size sqrt(w h) given
     (a user who knows the magnification), not estimated.
     """
+    from vision.detect.scale import median_size
+
     rows, sets = [], {}
     for set_name, name, grey, truth in cases:
-        size = float(np.median(np.sqrt(truth[:, 2] * truth[:, 3]))) if sizes_given and len(truth) else None
+        size = median_size(truth) if sizes_given and len(truth) else None
         found, look, seconds = looks.detect(grey, size)
         tp = matches(truth, found)
         rows.append(
@@ -185,11 +181,11 @@ def main(argv=None) -> int:
         for folder in args.folders:
             for img, lab in folder_images(folder):
                 grey = as_grey(np.asarray(Image.open(img)))
-                cases.append((folder.name, img.name, grey, read_yolo_labels(lab, grey.shape)))
+                cases.append((folder.name, img.name, grey, read_yolo_boxes(lab, grey.shape)))
     else:
         for name, img, lab in development_images():
             grey = as_grey(np.asarray(Image.open(img).convert("RGB")))
-            cases.append((name, img.name, grey, read_yolo_labels(lab, grey.shape)))
+            cases.append((name, img.name, grey, read_yolo_boxes(lab, grey.shape)))
         for kind in RENDERED:
             for seed in range(args.renders):
                 grey, truth = rendered(kind, seed)

@@ -29,6 +29,7 @@ from vision.detect.scale import (
     detectable,
     detector_scale,
     estimate_droplet_size,
+    median_size,
 )
 
 from .sources import probe_frames
@@ -164,7 +165,7 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
         origin, where = "given", f"with {droplet_size:g} px droplets"
     if use_segmentation:
         boxes = np.concatenate(seg.detections)
-        size = float(np.median(np.sqrt(boxes[:, 2] * boxes[:, 3]))) if droplet_size is None else float(droplet_size)
+        size = median_size(boxes) if droplet_size is None else float(droplet_size)
         segmenter = SegmentationDetector(seg.hypothesis, seg.partners)
         scale = segmentation_scale(size)
         # averaged down, thin rims may fade: the smaller frames are used only where they find the same droplets

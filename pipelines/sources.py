@@ -19,11 +19,10 @@ import sys
 import numpy as np
 
 from lbtrack.resources import check_memory
-from vision.conventions import as_grey, stack_depth
+from vision.conventions import IMAGE_SUFFIXES, as_grey, stack_depth
 
 #: frames of a long 16-bit recording read to find the white level they share
 DEPTH_SAMPLE = 16
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v")
 
 

@@ -144,12 +144,13 @@ def test_the_reinjected_droplet_is_one_droplet_in_every_frame():
     """Real high-speed frames: a droplet holding beads, a camera text strip: one droplet a frame, on its reference."""
     from PIL import Image
 
-    from benchmarks.real import matches, read_yolo_labels
+    from benchmarks.real import matches
     from benchmarks.real_reference import LABELS
     from pipelines.scaling import droplet_scale
     from pipelines.sources import ArraySource
     from vision.conventions import as_grey
     from vision.detect.detector import CAMERA_WEIGHTS, Detector
+    from vision.detect.labelled import read_yolo_boxes
     from vision.detect.scale import ScaledDetector
 
     paths = sorted((REAL / "reinjected_droplet").glob("*.jpg"))
@@ -161,4 +162,4 @@ def test_the_reinjected_droplet_is_one_droplet_in_every_frame():
     for p, f in zip(paths, found):
         label = LABELS / "reinjected_droplet" / (p.stem + ".txt")
         if label.exists():
-            assert matches(read_yolo_labels(label, frames[0].shape), f) == 1
+            assert matches(read_yolo_boxes(label, frames[0].shape), f) == 1

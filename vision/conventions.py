@@ -43,6 +43,8 @@ STRIDE = 32
 # --------------------------------------------------------------------------------------------- frames
 #: the sensor depths a 16-bit container holds (bits); a frame's is the smallest that holds its brightest pixel
 SENSOR_BITS = (8, 10, 12, 14, 16)
+#: the image files a folder of frames is read from (lower-case suffixes)
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 
 
 def bit_depth_max(a: np.ndarray) -> int:

@@ -33,9 +33,8 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from ..conventions import DARKNET_SHIFT, as_grey
+from ..conventions import DARKNET_SHIFT, IMAGE_SUFFIXES, as_grey
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 CVAT_FILE = "annotations.xml"
 
 

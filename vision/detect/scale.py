@@ -101,6 +101,12 @@ def _centre_crop(frame, scale):
     return frame[y0 : y0 + ch, x0 : x0 + cw]
 
 
+def median_size(boxes) -> float:
+    """The median droplet size sqrt(w h) of boxes (x, y, w, h, ...), px; NaN when there are none."""
+    b = np.asarray(boxes, float)
+    return float(np.median(np.sqrt(b[:, 2] * b[:, 3]))) if len(b) else float("nan")
+
+
 def estimate_droplet_size(detector, frames, scales=CANDIDATE_SCALES) -> SizeEstimate:
     """The typical droplet size of ``frames`` (a few grey frames) as the detector sees it.
 
@@ -127,10 +133,10 @@ def estimate_droplet_size(detector, frames, scales=CANDIDATE_SCALES) -> SizeEsti
     # (one fine-tuned on the solver's scenes, a 3x frame of 37 px droplets, 111 px: median box
     # 89 px at scale 0.7, 108 px at 0.35)
     def home(r):
-        return abs(np.log(np.median(np.sqrt(r[2][:, 2] * r[2][:, 3])) * r[1] / TARGET_SIZE_PX))
+        return abs(np.log(median_size(r[2]) * r[1] / TARGET_SIZE_PX))
 
     _, s, dets = min((r for r in results if r[0] >= 0.9 * best), key=home)
-    size = float(np.median(np.sqrt(dets[:, 2] * dets[:, 3])))
+    size = median_size(dets)
     return SizeEstimate(size, s, len(dets), len(frames), float(np.median(dets[:, 4])))
 
 
