@@ -40,7 +40,7 @@ from ...conventions import yolo_labels
 from ...options import torch_device
 from ..detector import CAMERA_WEIGHTS, load_model
 from ..labelled import Labelled, read_labelled
-from ..scale import detector_scale, resample
+from ..scale import detector_scale, median_size, resample
 from ..synthetic import make_image
 from .train import add_schedule_options, crops_of, evaluate_ap, fit, resumed, sgd, ship
 
@@ -57,23 +57,18 @@ class Prepared:
     droplet_size_px: float
 
 
-def droplet_size(boxes: np.ndarray) -> float:
-    """The median droplet size sqrt(w h) of (N, 4) boxes, px; NaN when there are none."""
-    return float(np.median(np.sqrt(boxes[:, 2] * boxes[:, 3]))) if len(boxes) else float("nan")
-
-
 def prepare(frames: list[Labelled], size_px: float | None = None) -> Prepared:
     """Each frame resampled so that its droplets come to the detector's scale (vision.detect.scale).
 
     A frame's scale is that of its own labels' median size (a folder may mix magnifications), of
     ``size_px`` where given, and of all the labels' median for a frame with none labelled.
     """
-    overall = droplet_size(np.concatenate([f.boxes for f in frames] + [np.zeros((0, 4))]))
+    overall = median_size(np.concatenate([f.boxes for f in frames] + [np.zeros((0, 4))]))
     if not np.isfinite(overall):
         raise ValueError("no droplet is labelled in any frame: nothing to learn from")
     images, boxes, scales = [], [], []
     for f in frames:
-        own = droplet_size(f.boxes) if size_px is None else size_px
+        own = median_size(f.boxes) if size_px is None else size_px
         scale = detector_scale(own if np.isfinite(own) else overall)
         image = resample(f.image, scale)
         b = f.boxes.copy()
@@ -118,11 +113,11 @@ def finetune(args) -> int:
     anchors = [h.anchors for h in model.yolo_heads]
     opt = sgd(model, args.lr)
 
+    def ap(m, prepared) -> float:
+        return evaluate_ap(m, prepared.images, prepared.boxes, anchors)
+
     def scores(m) -> dict:
-        s = {"labelled": evaluate_ap(m, train.images, train.boxes, anchors)}
-        if held is not None:
-            s["valid"] = evaluate_ap(m, held.images, held.boxes, anchors)
-        return s
+        return {"labelled": ap(m, train)} | ({"valid": ap(m, held)} if held is not None else {})
 
     before = scores(model)
     n_boxes = int(sum(len(b) for b in train.boxes))
@@ -143,7 +138,7 @@ def finetune(args) -> int:
         model,
         opt,
         draw,
-        lambda m: scores(m)["valid" if held is not None else "labelled"],
+        lambda m: ap(m, held if held is not None else train),  # the curve: the honest set where there is one
         out,
         args,
         start,
@@ -202,7 +197,7 @@ def main(argv=None) -> int:
         "--droplet-size",
         type=positive_float,
         metavar="PX",
-        help="droplet size the frames are scaled by (default: the labels' median sqrt(w h))",
+        help="droplet size the frames are scaled by (default: each frame's labels' median sqrt(w h))",
     )
     ap.add_argument("--init", default=str(CAMERA_WEIGHTS), help="weights to start from (default: camera look)")
     ap.add_argument("--no-progress", action="store_true")
