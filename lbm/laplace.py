@@ -25,6 +25,7 @@ import dataclasses
 import numpy as np
 
 from .parameters import FluidParameters
+from .phase_field import tanh_disks
 
 #: steps before the jump is read, then the samples it is averaged over, SAMPLE_EVERY steps apart
 RELAX_STEPS = 3000
@@ -34,19 +35,13 @@ SAMPLE_EVERY = 25
 INSIDE, OUTSIDE = 4.0, 6.0
 
 
-def _disc_phi(n: int, radius: float, width: float = 2.0) -> np.ndarray:
-    """A tanh-profiled disc of ``radius`` at the centre of an n x n box."""
-    y, x = np.mgrid[0:n, 0:n]
-    return np.tanh((radius - np.hypot(x - n / 2, y - n / 2)) / width)
-
-
 def pressure_jump(params: FluidParameters, radius: float, steps: int = RELAX_STEPS, samples: int = SAMPLES):
     """(equimolar radius lu, pressure jump mass/ts^2) of a static droplet, averaged over ``samples`` reads."""
     from .solver import ColorGradientSolver
 
     n = int(2 * radius + 40)
     s = ColorGradientSolver((n, n), params)
-    s.set_state(_disc_phi(n, radius))
+    s.set_state(tanh_disks((n, n), [(n / 2, n / 2)], [radius], width=2.0))
     s.step(steps)
     y, x = np.mgrid[0:n, 0:n]
     r = np.hypot(x - n / 2, y - n / 2)

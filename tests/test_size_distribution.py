@@ -4,17 +4,9 @@ import numpy as np
 import pytest
 
 from lbm.droplets import label_droplets
+from lbm.phase_field import tanh_disks
 from lbm.render import render_frame
 from pipelines.size_distribution import ks_distance, size_metrics, tracked_areas, uncut
-
-
-def _phi(shape, discs, width=2.0):
-    """A phase field of tanh-profiled discs (cx, cy, r) on the continuous phase."""
-    yy, xx = np.mgrid[: shape[0], : shape[1]].astype(float)
-    phi = np.full(shape, -1.0)
-    for cx, cy, r in discs:
-        phi = np.maximum(phi, np.tanh((r - np.hypot(xx - cx, yy - cy)) / width))
-    return phi
 
 
 @pytest.mark.parametrize("radius", [6.0, 11.5, 20.0, 33.0])
@@ -22,7 +14,7 @@ def test_areas_measured_in_the_frame_are_the_solvers_phi_above_zero_counts(radiu
     # with a large droplet beside them: the frame's grey levels of the two phases are read from its
     # histogram (vision.track.centroid.phase_levels), which needs more than 0.5 % of droplet cores
     discs = [(60.0, 50.0, radius), (150.3, 52.7, radius * 0.8), (240.6, 49.2, radius * 1.1), (380.0, 55.0, 40.0)]
-    phi = _phi((110, 440), discs)
+    phi = tanh_disks((110, 440), [d[:2] for d in discs], [d[2] for d in discs], width=2.0)
     _, truth = label_droplets(phi)
     rows = np.column_stack(
         [np.zeros(len(truth)), np.arange(len(truth)), truth["x"], truth["y"], truth["w"], truth["h"]]
