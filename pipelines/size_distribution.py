@@ -4,9 +4,11 @@ A tracked droplet's area (px^2) is measured in its frame by the rule the
 solver labels its truth with (vision.track.centroid.MeasuredDroplets: the
 c > 1/2 pixels a core owns, the solver's phi > 0 node count) where the
 row's box is a measured droplet's (IoU >= 1/2), else the box's inscribed
-ellipse, pi w h / 4 (camera frames, whose grey levels are not the phase
-fraction). Droplets the frame's border cuts are left out on both sides:
-their visible area is not theirs. The distributions are compared by the
+ellipse, pi w h / 4. Camera frames' grey levels are not the phase fraction:
+``pipelines.track`` measures only frames the network read in the solver's
+look (:func:`reads_phase_fraction`), and takes the ellipses elsewhere.
+Droplets the frame's border cuts are left out on both sides: their
+visible area is not theirs. The distributions are compared by the
 two-sample Kolmogorov-Smirnov distance (the largest gap between the two
 empirical distribution functions, 0 to 1) over all frames.
 """
@@ -35,6 +37,14 @@ def tracked_areas(frames, rows: np.ndarray, dark=False) -> np.ndarray:
         j = measured.match(rows[idx, 2:6])
         areas[idx[j >= 0]] = measured.areas[j[j >= 0]]
     return areas
+
+
+def reads_phase_fraction(settings: dict) -> bool:
+    """Whether frames read as ``settings`` say (pipelines.scaling.droplet_scale) are the solver's look, whose grey
+    levels are the phase fraction: the network took them (as they are, inverted or level-stretched), not the
+    classical segmentation or the camera-look network, which are chosen for camera frames."""
+    look = str(settings.get("detector", ""))
+    return not (look.startswith("segmentation") or look == "camera")
 
 
 def uncut(rows: np.ndarray, frame_shape) -> np.ndarray:

@@ -204,9 +204,11 @@ def main(argv=None) -> int:
             write_detections(tmp, dets)
         with replaced_atomically(out / "tracks.txt", out / "tracks.csv") as (txt, csv):
             write_tracks(rows, txt, csv)
-        from .size_distribution import tracked_areas
+        from .size_distribution import reads_phase_fraction, tracked_areas
 
-        areas = tracked_areas(iter(source), rows_array(rows), scale["dark_droplets"])
+        # camera frames' grey levels are no phase fraction: their areas are the boxes' ellipses
+        frames = iter(source) if reads_phase_fraction(scale) else []
+        areas = tracked_areas(frames, rows_array(rows), scale["dark_droplets"])
         lineage = write_lineage(out, rows, n, areas)
         table = tracks_table(rows, source, scale["dark_droplets"], um_per_px=args.um_per_px, fps=args.fps)
         with replaced_atomically(out / "trajectories.csv") as tmp:

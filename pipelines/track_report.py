@@ -104,8 +104,9 @@ def write_track_report(path, summary: dict, table, figs: dict) -> pathlib.Path:
         "<h2>Droplets per frame</h2>" + _img(figs["counts"]),
         "<h2>Sizes</h2><p>Each track's median diameter (the square root of its box's area).</p>" + _img(figs["sizes"]),
         (
-            "<p>The droplets' areas frame by frame (measured in the frame where its grey levels are two phases, "
-            "else the box's inscribed ellipse; droplets cut by the frame's border left out).</p>" + _img(figs["areas"])
+            "<p>The droplets' areas frame by frame (measured in the frame by the solver's labelling rule where the "
+            "network read the frames in the solver's look, else the box's inscribed ellipse; droplets cut by the "
+            "frame's border left out).</p>" + _img(figs["areas"])
             if "areas" in figs
             else ""
         ),

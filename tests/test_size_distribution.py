@@ -42,3 +42,11 @@ def test_droplets_cut_by_the_border_are_left_out_on_both_sides():
     truth["area"], truth["cut"] = [400, 90], [False, True]
     m = size_metrics(truth, rows, np.array([90.0, 400.0, 100.0]), (64, 64))
     assert m["ks_distance"] == 0.0 and m["tracked"] == m["true"] == 1
+
+
+def test_only_frames_the_network_read_in_the_solvers_look_are_measured_by_its_rule():
+    from pipelines.size_distribution import reads_phase_fraction
+
+    assert reads_phase_fraction({"detector": "native"}) and reads_phase_fraction({"detector": "native, inverted"})
+    assert not reads_phase_fraction({"detector": "segmentation, dark blobs + faint dark blobs"})
+    assert not reads_phase_fraction({"detector": "camera"})
