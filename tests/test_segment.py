@@ -163,3 +163,22 @@ def test_the_reinjected_droplet_is_one_droplet_in_every_frame():
         label = LABELS / "reinjected_droplet" / (p.stem + ".txt")
         if label.exists():
             assert matches(read_yolo_boxes(label, frames[0].shape), f) == 1
+
+
+def test_the_opencv_morphology_is_scipys():
+    """The segmentation's OpenCV stand-ins give scipy.ndimage's (and numpy's) results pixel for pixel."""
+    from scipy import ndimage
+
+    from vision.detect import segment
+
+    rng = np.random.default_rng(8)
+    for k in range(30):
+        mask = ndimage.binary_opening(rng.random((37, 53)) > rng.uniform(0.2, 0.7))
+        mask[:, : k % 4] = True  # touching the array's edge, where the border conventions differ
+        assert (segment._filled(mask) == ndimage.binary_fill_holes(mask)).all()
+        for n in (1, 2, 3, 8):
+            assert (segment._dilated(mask, n) == ndimage.binary_dilation(mask, iterations=n)).all()
+            assert (segment._eroded(mask, n) == ndimage.binary_erosion(mask, iterations=n)).all()
+        assert np.allclose(segment._distance(mask), ndimage.distance_transform_edt(mask), atol=1e-5)
+        values = rng.random(1 + k).astype(np.float32 if k % 2 else np.float64)
+        assert segment._median(values) == float(np.median(values))

@@ -111,6 +111,49 @@ HYPOTHESES = (
 )
 
 
+#: the 4-connected structuring element scipy.ndimage's binary morphology uses by default
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+
+
+def _dilated(mask: np.ndarray, iterations: int) -> np.ndarray:
+    """ndimage.binary_dilation(mask, iterations=...) as OpenCV computes it (the same pixels, several times faster)."""
+    out = cv2.dilate(mask.astype(np.uint8), _CROSS, iterations=iterations, borderType=cv2.BORDER_CONSTANT)
+    return out.astype(bool)
+
+
+def _eroded(mask: np.ndarray, iterations: int = 1) -> np.ndarray:
+    """ndimage.binary_erosion(mask, iterations=...): pixels outside the array count as background, as there."""
+    out = cv2.erode(mask.astype(np.uint8), _CROSS, iterations=iterations, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return out.astype(bool)
+
+
+def _median(values: np.ndarray) -> float:
+    """np.median of a small 1-D sample, without its wrapper's overhead (called a few times per component)."""
+    n = len(values)
+    k = n // 2
+    if n % 2:
+        return float(np.partition(values, k)[k])
+    part = np.partition(values, [k - 1, k])
+    return float(0.5 * (part[k - 1] + part[k]))
+
+
+def _filled(mask: np.ndarray) -> np.ndarray:
+    """ndimage.binary_fill_holes(mask): the background not 4-connected to the array's border becomes ``mask``."""
+    outside = np.pad(~mask, 1).astype(np.uint8)
+    outside[0, :] = outside[-1, :] = outside[:, 0] = outside[:, -1] = 1
+    cv2.floodFill(outside, None, (0, 0), 2, flags=4)  # the border ring is one background, reached from a corner
+    return outside[1:-1, 1:-1] != 2
+
+
+def _distance(mask: np.ndarray) -> np.ndarray:
+    """The exact Euclidean distance (px, float64) of each ``mask`` pixel to the nearest pixel outside it.
+
+    ndimage.distance_transform_edt's result, by OpenCV's exact algorithm (DIST_MASK_PRECISE), in a
+    fraction of the time; float32 there, so equal to 3e-7 px.
+    """
+    return cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64)
+
+
 def flatten(grey: np.ndarray) -> np.ndarray:
     """The frame divided by its illumination (float32, background ~1): uneven light and vignetting undone.
 
@@ -222,7 +265,7 @@ def _split_touching(mask: np.ndarray, cores: np.ndarray | None = None) -> np.nda
     closed), one per droplet; they seed their components, and the
     components without one are seeded by their distance maxima.
     """
-    dist = ndimage.distance_transform_edt(mask)
+    dist = _distance(mask)
     markers = _centres(dist)
     height = dist.max() - dist  # a rimmed droplet's basin is where its core is nearest, a blob's round its centre
     if cores is not None and cores.any():
@@ -233,7 +276,7 @@ def _split_touching(mask: np.ndarray, cores: np.ndarray | None = None) -> np.nda
         kept = np.concatenate([[False], area >= MIN_CORE_SHARE * np.median(area)])
         cores = kept[seeds]
         seeds, n_seeds = ndimage.label(cores)
-        to_core = ndimage.distance_transform_edt(~cores)
+        to_core = _distance(~cores)
         # a ring of width t round each core: pixels of the ring lie 0-t from it, t / 2 at the median
         ring = 2.0 * np.median(to_core[mask & ~cores & (to_core < 3 * np.sqrt(np.median(area)))])
         mask = mask & ~((to_core > RING_SLACK * ring) & np.isin(comp, np.unique(comp[cores])))
@@ -278,7 +321,7 @@ def merged_without_necks(labels: np.ndarray) -> np.ndarray:
         for shift in (1, -1):
             other = np.roll(labels, shift, axis)
             seam |= (other != labels) & (other > 0)
-    inside = ndimage.distance_transform_edt((labels > 0) & ~seam)
+    inside = _distance((labels > 0) & ~seam)
     width = np.zeros(n + 1)
     width[1:] = 2.0 * np.asarray(ndimage.maximum(inside, labels, range(1, n + 1)), float)
     join = length >= NECK_LENGTH * np.minimum(width[i], width[j])
@@ -313,17 +356,19 @@ def shape_score(component: np.ndarray, polygons: bool = False, cut=(False, False
     area = float(component.sum())
     hull = cv2.contourArea(cv2.convexHull(c)) + 0.5 * cv2.arcLength(cv2.convexHull(c), True) + 1.0
     solidity = min(1.0, area / hull)
-    ys, xs = np.nonzero(component)
-    cov = np.cov(np.stack([xs, ys]).astype(float)) if len(xs) > 2 else np.eye(2)
+    m = cv2.moments(component.astype(np.uint8), binaryImage=True)
+    mean = np.array([m["m10"], m["m01"]]) / m["m00"]
+    # the sample covariance (np.cov's N - 1) of the pixel positions, from the central moments
+    cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / (area - 1) if area > 2 else np.eye(2)
     evals, evecs = np.linalg.eigh(cov + 1e-6 * np.eye(2))
     axes = 2.0 * np.sqrt(np.maximum(evals, 1e-6))  # semi-axes of the ellipse of the same moments
     aspect = float(axes[1] / axes[0])
     if aspect > MAX_ASPECT:
         return 0.0, aspect
-    pts = c[:, 0, :].astype(float) - [xs.mean(), ys.mean()]
+    pts = c[:, 0, :].astype(float) - mean
     local = pts @ evecs  # along the axes
     rho = np.sqrt((local[:, 0] / axes[0]) ** 2 + (local[:, 1] / axes[1]) ** 2)
-    deviation = float(np.mean(np.abs(rho - np.median(rho))))
+    deviation = float(np.mean(np.abs(rho - _median(rho))))
     worst, best = POLYGON_FIT if polygons else ROUND_FIT
     fit = np.clip((worst - deviation) / (worst - best), 0.0, 1.0)
     solid = np.clip((solidity - 0.8) / 0.15, 0.0, 1.0)
@@ -375,7 +420,7 @@ def without_overlay(grey: np.ndarray) -> np.ndarray:
 
 def wall_half_width(walls: np.ndarray) -> float:
     """Half the typical width (px) of the walls between cells: the distance transform along their ridges."""
-    dist = ndimage.distance_transform_edt(walls)
+    dist = _distance(walls)
     ridge = walls & (dist == ndimage.maximum_filter(dist, size=3))
     return float(np.median(dist[ridge])) if ridge.any() else 0.5
 
@@ -394,7 +439,7 @@ def object_labels(flat: np.ndarray, hypothesis: Hypothesis) -> tuple[np.ndarray,
         cells = _split_touching(ndimage.binary_opening(~walls, iterations=1))
         return cells, 1.0 + wall_half_width(walls), mask
     opened = ndimage.binary_opening(mask, iterations=1)
-    objects = ndimage.binary_fill_holes(opened)
+    objects = _filled(opened)
     cores = ndimage.binary_opening(objects & ~opened, iterations=1)
     return _split_touching(objects, cores), 0.0, mask
 
@@ -411,7 +456,7 @@ def _around(comp: np.ndarray, sl, pad: int, *images) -> tuple[np.ndarray, list]:
 
 def _spread(values: np.ndarray) -> float:
     """The robust standard deviation (1.4826 MAD) of a sample, floored at 1e-3."""
-    return float(1.4826 * np.median(np.abs(values - np.median(values)))) + 1e-3
+    return float(1.4826 * _median(np.abs(values - _median(values)))) + 1e-3
 
 
 def edge_width(flat: np.ndarray, comp: np.ndarray, sl) -> float:
@@ -422,13 +467,13 @@ def edge_width(flat: np.ndarray, comp: np.ndarray, sl) -> float:
     """
     inside, (patch,) = _around(comp, sl, 4, flat)
     patch = cv2.GaussianBlur(patch, (0, 0), 1.0)
-    ring = ndimage.binary_dilation(inside, iterations=3) & ~ndimage.binary_dilation(inside, iterations=1)
-    outline = inside & ~ndimage.binary_erosion(inside)
+    ring = _dilated(inside, 3) & ~_dilated(inside, 1)
+    outline = inside & ~_eroded(inside)
     if not ring.any() or not outline.any():
         return 0.0
     gy, gx = np.gradient(patch)
     gradient = float(np.mean(np.hypot(gx, gy)[outline])) + 1e-6
-    return abs(float(np.median(patch[inside]) - np.median(patch[ring]))) / gradient
+    return abs(_median(patch[inside]) - _median(patch[ring])) / gradient
 
 
 def local_contrast(flat, comp, sl, structure, level) -> float:
@@ -440,7 +485,7 @@ def local_contrast(flat, comp, sl, structure, level) -> float:
     beyond it.
     """
     inside, (patch, struct) = _around(comp, sl, 9, flat, structure)
-    ring = ndimage.binary_dilation(inside, iterations=8) & ~ndimage.binary_dilation(inside, iterations=3) & ~struct
+    ring = _dilated(inside, 8) & ~_dilated(inside, 3) & ~struct
     own = inside & struct
     if ring.sum() < 8 or not own.any():
         return np.inf
@@ -455,13 +500,13 @@ def wall_contrast(flat, comp, sl, structure) -> float:
     differ from their surroundings by about as much as they vary inside.
     """
     inside, (patch, struct) = _around(comp, sl, 4, flat, structure)
-    wall = ndimage.binary_dilation(inside, iterations=3) & ~inside & struct
+    wall = _dilated(inside, 3) & ~inside & struct
     # the interior less its contents (cells, beads: the structure's specks the filling took in)
-    core = ndimage.binary_erosion(inside, iterations=2) & ~struct
+    core = _eroded(inside, 2) & ~struct
     if wall.sum() < 8 or core.sum() < 8:
         return np.inf
     spread = _spread(patch[core])
-    return float(abs(np.median(patch[wall]) - np.median(patch[core])) / spread)
+    return float(abs(_median(patch[wall]) - _median(patch[core])) / spread)
 
 
 def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np.ndarray:
@@ -481,7 +526,7 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
         if area < min_area or area > MAX_AREA_SHARE * h * w:
             continue
         if hypothesis.cells:
-            comp = ndimage.binary_fill_holes(comp)  # droplet contents (cells, beads) are not walls
+            comp = _filled(comp)  # droplet contents (cells, beads) are not walls
             # contents touching the rim bite into the interior: closed at a tenth of the cell's size
             r = max(1, int(round(CONTENTS_CLOSING * np.sqrt(area))))
             disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
