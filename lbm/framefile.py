@@ -33,6 +33,7 @@ import numpy as np
 from lbtrack import __version__
 from lbtrack.resources import check_memory
 
+from .dispersed_velocity import BIN_PX, grid_shape
 from .droplets import TRUTH_DTYPE
 from .identity import EVENT_DTYPE
 
@@ -79,6 +80,12 @@ class FramesWriter:
                     compression="gzip",
                     compression_opts=4,
                 )
+            rows, cols = grid_shape((ny, nx))
+            velocity = h.create_dataset(
+                "velocity", (0, 3, rows, cols), np.float32, maxshape=(None, 3, rows, cols), chunks=(16, 3, rows, cols)
+            )
+            velocity.attrs["bin_px"] = BIN_PX
+            velocity.attrs["layout"] = "per frame: node count, sum ux, sum uy (lu/ts) of uncut droplets' nodes per bin"
             h.create_dataset("solid", data=np.asarray(solid, bool), compression="gzip")
             h.create_dataset("time", (0,), np.int64, maxshape=(None,), chunks=(1024,))
             h.create_dataset("truth", (0,), TRUTH_DTYPE, maxshape=(None,), chunks=(4096,))
@@ -94,10 +101,12 @@ class FramesWriter:
     def n_frames(self) -> int:
         return int(self.h5["frames"].shape[0])
 
-    def append(self, frame: np.ndarray, step: int, truth: np.ndarray, events: np.ndarray, phase=None):
+    def append(self, frame: np.ndarray, step: int, truth: np.ndarray, events: np.ndarray, phase=None, velocity=None):
+        """One frame, its step, its truth and events rows, and where the file keeps them its phase field and
+        binned velocity sums (lbm.dispersed_velocity)."""
         h = self.h5
         t = self.n_frames
-        for name, value in (("frames", frame), ("phase", phase)):
+        for name, value in (("frames", frame), ("phase", phase), ("velocity", velocity)):
             if name in h and value is not None:
                 h[name].resize(t + 1, axis=0)
                 h[name][t] = value
@@ -122,7 +131,7 @@ class FramesWriter:
         written. Without it (older files keep no counts) the rows' frame numbers decide.
         """
         h = self.h5
-        for name in ("frames", "phase", "time"):
+        for name in ("frames", "phase", "velocity", "time"):
             if name in h:
                 h[name].resize(n_frames, axis=0)
         for name in ("truth", "events"):

@@ -32,6 +32,7 @@ from tqdm import tqdm
 from lbtrack.resources import check_disk
 
 from .checkpoint import CHECKPOINT_BYTES_PER_NODE, load_checkpoint, save_checkpoint
+from .dispersed_velocity import binned_sums
 from .droplets import label_droplets
 from .framefile import FramesWriter, folder_lock, read_frames_file
 from .identity import IdentityTracker
@@ -253,6 +254,7 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
             table,
             events,
             phase=phi.astype(np.float16) if "phase" in writer.h5 else None,
+            velocity=binned_sums(labels, table, *solver.velocity) if "velocity" in writer.h5 else None,
         )
 
     def checkpoint():

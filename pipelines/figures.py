@@ -202,3 +202,47 @@ def event_timeline(true_events, found_events, n_frames, path):
     ax.set_xlabel("frame")
     ax.grid(alpha=0.3, axis="x")
     _save(fig, path, 110)
+
+
+def velocity_field(background, fields, bin_px: float, path, unit="px/frame"):
+    """The mean velocity per bin as arrows over a frame, one panel per field.
+
+    ``fields``: [(title, vx, vy, shown)], each (rows, cols) per bin of ``bin_px`` px, ``shown`` a boolean
+    mask of the bins to draw (the compared ones); arrows of all panels share one scale.
+    """
+    h, w = background.shape
+    fig = Figure(figsize=(10, len(fields) * (10 * h / w + 0.5)))
+    axes = np.atleast_1d(fig.subplots(len(fields), 1))
+    speeds = [np.hypot(vx, vy)[shown] for _, vx, vy, shown in fields]
+    top = max((float(np.nanmax(s)) for s in speeds if s.size), default=1.0) or 1.0
+    for ax, (title, vx, vy, shown) in zip(axes, fields):
+        ax.imshow(background, cmap="gray", vmin=0, vmax=255, interpolation="nearest", alpha=0.5)
+        rows, cols = np.nonzero(shown)
+        x, y = (cols + 0.5) * bin_px - 0.5, (rows + 0.5) * bin_px - 0.5
+        u, v = vx[rows, cols], vy[rows, cols]
+        q = ax.quiver(x, y, u, v, np.hypot(u, v), cmap="viridis", clim=(0, top), angles="xy",
+                      scale_units="xy", scale=top / (0.9 * bin_px), width=0.003)  # fmt: skip
+        ax.set_xlim(-0.5, w - 0.5)
+        ax.set_ylim(h - 0.5, -0.5)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(f"{title} ({len(u)} bins of {bin_px:g} px)", fontsize=9)
+        fig.colorbar(q, ax=ax, fraction=0.025, pad=0.01).set_label(f"speed ({unit})", fontsize=7)
+    _save(fig, path, 110)
+
+
+def events_along(counts, bin_px: float, n_frames: int, path):
+    """Break-ups and merges per streamwise bin and 100 frames. ``counts``: {label: (kind, per-bin counts)}."""
+    fig = Figure(figsize=(10, 2.8))
+    ax = fig.subplots()
+    styles = {"solver": ("-", "o"), "tracks": ("--", "x")}
+    for label, (kind, c) in counts.items():
+        x = (np.arange(len(c)) + 0.5) * bin_px
+        line, marker = styles.get(label.split()[0], ("-", "."))
+        colour = "C0" if kind == "breakup" else "C1"
+        ax.plot(x, 100.0 * np.asarray(c) / max(1, n_frames), line, marker=marker, color=colour, label=label, ms=5)
+    ax.set_xlabel("x (px, downstream)")
+    ax.set_ylabel("events per 100 frames")
+    ax.legend(fontsize=7, ncol=4)
+    ax.grid(alpha=0.3)
+    _save(fig, path, 110)

@@ -15,8 +15,8 @@ import typing
 from typing import TypedDict
 
 #: the layout this code writes and reads; 1: the files before the schema (no ``schema_version``);
-#: 3 added ``physics.sizes``
-SCHEMA_VERSION = 3
+#: 3 added ``physics.sizes``; 4 ``physics.velocity`` and ``physics.events_along``
+SCHEMA_VERSION = 4
 
 
 class Arch(TypedDict):
@@ -54,6 +54,8 @@ class Physics(TypedDict):
     breakup: dict
     events: dict
     sizes: dict
+    velocity: dict  # {} where the frames file holds no binned velocity (simulated before 2026-12-24)
+    events_along: dict
 
 
 # "pass" is a keyword: the functional form

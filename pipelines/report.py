@@ -180,6 +180,21 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
         )
         if "events" in figures:
             s.append(_img(figures["events"]))
+        if "events_along" in figures:
+            s.append(
+                "<p>Where along the channel: break-ups and merges per 100 frames in streamwise bins of "
+                f"{ph['events_along']['bin_px']} px, the solver's and those found.</p>" + _img(figures["events_along"])
+            )
+    vel = ph.get("velocity")
+    if vel and "velocity" in figures:
+        s.append(
+            "<h3>Velocity field of the dispersed phase</h3><p>Mean velocity per bin of "
+            f"{vel['bin_px']} px from the tracks (central differences of the centroids, each droplet spread over "
+            "the bins its ellipse covers) against the solver's velocity averaged over the nodes of uncut droplets "
+            f"in the same bins and frames. Relative RMS difference {_fmt(vel['relative_rms'])} over the "
+            f"{vel['bins_compared']} bins covered by at least {vel['min_samples']} droplet-frames (mean speed "
+            f"there {_fmt(vel['mean_speed_lu_ts'])} lu/ts).</p>" + _img(figures["velocity"])
+        )
     s.append("<h3>Centroid error</h3>" + _img(figures["centroid_errors"]))
     sizes = ph.get("sizes")
     if sizes and "sizes" in figures:

@@ -38,6 +38,7 @@ from .report import write_metrics, write_report
 from .size_distribution import size_metrics, tracked_areas, uncut
 from .sources import FramesFileSource
 from .tracking_stage import add_association_option, rows_array, track_all
+from .velocity_field import events_along, velocity_metrics
 
 # The ablations of a report: stable ids (metrics.json keys), with the label the report shows.
 ABLATIONS = {
@@ -77,6 +78,7 @@ SPECS = {
     ),
 }
 MAXIMA = ("centroid_rmse_px",)  # targets that are upper bounds
+EVENTS_BIN_PX = 50  # streamwise bins of the break-up and merge rates along the channel
 
 
 def parser(spec: PipelineSpec) -> argparse.ArgumentParser:
@@ -263,6 +265,7 @@ class Run:
     physics: dict = dataclasses.field(default_factory=dict)
     centroid_errors: np.ndarray | None = None
     areas: np.ndarray | None = None  # px^2 of each track row (pipelines.size_distribution)
+    velocity_fields: dict | None = None  # the compared fields per bin, for the figure (pipelines.velocity_field)
     ablations: dict = dataclasses.field(default_factory=dict)
     robustness: list = dataclasses.field(default_factory=list)
     flicker: dict = dataclasses.field(default_factory=dict)  # labelling flicker undone (lbm.flicker)
@@ -409,6 +412,8 @@ def validation_stage(run: Run) -> None:
     run.centroid_errors = scores.pop("_errors")
     run.physics = scores.pop("physics")
     run.physics["sizes"] = size_metrics(run.truth, run.tracks, run.areas, run.source.shape[:2])
+    run.physics["velocity"], run.velocity_fields = _velocity(run)
+    run.physics["events_along"] = _events_along(run)
     run.scores = scores
     if not run.args.no_ablations:
         run.ablations = _ablations(run)
@@ -422,6 +427,33 @@ def validation_stage(run: Run) -> None:
             if v is not None
         )
     )
+
+
+def _velocity(run: Run) -> tuple[dict, dict | None]:
+    """The tracked and exact velocity fields compared (pipelines.velocity_field), if the frames file has the
+    solver's binned sums (files simulated before 2026-12-24 do not: ``{}``)."""
+    h5 = run.source.h5
+    if "velocity" not in h5 or h5["velocity"].shape[0] != run.n:
+        return {}, None
+    sums = h5["velocity"][()]
+    bin_px = int(h5["velocity"].attrs["bin_px"])
+    m = velocity_metrics(run.tracks, sums, run.source.shape[:2], int(h5.attrs["steps_per_frame"]), bin_px)
+    return m, m.pop("_fields")
+
+
+def _events_along(run: Run) -> dict:
+    """Break-ups and merges per streamwise bin, the solver's and those found from the tracks."""
+    from .event_metrics import true_events
+
+    width = run.source.shape[1]
+    true = true_events(run.events, run.truth)
+    out: dict = {"bin_px": EVENTS_BIN_PX, "frames": run.n}
+    for kind in ("breakup", "merge"):
+        out[kind] = {
+            "solver": events_along([e["x"] for e in true if e["kind"] == kind], width, EVENTS_BIN_PX).tolist(),
+            "tracks": events_along([e.x for e in run.lineage if e.kind == kind], width, EVENTS_BIN_PX).tolist(),
+        }
+    return out
 
 
 def _figures(run: Run) -> dict:
@@ -460,6 +492,24 @@ def _figures(run: Run) -> dict:
     solver = [(e["frame"], e["kind"]) for e in true_events(run.events, truth)]
     found = [(e.frame, e.kind) for e in [*run.lineage, *find_births(tr, run.lineage)]]
     figures.event_timeline(solver, found, n, figs["events"])
+    along = run.physics["events_along"]
+    figs["events_along"] = out / "events_along.png"
+    figures.events_along(
+        {f"{side} {k}s": (k, along[k][side]) for k in ("breakup", "merge") for side in ("solver", "tracks")},
+        along["bin_px"],
+        n,
+        figs["events_along"],
+    )
+    if run.velocity_fields is not None:
+        (tx, ty, shown), (ex, ey) = run.velocity_fields["tracked"], run.velocity_fields["exact"]
+        figs["velocity"] = out / "velocity_field.png"
+        figures.velocity_field(
+            frames[snap_k],
+            [("from the tracks", tx, ty, shown), ("the solver's, over the dispersed nodes", ex, ey, shown)],
+            run.physics["velocity"]["bin_px"],
+            figs["velocity"],
+            unit="lu/ts",
+        )
     return figs
 
 

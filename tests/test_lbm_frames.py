@@ -59,7 +59,9 @@ def test_interrupted_then_resumed_run_equals_uninterrupted(tmp_path):
         np.testing.assert_array_equal(a["time"][()], b["time"][()])
         np.testing.assert_array_equal(a["truth"][()], b["truth"][()])
         np.testing.assert_array_equal(a["events"][()], b["events"][()])
+        np.testing.assert_array_equal(a["velocity"][()], b["velocity"][()])
         assert a["truth"].shape[0] > 0  # droplets were produced
+        assert a["velocity"].shape[0] == 8 and a["velocity"][:, 0].sum() > 0  # nodes of uncut droplets binned
     stats = summarize(tmp_path / "a/frames.h5")
     assert stats["frames"] == 8 and stats["produced"] >= 1 and stats["merges"] == 0
 

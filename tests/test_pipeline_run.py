@@ -193,7 +193,24 @@ def test_metrics_follow_the_schema_and_an_old_file_is_named(run_dir, tmp_path):
         sizes["true_median_px2"], 0.05
     )
     assert (run_dir / "sizes.png").exists() and "Droplet sizes" in (run_dir / "report.html").read_text()
-    assert (run_dir / "events.png").exists()
+    assert (run_dir / "events.png").exists() and (run_dir / "events_along.png").exists()
+    vel = m["physics"]["velocity"]
+    assert vel["bin_px"] == 50 and vel["bins"] >= 1 and vel["min_samples"] == 20
+    assert (run_dir / "velocity_field.png").exists() and "Velocity field" in (run_dir / "report.html").read_text()
+    # 24 frames fill no bin with 20 droplet-frames; with 5 the two fields are compared, and agree
+    import pandas as pd
+
+    from pipelines.velocity_field import velocity_metrics
+
+    rows = pd.read_csv(run_dir / "tracks.csv")[["frame", "track_id", "x", "y", "w", "h", "cx", "cy"]].to_numpy()
+    rows = np.insert(rows, 6, 1.0, axis=1)  # the conf column of the pipelines' rows
+    with h5py.File(run_dir / "frames.h5") as h5:
+        sums, spf = h5["velocity"][()], int(h5.attrs["steps_per_frame"])
+        bin_px = int(h5["velocity"].attrs["bin_px"])
+        few = velocity_metrics(rows, sums, h5["frames"].shape[1:], spf, bin_px, min_samples=5)
+    assert few["bins_compared"] >= 1 and few["relative_rms"] < 0.15, few
+    along = m["physics"]["events_along"]
+    assert len(along["breakup"]["solver"]) == -(-m["shape"][1] // along["bin_px"])
     old = {k: v for k, v in m.items() if k != "schema_version"}
     (tmp_path / "metrics.json").write_text(json.dumps(old))
     with pytest.raises(ValueError, match="schema version 1; this lbtrack reads version"):
