@@ -80,10 +80,13 @@ def camera(rng, image: np.ndarray, noise=4.0, blur=0.8, vignette=0.25) -> np.nda
     return np.clip(np.round(out), 0, 255).astype(np.uint8)
 
 
-def packed_droplets(rng, shape=(320, 320), diameter=36.0, spread=0.08, rim=3.0, contents=0.2):
-    """A pressed monolayer of rimmed droplets (dark rim, light core), some holding cells (texture)."""
+def packed_droplets(rng, shape=(320, 320), diameter=36.0, spread=0.08, rim=3.0, contents=0.2, spacing=1.02):
+    """A monolayer of rimmed droplets (dark rim, light core), some holding cells (texture).
+
+    ``spacing``: the least distance between centres in diameters (1.02: pressed together; 2: dilute).
+    """
     h, w = shape
-    centres = _poisson_disc(rng, shape, diameter * 1.02)
+    centres = _poisson_disc(rng, shape, diameter * spacing)
     radii = diameter / 2 * (1 + spread * rng.standard_normal(len(centres))).clip(0.8, 1.2)
     img = np.full(shape, 150.0, np.float32)  # the continuous phase between the droplets
     for (x, y), r in zip(centres, radii):
@@ -92,7 +95,7 @@ def packed_droplets(rng, shape=(320, 320), diameter=36.0, spread=0.08, rim=3.0, 
         cv2.circle(img, (int(round(x * 16)), int(round(y * 16))), int(round((r - rim) * 16)), core, -1, cv2.LINE_AA, 4)
         if rng.random() < contents:  # cells inside: dark specks
             for _ in range(int(r)):
-                a, d = rng.uniform(0, 2 * np.pi), rng.uniform(0, r - rim - 2)
+                a, d = rng.uniform(0, 2 * np.pi), rng.uniform(0, max(0.0, r - rim - 2))
                 cv2.circle(img, (int(x + d * np.cos(a)), int(y + d * np.sin(a))), 1, core - 60, -1)
     return camera(rng, img), _disc_boxes(centres, radii, shape)
 

@@ -1,6 +1,6 @@
 """Synthetic training images of droplets, with YOLO labels, deterministic for a seed.
 
-Four named recipes:
+Six named recipes:
 
 * ``paper`` (Durve et al.): 1040 x 450 images, 7 droplets of varying aspect
   ratio placed at random on a uniformly dark background;
@@ -19,7 +19,11 @@ Four named recipes:
 * ``camera``: emulsion+foam with 60 % of the tiles in a random camera look
   (polarity, rims, contrast, illumination, blur, noise, JPEG:
   vision.detect.appearance): the shipped detector's last fine-tuning set
-  (see vision/models/yolov3-tiny-droplet.json).
+  (see vision/models/yolov3-tiny-droplet.json);
+* ``optics``: half the tiles scenes of vision.detect.optics_scenes (rimmed,
+  packed and dilute droplets, foams, backlit and binarised bubbles,
+  brightfield particles, channels, bare texture, as cameras show them),
+  half the camera recipe's tiles, so the solver's look stays in the mix.
 
 Every recipe composes its droplets as one phase field, as the solver has
 one: the dispersed-phase fractions (1 + phi)/2 of the droplets add up, so
@@ -48,7 +52,7 @@ from scipy import ndimage
 from ..conventions import interface_phi
 from .appearance import camera_image
 
-RECIPES = ("emulsion", "paper", "foam", "emulsion+foam", "camera")
+RECIPES = ("emulsion", "paper", "foam", "emulsion+foam", "camera", "optics")
 
 
 @dataclasses.dataclass
@@ -390,6 +394,7 @@ def foam_image(rng, shape=(256, 256), camera=False):
 
 
 CAMERA_SHARE = 0.6  # of the camera recipe's tiles in a random look; the rest as the solver draws them
+OPTICS_SHARE = 0.5  # of the optics recipe's tiles drawn by vision.detect.optics_scenes; the rest camera tiles
 
 
 def make_image(recipe: str, rng):
@@ -403,4 +408,10 @@ def make_image(recipe: str, rng):
         return emulsion_image(rng, with_foam=True)
     if recipe == "camera":
         return emulsion_image(rng, with_foam=True, camera=rng.random() < CAMERA_SHARE)
+    if recipe == "optics":
+        if rng.random() < OPTICS_SHARE:
+            from .optics_scenes import random_scene  # OpenCV, loaded only for this recipe
+
+            return random_scene(rng)
+        return make_image("camera", rng)
     raise ValueError(f"unknown recipe {recipe!r}; choose one of {', '.join(RECIPES)}")
