@@ -87,12 +87,12 @@ def rendered(kind: str, seed: int):
 class Looks:
     """The shipped detectors (or ``weights``), made once, and the look pipelines.scaling chooses for one image."""
 
-    def __init__(self, look: str, backend: str, weights=None):
+    def __init__(self, look: str, backend: str, weights=None, camera_weights=None):
         from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_WEIGHTS, Detector
 
         self.look = look
         self.native = Detector(weights=weights or DEFAULT_WEIGHTS, backend=backend)
-        self.camera = None if weights else Detector(weights=CAMERA_WEIGHTS, backend=backend)
+        self.camera = None if weights else Detector(weights=camera_weights or CAMERA_WEIGHTS, backend=backend)
 
     def detect(self, grey: np.ndarray, droplet_size=None) -> tuple[np.ndarray, str, float]:
         """(detections, the look's name, seconds the look took to detect the image); ``droplet_size``
@@ -168,6 +168,7 @@ def main(argv=None) -> int:
     p.add_argument("--look", default="auto", choices=("auto", "network", "segmentation"))
     p.add_argument("--backend", default="onnxruntime-int8")
     p.add_argument("--weights", help="a detector of your own (lbtrack finetune) instead of the shipped ones")
+    p.add_argument("--camera-weights", help="another camera-look detector beside the shipped native one")
     p.add_argument("--renders", type=int, default=2, help="rendered images of each look (default 2; 0: none)")
     p.add_argument("--json", type=pathlib.Path, help="write the table here too")
     args = p.parse_args(argv)
@@ -175,7 +176,7 @@ def main(argv=None) -> int:
 
     from vision.conventions import as_grey
 
-    looks = Looks(args.look, args.backend, args.weights)
+    looks = Looks(args.look, args.backend, args.weights, args.camera_weights)
     cases = []  # (set, name, grey, truth)
     if args.folders:
         for folder in args.folders:

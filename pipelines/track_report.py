@@ -19,6 +19,10 @@ from .report import STYLE, _fmt, _img, _table
 
 #: tracks shorter than this (frames) are counted apart in the summary: a droplet seen in passing, or a false find
 SHORT_TRACK = 5
+#: the velocity field's bins: twice the median droplet, at least this many px; drawn where this many
+#: droplet-frames cover a bin
+FIELD_MIN_BIN_PX = 25
+FIELD_SAMPLES = 5
 
 
 def track_figures(out: pathlib.Path, source, rows: np.ndarray, detections, table, areas=None) -> dict:
@@ -41,7 +45,29 @@ def track_figures(out: pathlib.Path, source, rows: np.ndarray, detections, table
         keep = uncut(rows, source.shape[:2])
         figs["areas"] = out / "areas.png"
         figures.areas_over_time((rows[keep, 0], np.asarray(areas)[keep]), figs["areas"])
+    field = _velocity_field(rows, source.shape[:2])
+    if field is not None:
+        um, fps = table.attrs.get("um_per_px"), table.attrs.get("fps")
+        scale, unit = (um * fps, "µm/s") if um and fps else (1.0, "px/frame")
+        figs["velocity"] = out / "velocity_field.png"
+        shown = field["samples"] >= FIELD_SAMPLES
+        figures.velocity_field(
+            frame, [("mean velocity from the tracks", field["vx"] * scale, field["vy"] * scale, shown)],
+            field["bin_px"], figs["velocity"], unit=unit,
+        )  # fmt: skip
     return figs
+
+
+def _velocity_field(rows: np.ndarray, frame_shape) -> dict | None:
+    """The tracks' mean velocity per bin of twice the median droplet (pipelines.velocity_field), or None where
+    no bin has FIELD_SAMPLES droplet-frames."""
+    from .velocity_field import tracked_field
+
+    if not len(rows):
+        return None
+    size = float(np.median(np.sqrt(rows[:, 4] * rows[:, 5])))
+    field = tracked_field(rows, frame_shape, max(FIELD_MIN_BIN_PX, round(2 * size)))
+    return field if (field["samples"] >= FIELD_SAMPLES).any() else None
 
 
 def write_track_report(path, summary: dict, table, figs: dict) -> pathlib.Path:
@@ -108,6 +134,13 @@ def write_track_report(path, summary: dict, table, figs: dict) -> pathlib.Path:
             "network read the frames in the solver's look, else the box's inscribed ellipse; droplets cut by the "
             "frame's border left out).</p>" + _img(figs["areas"])
             if "areas" in figs
+            else ""
+        ),
+        (
+            "<h2>Velocity field</h2><p>The droplets' mean velocity per bin (central differences of the tracked "
+            "centroids, each droplet spread over the bins its ellipse covers), where at least "
+            f"{FIELD_SAMPLES} droplet-frames cover a bin.</p>" + _img(figs["velocity"])
+            if "velocity" in figs
             else ""
         ),
         "</body></html>",

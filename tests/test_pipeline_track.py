@@ -37,7 +37,8 @@ def test_folder_of_images_and_a_video(tmp_path, capsys):
     assert len(np.unique(tracks[:, 1])) == 3  # three droplets, three tracks
     assert (tmp_path / "a" / "video.mp4").stat().st_size > 0
     page = (tmp_path / "a" / "report.html").read_text()  # the report without truth: figures embedded
-    assert page.count("data:image/png;base64,") == 5 and "trajectories.csv" in page and "Sizes" in page
+    assert page.count("data:image/png;base64,") == 6 and "trajectories.csv" in page and "Sizes" in page
+    assert "Velocity field" in page and (tmp_path / "a" / "velocity_field.png").stat().st_size > 0
     table = (tmp_path / "a" / "trajectories.csv").read_text().splitlines()
     assert table[0].startswith("frame,particle,x,y,size,mass,") and len(table) == 1 + len(tracks)
     assert main([str(tmp_path / "clip.mp4"), "--out", str(tmp_path / "b"), "--no-progress", "--no-video"]) == 0
