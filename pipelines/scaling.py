@@ -70,6 +70,8 @@ AGREEMENT = 0.5
 #: fewer than NETWORK_SUPPORTED of the network's confident boxes, the segmentation runs
 SEGMENTATION_COVERED = 0.9
 NETWORK_SUPPORTED = 0.8
+#: ... and the network's unmatched boxes are this many times smaller or larger than its matched ones (median)
+GAP_SIZE_RATIO = 1.25
 #: the median confidence the network's finds need where the segmentation does not agree with them
 UNSUPPORTED_MEDIAN = 0.95
 #: the segmentation is trusted alone when its droplets are this round (median shape score) ...
@@ -92,6 +94,28 @@ def supported_share(a, b, confident=CONFIDENT) -> float:
     """The share of ``a``'s boxes (score >= ``confident``) that one of ``b``'s matches at IoU >= 0.5."""
     tp, na, _ = _matched(a, b, confident)
     return tp / na if na else 1.0
+
+
+def unmatched_size_ratio(a, b, confident=CONFIDENT) -> float:
+    """The median size sqrt(w h) of ``a``'s boxes that no box of ``b`` matches (IoU < 0.5) over that of the matched
+    ones (per-frame box lists); 1 where either set is empty.
+
+    Where one look also boxes what lies between the other's droplets (the plugs of continuous phase between
+    rimmed droplets in a channel, a packing's interstices), those boxes are not droplet-sized; droplets the
+    other look missed are sized like the ones it found.
+    """
+    from vision.conventions import iou_matrix
+
+    matched, unmatched = [np.zeros(0)], [np.zeros(0)]
+    for da, db in zip(a, b):
+        da = np.asarray(da, float).reshape(-1, 5)
+        da, db = da[da[:, 4] >= confident], np.asarray(db, float).reshape(-1, 5)
+        hit = iou_matrix(da[:, :4], db[:, :4]).max(1) >= 0.5 if len(da) and len(db) else np.zeros(len(da), bool)
+        size = np.sqrt(da[:, 2] * da[:, 3])
+        matched.append(size[hit])
+        unmatched.append(size[~hit])
+    matched, unmatched = np.concatenate(matched), np.concatenate(unmatched)
+    return float(np.median(unmatched) / np.median(matched)) if len(matched) and len(unmatched) else 1.0
 
 
 def _matched(a, b, confident) -> tuple[int, int, int]:
@@ -157,6 +181,9 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
     # what a rimmed droplet's look also fits: the plugs of continuous phase between droplets in a channel
     extra = seg_ok and net_ok and supported_share(seg.detections, net[4], CONFIDENT_ANY) >= SEGMENTATION_COVERED
     extra = extra and supported_share(net[4], seg.detections) < NETWORK_SUPPORTED
+    # ... unless those others are sized like the droplets both see: droplets the segmentation missed (a dense
+    # emulsion), not the gaps between droplets
+    extra = extra and abs(np.log(unmatched_size_ratio(net[4], seg.detections))) >= np.log(GAP_SIZE_RATIO)
     use_segmentation = seg_ok and (not net_ok or not agree >= AGREEMENT or extra)
     if droplet_size is None:
         origin = f"estimated from {len(probe)} frames"

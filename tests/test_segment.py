@@ -72,6 +72,21 @@ def test_the_plugs_between_droplets_in_a_channel_are_not_droplets(seed):
     assert r == 1.0 and p == 1.0, (scale["detector"], len(found), len(truth))
 
 
+def test_unmatched_network_boxes_sized_unlike_droplets_are_gaps_and_like_them_missed_droplets():
+    """pipelines.scaling.unmatched_size_ratio: the plugs between a chain's droplets and a packing's interstices
+    are not droplet-sized; droplets the segmentation missed in a dense emulsion are."""
+    from pipelines.scaling import unmatched_size_ratio
+
+    chain = np.array([[x, 40, 30, 30, 0.9] for x in (10, 90, 170)])  # the segmentation's droplets
+    plugs = np.array([[40, 42, 50, 26, 0.9], [120, 42, 50, 26, 0.9]])  # the walled gaps between them
+    assert unmatched_size_ratio([np.concatenate([chain, plugs])], [chain]) == pytest.approx(np.sqrt(50 * 26) / 30)
+    interstices = np.array([[40, 30, 10, 10, 0.9], [120, 60, 12, 12, 0.9]])
+    assert unmatched_size_ratio([np.concatenate([chain, interstices])], [chain]) == pytest.approx(11 / 30)
+    missed = np.array([[250, 40, 30, 30, 0.9], [10, 80, 31, 31, 0.9]])  # whole droplets next to the found ones
+    assert unmatched_size_ratio([np.concatenate([chain, missed])], [chain]) == pytest.approx(30.5 / 30)
+    assert unmatched_size_ratio([chain], [chain]) == 1.0  # nothing unmatched
+
+
 def test_a_particle_video_gives_one_track_per_particle(tmp_path):
     """Five brightfield particles drifting over a mottled background: five tracks, none spurious beyond 5 frames."""
     import cv2
