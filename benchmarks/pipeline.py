@@ -20,12 +20,14 @@ import pathlib
 import sys
 import time
 
+import numpy as np
+
 from vision.options import add_arch_option, add_backend_option, torch_device
 
 
 def measure(path, backend, device, repeats=2):
     from pipelines.detection_stage import detect_all
-    from pipelines.sources import FramesFileSource
+    from pipelines.sources import ArraySource, FramesFileSource
     from pipelines.tracking_stage import track_all
     from vision.detect.detector import Detector
     from vision.embed.embedder import Embedder
@@ -33,9 +35,9 @@ def measure(path, backend, device, repeats=2):
     detector = Detector(backend=backend, device=device)
     embedder = Embedder(device=device)
     source = FramesFileSource(path)
-    frames = list(source)
+    frames = ArraySource(np.stack(list(source)))  # in memory: detection and tracking without the disk
     n = len(frames)
-    detector(frames[: detector.batch])  # warm-up
+    detector(list(frames)[: detector.batch])  # warm-up
     best = {"detect": 1e9, "track": 1e9, "both": 1e9}
     for _ in range(repeats):
         dets, t_det = detect_all(detector, frames, progress=False)
