@@ -61,12 +61,13 @@ def track_figures(out: pathlib.Path, source, rows: np.ndarray, detections, table
 def _velocity_field(rows: np.ndarray, frame_shape) -> dict | None:
     """The tracks' mean velocity per bin of twice the median droplet (pipelines.velocity_field), or None where
     no bin has FIELD_SAMPLES droplet-frames."""
+    from vision.detect.scale import median_size
+
     from .velocity_field import tracked_field
 
     if not len(rows):
         return None
-    size = float(np.median(np.sqrt(rows[:, 4] * rows[:, 5])))
-    field = tracked_field(rows, frame_shape, max(FIELD_MIN_BIN_PX, round(2 * size)))
+    field = tracked_field(rows, frame_shape, max(FIELD_MIN_BIN_PX, round(2 * median_size(rows[:, 2:6]))))
     return field if (field["samples"] >= FIELD_SAMPLES).any() else None
 
 

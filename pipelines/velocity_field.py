@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lbm.dispersed_velocity import grid_shape
+
 from .size_distribution import uncut
 
 #: a bin is compared where at least this many droplet-frames cover it
@@ -68,8 +70,7 @@ def tracked_field(rows: np.ndarray, frame_shape, bin_px: float) -> dict:
 
     ``frame_shape`` (H, W) in px; bins of ``bin_px`` px from the frame's corner (pixel centres at integers).
     """
-    h, w = frame_shape
-    n_rows, n_cols = -(-int(h) // int(bin_px)), -(-int(w) // int(bin_px))
+    n_rows, n_cols = grid_shape((int(frame_shape[0]), int(frame_shape[1])), int(bin_px))
     samples = track_velocities(rows, frame_shape)
     rows = np.asarray(rows, float).reshape(len(rows), -1) if len(rows) else np.zeros((0, 9))
     weight, sx, sy, seen = (np.zeros(n_rows * n_cols) for _ in range(4))

@@ -36,7 +36,8 @@ def _illumination(shape, rng):
     return g + rng.uniform(-0.35, 0.35) * np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * s * s))
 
 
-def _jpeg(img: np.ndarray, quality: int) -> np.ndarray:
+def jpeg(img: np.ndarray, quality: int) -> np.ndarray:
+    """A grey uint8 image as it comes back from JPEG compression at ``quality`` (1-95)."""
     buf = io.BytesIO()
     Image.fromarray(img).save(buf, format="JPEG", quality=int(quality))
     buf.seek(0)
@@ -66,4 +67,4 @@ def camera_image(conc: np.ndarray, walls: np.ndarray | None, rng) -> np.ndarray:
         img = ndimage.gaussian_filter(img, rng.uniform(0.3, 1.5))
     img = img + rng.normal(0, rng.uniform(1, 12), conc.shape)
     img = np.clip(np.round(img), 0, 255).astype(np.uint8)
-    return _jpeg(img, rng.integers(25, 91)) if rng.random() < 0.4 else img
+    return jpeg(img, rng.integers(25, 91)) if rng.random() < 0.4 else img

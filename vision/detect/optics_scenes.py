@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from . import optics
+from .appearance import jpeg
 
 KINDS = ("packed", "dilute", "foam", "bubbles", "binarised", "particles", "channel", "texture")
 WEIGHTS = (0.2, 0.12, 0.18, 0.1, 0.08, 0.12, 0.1, 0.1)
@@ -73,11 +74,6 @@ def _text_strip(img: np.ndarray, boxes: np.ndarray, rng) -> tuple[np.ndarray, np
     return img, boxes
 
 
-def _jpeg(img: np.ndarray, quality: int) -> np.ndarray:
-    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
-    return cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
-
-
 def random_scene(rng, shape=(256, 256)) -> tuple[np.ndarray, np.ndarray]:
     """One labelled scene: a uint8 grey image and its (N, 4) boxes ``x, y, w, h`` (px)."""
     kind = KINDS[rng.choice(len(KINDS), p=WEIGHTS)]
@@ -89,7 +85,7 @@ def random_scene(rng, shape=(256, 256)) -> tuple[np.ndarray, np.ndarray]:
     out = (out - out.mean()) * gain + rng.uniform(70, 190)
     img = np.clip(np.round(out), 0, 255).astype(np.uint8)
     if rng.random() < 0.3:
-        img = _jpeg(img, rng.integers(30, 91))
+        img = jpeg(img, rng.integers(30, 91))
     if rng.random() < 0.15:
         img, boxes = _text_strip(img, boxes, rng)
     return img, np.asarray(boxes, float).reshape(-1, 4)
