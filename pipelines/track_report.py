@@ -20,9 +20,11 @@ from .report import STYLE, _fmt, _img, _table
 #: tracks shorter than this (frames) are counted apart in the summary: a droplet seen in passing, or a false find
 SHORT_TRACK = 5
 #: the velocity field's bins: twice the median droplet, at least this many px; drawn where this many
-#: droplet-frames cover a bin
+#: droplet-frames cover a bin, and only where at least FIELD_MIN_BINS bins are (one bin is no field: a
+#: droplet as large as the frame, whose speed the summary gives)
 FIELD_MIN_BIN_PX = 25
 FIELD_SAMPLES = 5
+FIELD_MIN_BINS = 2
 
 
 def track_figures(out: pathlib.Path, source, rows: np.ndarray, detections, table, areas=None) -> dict:
@@ -60,7 +62,7 @@ def track_figures(out: pathlib.Path, source, rows: np.ndarray, detections, table
 
 def _velocity_field(rows: np.ndarray, frame_shape) -> dict | None:
     """The tracks' mean velocity per bin of twice the median droplet (pipelines.velocity_field), or None where
-    no bin has FIELD_SAMPLES droplet-frames."""
+    fewer than FIELD_MIN_BINS bins have FIELD_SAMPLES droplet-frames."""
     from vision.detect.scale import median_size
 
     from .velocity_field import tracked_field
@@ -68,7 +70,7 @@ def _velocity_field(rows: np.ndarray, frame_shape) -> dict | None:
     if not len(rows):
         return None
     field = tracked_field(rows, frame_shape, max(FIELD_MIN_BIN_PX, round(2 * median_size(rows[:, 2:6]))))
-    return field if (field["samples"] >= FIELD_SAMPLES).any() else None
+    return field if (field["samples"] >= FIELD_SAMPLES).sum() >= FIELD_MIN_BINS else None
 
 
 def write_track_report(path, summary: dict, table, figs: dict) -> pathlib.Path:

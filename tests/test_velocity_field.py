@@ -89,3 +89,15 @@ def test_tracked_field_counts_the_droplet_frames_covering_a_bin():
 
 def test_events_along_the_channel():
     assert events_along([0, 10, 60, 149.4, 400], width=150, bin_px=50).tolist() == [2, 1, 2]
+
+
+def test_pipelines_track_draws_no_field_of_one_bin():
+    """A droplet as large as the frame fills one bin of twice its size: no field to draw (pipelines.track_report)."""
+    from pipelines.track_report import _velocity_field
+
+    big = np.array([[f, 1, 100 + f, 150, 350, 350, 1, 275 + f, 325] for f in range(12)], float)
+    assert _velocity_field(big, (726, 608)) is None
+    small = np.array(
+        [[f, k, 20 + 4 * f, 20 + 60 * k, 30, 30, 1, 35 + 4 * f, 35 + 60 * k] for f in range(12) for k in range(3)]
+    )
+    assert _velocity_field(small, (200, 200)) is not None
