@@ -29,9 +29,9 @@ def _followed(matches: np.ndarray) -> dict:
 
 
 def _droplet_of(followed: dict, track: int, frames) -> int | None:
-    """The true droplet a track follows over ``frames`` (the most frequent), None if it follows none."""
-    ids = [followed[(f, track)] for f in frames if (f, track) in followed]
-    return max(set(ids), key=ids.count) if ids else None
+    """The true droplet a track follows in the first of ``frames`` it is matched in (list them nearest the
+    event first: in a cascade of events a frame apart the droplets' ids change every frame), None if none."""
+    return next((followed[(f, track)] for f in frames if (f, track) in followed), None)
 
 
 def true_events(events: np.ndarray, truth: np.ndarray) -> list[dict]:
@@ -64,7 +64,7 @@ def event_scores(found, events: np.ndarray, truth: np.ndarray, matches: np.ndarr
         f_k = [e for e in found if e.kind == kind]
         taken, hits = set(), 0
         for e in f_k:
-            before = range(e.frame - SIDE_FRAMES, e.frame)
+            before = range(e.frame - 1, e.frame - SIDE_FRAMES - 1, -1)
             after = range(e.frame, e.frame + SIDE_FRAMES)
             parents = tuple(sorted({_droplet_of(followed, p, before) for p in e.parents} - {None}))
             children = tuple(sorted({_droplet_of(followed, c, after) for c in e.children} - {None}))

@@ -101,9 +101,9 @@ def breakup_outcomes(events: np.ndarray, matches: np.ndarray, tracks: np.ndarray
 
 def physics_metrics(truth, events, tracks, n_frames: int, lineage=None) -> dict:
     """(metrics, per-match centroid errors in px): centroid RMSE / max / median (px), velocity RMSE
-    (px/frame) and break-up outcomes; with ``lineage`` (the break-ups and merges found from the tracks,
-    vision.track.lineage) also ``events``, those and the births scored against the solver's
-    (pipelines.event_metrics), on the same matches."""
+    (px/frame) and break-up outcomes; with ``lineage`` (the births, break-ups and merges found,
+    pipelines.lineage_stage) also ``events``, those scored against the solver's (pipelines.event_metrics),
+    on the same matches."""
     tracks = with_centroids(tracks)
     m = match_frames(truth, tracks, n_frames)
     e = centroid_errors(m)
@@ -121,9 +121,7 @@ def physics_metrics(truth, events, tracks, n_frames: int, lineage=None) -> dict:
         "breakup": breakup_outcomes(events, m, tracks),
     }
     if lineage is not None:
-        from vision.track.lineage import find_births
-
         from .event_metrics import event_scores
 
-        out["events"] = event_scores(list(lineage) + find_births(tracks, lineage), events, truth, m)
+        out["events"] = event_scores(list(lineage), events, truth, m)
     return out, e

@@ -24,6 +24,7 @@ from lbm.errors import InstabilityError
 from lbtrack.cli_parser import CommandParser, positive_int
 from lbtrack.resources import CPU_THREADS_ENV, cpu_threads, machine_name
 from vision.options import add_arch_option, add_backend_option, add_detector_options, add_embedder_option, torch_device
+from vision.track.region_lineage import RegionLineage
 
 from . import figures
 from .atomic import replaced_atomically
@@ -259,7 +260,7 @@ class Run:
     rows: list = dataclasses.field(default_factory=list)
     t_emb: float = 0.0
     t_trk: float = 0.0
-    lineage: list = dataclasses.field(default_factory=list)  # break-ups and merges found (vision.track.lineage)
+    lineage: list = dataclasses.field(default_factory=list)  # births, break-ups, merges found (lineage_stage)
     # validation
     scores: dict = dataclasses.field(default_factory=dict)
     physics: dict = dataclasses.field(default_factory=dict)
@@ -316,14 +317,21 @@ def tracking_stage(run: Run) -> None:
     # the embedder also serves the ablation that runs the other way
     if run.use_embedder or not run.args.no_ablations:
         run.embedder = Embedder(device=run.detector.device)
+    # the solver's frames: the droplets the detector missed are measured in them (the events' satellites)
     run.rows, run.t_emb, run.t_trk = track_all(
-        run.source, run.dets, run.embedder if run.use_embedder else None, run.progress, association=run.args.association
+        run.source,
+        run.dets,
+        run.embedder if run.use_embedder else None,
+        run.progress,
+        association=run.args.association,
+        complete=True,
     )
     with replaced_atomically(run.out / "tracks.txt", run.out / "tracks.csv", run.out / "gt.txt") as (txt, csv, gt):
         write_tracks(run.rows, txt, csv)
         write_gt(gt, run.truth)
-    run.areas = tracked_areas(iter(run.source), run.tracks)
-    run.lineage = write_lineage(run.out, run.rows, run.n, run.areas)
+    regions = RegionLineage()
+    run.areas = tracked_areas(iter(run.source), run.tracks, lineage=regions)
+    run.lineage = write_lineage(run.out, run.rows, run.n, run.areas, regions)
     print(
         f"[3/5] tracks.txt, tracks.csv: {len(np.unique(run.tracks[:, 1]))} tracks, "
         f"{run.n / (run.t_emb + run.t_trk):.1f} fps; gt.txt; events.csv, res_track.txt: "
@@ -343,6 +351,7 @@ def _ablations(run: Run) -> dict:
         run.progress,
         desc="track (no embedder)" if run.use_embedder else "track (embedder)",
         association=run.args.association,
+        complete=True,
     )
     out[other] = validate(run.truth, run.events, None, rows, run.n)
     droplet = run.args.association == "droplet"
@@ -374,6 +383,7 @@ def _ablations(run: Run) -> dict:
             run.progress,
             desc="track (paper recipe)",
             association=run.args.association,
+            complete=True,
         )
         out["paper_detector"] = validate(run.truth, run.events, dets, rows, run.n)
     return {
@@ -485,12 +495,10 @@ def _figures(run: Run) -> dict:
         truth=(truth["frame"][true], truth["area"][true]),
         ks=run.physics["sizes"]["ks_distance"],
     )
-    from vision.track.lineage import find_births
-
     from .event_metrics import true_events
 
     solver = [(e["frame"], e["kind"]) for e in true_events(run.events, truth)]
-    found = [(e.frame, e.kind) for e in [*run.lineage, *find_births(tr, run.lineage)]]
+    found = [(e.frame, e.kind) for e in run.lineage]
     figures.event_timeline(solver, found, n, figs["events"])
     along = run.physics["events_along"]
     figs["events_along"] = out / "events_along.png"

@@ -19,23 +19,34 @@ import numpy as np
 
 from vision.track.centroid import MeasuredDroplets
 from vision.track.iou_matching import edge_touching
+from vision.track.region_lineage import tracks_on
 
 
-def tracked_areas(frames, rows: np.ndarray, dark=False) -> np.ndarray:
+def tracked_areas(frames, rows: np.ndarray, dark=False, lineage=None) -> np.ndarray:
     """(N,) area px^2 of each track row (frame, id, x, y, w, h, ...) in its frame (module docstring).
 
-    ``frames``: an iterable of the grey frames, in order; ``dark``: droplets darker than their surroundings.
+    ``frames``: an iterable of the grey frames, in order; ``dark``: droplets darker than their surroundings;
+    ``lineage``: a vision.track.region_lineage.RegionLineage fed each frame's measured droplets and the
+    tracks on them in the same pass.
     """
     rows = np.asarray(rows, float).reshape(len(rows), -1) if len(rows) else np.zeros((0, 9))
     areas = np.pi * rows[:, 4] * rows[:, 5] / 4.0
     by_frame = {int(k): np.flatnonzero(rows[:, 0] == k) for k in np.unique(rows[:, 0])}
     for k, image in enumerate(frames):
-        idx = by_frame.get(k)
-        if idx is None:
+        idx = by_frame.get(k, np.zeros(0, int))
+        if not len(idx) and lineage is None:
             continue
         measured = MeasuredDroplets(np.asarray(image), dark=dark)
         j = measured.match(rows[idx, 2:6])
         areas[idx[j >= 0]] = measured.areas[j[j >= 0]]
+        if lineage is not None:
+            labels = measured.all_labels()
+            matched = np.full(len(measured.areas), -1)
+            matched[j[j >= 0]] = np.flatnonzero(j >= 0)
+            r = rows[idx]
+            centres = r[:, 7:9] if rows.shape[1] > 8 else r[:, 2:4] + r[:, 4:6] / 2
+            on = tracks_on(labels, matched, r[:, 1], centres)
+            lineage.add(k, labels, on, measured.centroids)
     return areas
 
 

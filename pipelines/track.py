@@ -177,6 +177,7 @@ def main(argv=None) -> int:
     out = pathlib.Path(args.out)
     try:
         from vision.track.mot_io import write_tracks
+        from vision.track.region_lineage import RegionLineage
 
         from .lineage_stage import write_lineage
         from .tables import tracks_table, write_table
@@ -206,10 +207,12 @@ def main(argv=None) -> int:
             write_tracks(rows, txt, csv)
         from .size_distribution import reads_phase_fraction, tracked_areas
 
-        # camera frames' grey levels are no phase fraction: their areas are the boxes' ellipses
-        frames = iter(source) if reads_phase_fraction(scale) else []
-        areas = tracked_areas(frames, rows_array(rows), scale["dark_droplets"])
-        lineage = write_lineage(out, rows, n, areas)
+        # camera frames' grey levels are no phase fraction: their areas are the boxes' ellipses, and their
+        # events are read from the tracks alone
+        phase = reads_phase_fraction(scale)
+        regions = RegionLineage() if phase else None
+        areas = tracked_areas(iter(source) if phase else [], rows_array(rows), scale["dark_droplets"], regions)
+        lineage = write_lineage(out, rows, n, areas, regions)
         table = tracks_table(rows, source, scale["dark_droplets"], um_per_px=args.um_per_px, fps=args.fps)
         with replaced_atomically(out / "trajectories.csv") as tmp:
             write_table(table, tmp)
@@ -231,6 +234,7 @@ def main(argv=None) -> int:
             "fps": args.fps,
             "detections": int(sum(map(len, dets))),
             "tracks": int(len(np.unique(tr[:, 1]))) if len(tr) else 0,
+            "births": sum(e.kind == "birth" for e in lineage),
             "breakups": sum(e.kind == "breakup" for e in lineage),
             "merges": sum(e.kind == "merge" for e in lineage),
             "detect_fps": round(n / t["detect"], 2),

@@ -24,12 +24,18 @@ import time
 import numpy as np
 from tqdm import tqdm
 
+from vision.conventions import iou_matrix
 from vision.track.centroid import MeasuredDroplets, droplet_boxes
+from vision.track.iou_matching import edge_touching
 from vision.track.tracker import Tracker
 
 COLUMNS = ("frame", "track_id", "x", "y", "w", "h", "confidence", "cx", "cy")
 ASSOCIATIONS = ("droplet", "deepsort")  # --association: the first is the default (benchmarks.association)
 CENTRE_GATE = 0.75  # track sizes: the droplet-aware stage's gate, the best of 0.75 / 1 / 1.5 on held-out scenes
+#: a measured droplet whose box has at least this IoU with a detection's is the detector's (``complete``)
+COVERED_IOU = 0.3
+#: the confidence of a measured droplet no detection covered (``complete``): a sure droplet, a weak box
+MEASURED_CONFIDENCE = 0.5
 
 
 def add_association_option(parser) -> None:
@@ -53,6 +59,7 @@ def track_all(
     dark=False,
     backfill=True,
     association="droplet",
+    complete=False,
     **tracker_kw,
 ):
     """Run DeepSORT; return (rows, seconds embedding, seconds tracking + centroids).
@@ -76,6 +83,11 @@ def track_all(
     per frame, and its edge-aware IoU stage (``frame_shape``) follows droplets growing into the
     frame at an inlet; ``"deepsort"``: the detector's boxes and DeepSORT as published (centroids of
     the c > 1/2 regions).
+    ``complete`` (with ``association="droplet"``, for frames in the solver's look only): the droplets
+    measured in a frame that no detection covers (IoU < COVERED_IOU with every box: the satellites and
+    slivers below the detector's reach) and the border does not cut are detections too, of confidence
+    MEASURED_CONFIDENCE, so that the tracks hold every droplet a break-up or a merge involves. Camera
+    frames' textures pass the labelling rule too: not for them.
     """
     if association not in ASSOCIATIONS:
         raise ValueError(f"association must be one of {ASSOCIATIONS}, not {association!r}")
@@ -94,16 +106,21 @@ def track_all(
     frames = iter(source) if source is not None else None
     for k, det in enumerate(tqdm(detections, desc=desc, unit="frame", disable=not progress, mininterval=1.0)):
         image = next(frames) if frames is not None else None
-        feats = None
-        if embedder is not None:
-            t0 = time.perf_counter()
-            feats = embedder(image, det[:, :4])
-            t_embed += time.perf_counter() - t0
         t0 = time.perf_counter()
         droplets = MeasuredDroplets(image, dark=dark) if image is not None else None
+        detected = det[:, :4]
         if measured:
             det = det.copy()
             det[:, :4] = droplet_boxes(image, det[:, :4], measured=droplets)
+            if complete:
+                det = with_missed_droplets(det, droplets)
+        t_track += time.perf_counter() - t0
+        feats = None
+        if embedder is not None:  # crops of the detector's boxes, and of the droplets it missed
+            t0 = time.perf_counter()
+            feats = embedder(image, np.concatenate([detected, det[len(detected) :, :4]]))
+            t_embed += time.perf_counter() - t0
+        t0 = time.perf_counter()
         tracker.predict()
         tracker.update(det[:, :4], det[:, 4], feats)
         views = tracker.tracks  # confirmed tracks updated now are written; tentative ones held for the backfill
@@ -129,6 +146,20 @@ def track_all(
     rows += [r for i, rs in pending.items() if hits.get(i, 0) >= tracker.n_init for r in rs]
     rows.sort(key=lambda r: (r[0], r[1]))
     return rows, t_embed, t_track
+
+
+def with_missed_droplets(det: np.ndarray, droplets) -> np.ndarray:
+    """Detections (N, 5+) and the measured droplets no box covers (``complete`` of :func:`track_all`)."""
+    boxes = droplets.boxes
+    # a droplet the border cuts is the detector's and the edge-aware stage's (and a wall, at the frame's
+    # rim, passes the labelling rule where the frame holds too few droplets to set the levels)
+    keep = ~edge_touching(boxes, droplets.labels.shape)
+    if len(det) and len(boxes):
+        keep &= iou_matrix(boxes, det[:, :4]).max(axis=1) < COVERED_IOU
+    missed = boxes[keep]
+    extra = np.zeros((len(missed), det.shape[1]))
+    extra[:, :4], extra[:, 4] = missed, MEASURED_CONFIDENCE
+    return np.concatenate([det, extra])
 
 
 def rows_array(rows) -> np.ndarray:

@@ -29,6 +29,8 @@ from ..conventions import iou_matrix
 _FOUR = ndimage.generate_binary_structure(2, 1)
 CORE_FRACTION = 0.75  # c of a droplet's core: phi = 0.5, the solver's core rule (lbm.droplets)
 MIN_CORE = 20  # px: smaller cores are debris of a diffuse interface, as the solver drops them
+CONTAINED = 0.6  # share of the smaller of a box and a droplet's box inside the other for the box to be the
+MAX_GROWTH = 4.0  # droplet's (match_within), the larger at most this many times the smaller (no texture's region)
 
 
 def phase_levels(image: np.ndarray) -> tuple[float, float]:
@@ -119,7 +121,8 @@ class MeasuredDroplets:
 
     ``boxes`` (M, 4) px (x, y, w, h, edges on pixel borders), ``centroids``
     (M, 2) px (pixel centres at integers) and ``areas`` (M,) px^2 (their c > 1/2
-    pixels: the solver's phi > 0 node count) of the measured droplets.
+    pixels: the solver's phi > 0 node count) of the measured droplets;
+    ``labels`` (H, W): droplet k's pixels hold k + 1 (0: none).
     image: (H, W) grey frame; levels: (I_c, I_d) or None to estimate them
     (:func:`phase_levels`); dark: droplets darker than the continuous phase.
     """
@@ -129,6 +132,7 @@ class MeasuredDroplets:
         self.regions, self.n_regions = ndimage.label(self.c > 0.5, structure=_FOUR)
         self._region_moments = None
         self.boxes, self.centroids, self.areas = np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(0)
+        self.labels = np.zeros(self.regions.shape, np.int32)
         cores, n = ndimage.label(self.c > CORE_FRACTION, structure=_FOUR)
         keep = np.bincount(cores.ravel(), minlength=n + 1) >= MIN_CORE
         keep[0] = False
@@ -136,7 +140,7 @@ class MeasuredDroplets:
         if m == 0:
             return
         cores = np.where(keep, np.cumsum(keep), 0).astype(np.int32)[cores]
-        labels = _nearest_core(cores, m, self.regions, self.n_regions)
+        self.labels = labels = _nearest_core(cores, m, self.regions, self.n_regions)
         found = ndimage.find_objects(labels, max_label=m)
         # a pixel whose grey level rounds to the threshold's (c = 1/2 within half a grey level) is as likely
         # inside as outside: it counts half, to the droplet it borders (the solver counts phi > 0 nodes)
@@ -150,6 +154,16 @@ class MeasuredDroplets:
         )
         cx, cy = _moments(labels, m, self.c, halo)
         self.centroids = np.column_stack([cx[1:], cy[1:]])
+
+    def all_labels(self) -> np.ndarray:
+        """``labels`` with the c > 1/2 regions that hold no core given to the nearest core too (Euclidean), as
+        the solver labels every phi > 0 node (lbm.droplets): the debris of a neck about to pinch off is
+        its droplet's, and the satellite it becomes overlaps that droplet's footprint."""
+        coreless = (self.regions > 0) & (self.labels == 0)
+        if not coreless.any() or not len(self.areas):
+            return self.labels
+        _, (iy, ix) = ndimage.distance_transform_edt(self.labels == 0, return_indices=True)
+        return np.where(coreless, self.labels[iy, ix], self.labels)
 
     def match(self, boxes: np.ndarray, min_iou: float = 0.5) -> np.ndarray:
         """(N,) index of the measured droplet each box is, or -1: one box per droplet, greedily by IoU >= min_iou."""
@@ -165,6 +179,29 @@ class MeasuredDroplets:
                 break
             if not taken[j] and out[k] < 0:
                 out[k], taken[j] = j, True
+        return out
+
+    def match_within(self, boxes: np.ndarray, min_iou: float = 0.5) -> np.ndarray:
+        """:meth:`match`, and then a box that matches none takes the droplet its centre lies on where one of
+        the two boxes lies mostly (``CONTAINED``) inside the other, the larger at most MAX_GROWTH times the
+        smaller, and no other box took it: the detector boxes a satellite of a few px smaller than its
+        region, and a droplet pinching off with its neck."""
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        out = self.match(boxes, min_iou)
+        taken = set(out[out >= 0].tolist())
+        h, w = self.labels.shape
+        for k in np.flatnonzero(out < 0):
+            x, y, bw, bh = boxes[k]
+            cx, cy = int(np.rint(x + bw / 2)), int(np.rint(y + bh / 2))
+            j = self.labels[cy, cx] - 1 if 0 <= cx < w and 0 <= cy < h else -1
+            if j < 0 or j in taken:
+                continue
+            mx, my, mw, mh = self.boxes[j]
+            inter = max(0.0, min(x + bw, mx + mw) - max(x, mx)) * max(0.0, min(y + bh, my + mh) - max(y, my))
+            small, large = sorted((bw * bh, mw * mh))
+            if inter >= CONTAINED * small and large <= MAX_GROWTH * small:
+                out[k] = j
+                taken.add(j)
         return out
 
     def region_centroids(self, boxes: np.ndarray) -> np.ndarray:
@@ -239,7 +276,7 @@ def droplet_boxes(image: np.ndarray, boxes: np.ndarray, levels=None, dark=False,
     """
     boxes = np.asarray(boxes, float).reshape(-1, 4)
     measured = measured or MeasuredDroplets(image, levels, dark)
-    j = measured.match(boxes, min_iou)
+    j = measured.match_within(boxes, min_iou)
     out = boxes.copy()
     out[j >= 0] = measured.boxes[j[j >= 0]]
     return out

@@ -305,7 +305,7 @@ def lineage_segments(rows, events: list[Event]) -> list[tuple]:
         return later[0] if later else own[-1][1]
 
     parent_of = {}
-    for e in events:
+    for e in (e for e in events if e.parents):  # a birth has no parent
         parent = segment(e.parents[0], e.frame, before=True)
         for child in e.children:
             parent_of[segment(child, e.frame, before=False)] = parent

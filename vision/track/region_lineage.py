@@ -1,0 +1,181 @@
+"""Break-ups and merges read from the droplets' regions in consecutive frames, then named by the tracks.
+
+The tracks alone hold few of an emulsion's events (vision.track.lineage): a
+satellite is below the detector's reach for its first frames, a droplet
+pinching off is boxed badly, and the tracker often keeps the parent's id on
+one child. The frames themselves hold them: consecutive frames are close
+enough in time that a droplet overlaps its own previous footprint, so the
+measured droplets' regions (vision.track.centroid.MeasuredDroplets) link
+frame to frame by their overlap:
+
+* one region -> one region: the same droplet;
+* one region -> several: a break-up; several -> one: a merge.
+
+A link needs at least MIN_OVERLAP px covering at least MIN_SHARE of one of
+the two regions (in a dense packing a droplet that moved also grazes its
+neighbours' old footprints by a sliver). A neck that thins for a frame or
+two below the labelling threshold splits a region that joins again, and a
+film that vanishes for as long joins two that part again: a break-up
+re-merged (a merge split again into as many) within FLICKER_FRAMES frames is
+no event, the rule the solver's truth is settled by. Regions are then named
+by the tracks whose rows are their droplets (IoU >= 1/2 with the region's
+box, the rows of pipelines.tracking_stage), looked at over SIDE_FRAMES
+frames on each side of the event; an event some droplet of which no track
+follows cannot be written in track ids and is left out (``unnamed``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .lineage import Event
+
+#: px of overlap a link between two frames' regions needs at least
+MIN_OVERLAP = 3
+#: ... and the share of the smaller side's region it covers
+MIN_SHARE = 0.3
+#: frames within which a split joined again (a join split again) is labelling flicker, not an event
+FLICKER_FRAMES = 2
+#: frames of a region's chain looked at on each side of an event for the track that follows it
+SIDE_FRAMES = 3
+
+
+@dataclasses.dataclass
+class _Chain:
+    """One droplet's run of regions between events: from frame ``first``, the track (or -1) and centroid (px)
+    of each."""
+
+    first: int
+    tracks: list = dataclasses.field(default_factory=list)
+    centres: list = dataclasses.field(default_factory=list)
+
+    @property
+    def last(self) -> int:
+        return self.first + len(self.tracks) - 1
+
+    def track(self, frames) -> int | None:
+        """The track on this chain's region in the first of ``frames`` that has one (nearest the event
+        first), None if none."""
+        ids = (self.tracks[f - self.first] for f in frames if self.first <= f <= self.last)
+        return next((i for i in ids if i >= 0), None)
+
+
+def tracks_on(labels: np.ndarray, matched: np.ndarray, ids, centroids) -> np.ndarray:
+    """(n,) the track on each of a frame's ``n = len(matched)`` measured droplets, -1 where none.
+
+    ``matched`` (n,): the row whose box is the droplet's (MeasuredDroplets.match, -1 none; a row index);
+    ``ids``, ``centroids`` (rows, 2) px: the frame's rows' track ids and centroids. A droplet no box
+    matches takes the row whose centroid lies on it: a satellite the detector boxes smaller than its
+    region is still its track's.
+    """
+    ids = np.asarray(ids, int)
+    on = np.full(len(matched), -1)
+    on[matched >= 0] = ids[matched[matched >= 0]]
+    free = np.setdiff1d(np.arange(len(ids)), matched[matched >= 0])
+    h, w = labels.shape
+    for r in free:
+        x, y = np.rint(np.asarray(centroids, float)[r]).astype(int)
+        if 0 <= x < w and 0 <= y < h and labels[y, x] > 0 and on[labels[y, x] - 1] < 0:
+            on[labels[y, x] - 1] = ids[r]
+    return on
+
+
+class RegionLineage:
+    """Links each frame's droplet regions to the previous frame's; collects chains and raw events.
+
+    Feed frames in order with :meth:`add`; read :meth:`events`.
+    """
+
+    def __init__(self):
+        self.chains: list[_Chain] = []
+        self.raw: list[tuple] = []  # (frame, kind, parent chains, child chains)
+        self._labels = None
+        self._chain_of = np.zeros(1, np.int64)  # previous frame's label -> chain, index 0 unused
+        self._frame = -1
+
+    def add(self, frame: int, labels: np.ndarray, tracks, centroids) -> None:
+        """One frame: ``labels`` (H, W) droplet k at k + 1 (0 none); ``tracks`` (n,) the track id on each (-1);
+        ``centroids`` (n, 2) px."""
+        labels = np.asarray(labels)
+        tracks = np.asarray(tracks, int)
+        centroids = np.asarray(centroids, float).reshape(-1, 2)
+        n = len(tracks)
+        chain_of = np.zeros(n + 1, np.int64)
+        linked = self._labels is not None and frame == self._frame + 1 and self._labels.shape == labels.shape
+        if not linked:
+            links = np.zeros((1, n + 1), bool)
+        else:
+            links = self._links(self._labels, labels, len(self._chain_of) - 1, n)
+        n_children = links.sum(axis=1)
+        for c in range(1, n + 1):
+            ps = np.flatnonzero(links[:, c])
+            if len(ps) == 1 and n_children[ps[0]] == 1:
+                chain_of[c] = self._chain_of[ps[0]]
+            else:
+                chain_of[c] = len(self.chains)
+                self.chains.append(_Chain(frame))
+            self.chains[chain_of[c]].tracks.append(int(tracks[c - 1]))
+            self.chains[chain_of[c]].centres.append(tuple(centroids[c - 1]))
+            if len(ps) == 0 and linked:  # no footprint in the frame before: entering, or made at a nozzle
+                self.raw.append((frame, "birth", (), (int(chain_of[c]),)))
+            if len(ps) > 1:
+                self.raw.append((frame, "merge", tuple(int(self._chain_of[p]) for p in ps), (int(chain_of[c]),)))
+        for p in np.flatnonzero(n_children > 1):
+            kids = np.flatnonzero(links[p])
+            self.raw.append((frame, "breakup", (int(self._chain_of[p]),), tuple(int(chain_of[k]) for k in kids)))
+        self._labels, self._chain_of, self._frame = labels, chain_of, frame
+
+    @staticmethod
+    def _links(prev: np.ndarray, cur: np.ndarray, n_prev: int, n_cur: int) -> np.ndarray:
+        """(n_prev + 1, n_cur + 1) bool: which regions of the two frames are linked (row and column 0 unused)."""
+        both = (prev > 0) & (cur > 0)
+        pair = prev[both].astype(np.int64) * (n_cur + 1) + cur[both]
+        counts = np.bincount(pair, minlength=(n_prev + 1) * (n_cur + 1)).reshape(n_prev + 1, n_cur + 1)
+        area_prev = np.bincount(prev.ravel(), minlength=n_prev + 1)[:, None]
+        area_cur = np.bincount(cur.ravel(), minlength=n_cur + 1)[None, :]
+        share = counts / np.maximum(np.minimum(area_prev, area_cur), 1)
+        links = (counts >= MIN_OVERLAP) & (share >= MIN_SHARE)
+        links[0, :] = links[:, 0] = False
+        return links
+
+    def settled(self) -> list[tuple]:
+        """The raw events without the flicker pairs (module docstring)."""
+        events = sorted(self.raw)
+        mentions: dict = {}
+        for e in events:
+            for c in {*e[2], *e[3]}:
+                mentions[c] = mentions.get(c, 0) + 1
+        drop = set()
+        for k, (f, kind, parents, children) in enumerate(events):
+            if k in drop:
+                continue
+            for j in range(k + 1, len(events)):
+                g, other, ps, cs = events[j]
+                if g > f + FLICKER_FRAMES:
+                    break
+                if j in drop or other == kind:
+                    continue
+                if kind == "breakup" and set(ps) == set(children) and all(mentions[c] == 2 for c in children):
+                    drop.update((k, j))  # the children joined again: the neck flickered
+                    break
+                if kind == "merge" and ps == children and len(cs) == len(parents) and mentions[children[0]] == 2:
+                    drop.update((k, j))  # split again into as many: the film flickered
+                    break
+        return [e for k, e in enumerate(events) if k not in drop]
+
+    def events(self) -> tuple[list[Event], int]:
+        """(the settled events in track ids, sorted by frame; how many were left out, unnamed by the tracks)."""
+        out, unnamed = [], 0
+        for f, kind, parents, children in self.settled():
+            before, after = range(f - SIDE_FRAMES, f), range(f, f + SIDE_FRAMES)
+            p_ids = [self.chains[c].track(reversed(before)) for c in parents]
+            c_ids = [self.chains[c].track(after) for c in children]
+            if None in p_ids or None in c_ids or len(set(p_ids)) < len(p_ids) or len(set(c_ids)) < len(c_ids):
+                unnamed += 1
+                continue
+            # where: the parent just before a break-up, the child at a merge or a birth
+            x, y = self.chains[parents[0]].centres[-1] if kind == "breakup" else self.chains[children[0]].centres[0]
+            out.append(Event(f, kind, tuple(sorted(p_ids)), tuple(sorted(c_ids)), float(x), float(y)))
+        return sorted(out, key=lambda e: (e.frame, e.kind, e.parents)), unnamed
