@@ -6,10 +6,14 @@ Reads runs/simple_channel/frames.h5 and runs/tapered_channel/frames.h5 (made
 by the pipelines; other files with --simple / --tapered). Times, on the same
 frames: detection alone (YOLOv3-tiny, batched), tracking alone (embedder +
 DeepSORT, the image centroids) and the two together including reading the
-frames from HDF5. The embedder is always on, the heavier setting (the
-tapered pipeline's default is motion only, which is faster).
+frames from HDF5. Tracking is the pipelines': the droplets the detector
+missed tracked too and the lineage read from the regions as it goes
+(``complete=True``, ``lineage``); ``track_plain`` times it without those,
+in the same run, for their cost. The embedder is always on, the heavier
+setting (the tapered pipeline's default is motion only, which is faster).
 ``--json`` prints one JSON object last:
-``{"results": [{"scenario", "device", "backend", "detect_fps", "track_fps", "detect_track_fps"}, ...]}``.
+``{"results": [{"scenario", "device", "backend", "detect_fps", "track_fps", "track_plain_fps",
+"detect_track_fps"}, ...]}``.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ def measure(path, backend, device, repeats=2):
     from pipelines.tracking_stage import track_all
     from vision.detect.detector import Detector
     from vision.embed.embedder import Embedder
+    from vision.track.region_lineage import RegionLineage
 
     detector = Detector(backend=backend, device=device)
     embedder = Embedder(device=device)
@@ -38,17 +43,28 @@ def measure(path, backend, device, repeats=2):
     frames = ArraySource(np.stack(list(source)))  # in memory: detection and tracking without the disk
     n = len(frames)
     detector(list(frames)[: detector.batch])  # warm-up
-    best = {"detect": 1e9, "track": 1e9, "both": 1e9}
+    best = {"detect": 1e9, "track": 1e9, "track_plain": 1e9, "both": 1e9}
+
+    def tracked(source, dets):
+        """The pipelines' tracking and lineage; (rows, seconds embedding, seconds tracking)."""
+        lineage = RegionLineage()
+        rows, t_emb, t_trk = track_all(source, dets, embedder, progress=False, complete=True, lineage=lineage)
+        t0 = time.perf_counter()
+        lineage.events({int(r[1]) for r in rows})
+        return rows, t_emb, t_trk + time.perf_counter() - t0
+
     for _ in range(repeats):
         dets, t_det = detect_all(detector, frames, progress=False)
-        _, t_emb, t_trk = track_all(frames, dets, embedder, progress=False)
+        _, t_emb, t_trk = tracked(frames, dets)
+        _, p_emb, p_trk = track_all(frames, dets, embedder, progress=False)
         t0 = time.perf_counter()
         d2, _ = detect_all(detector, source, progress=False)  # from disk, end to end
-        track_all(source, d2, embedder, progress=False)
+        tracked(source, d2)
         both = time.perf_counter() - t0
         best = {
             "detect": min(best["detect"], t_det),
             "track": min(best["track"], t_emb + t_trk),
+            "track_plain": min(best["track_plain"], p_emb + p_trk),
             "both": min(best["both"], both),
         }
     source.close()
@@ -85,11 +101,13 @@ def main(argv=None):
                 "embedder": "on",
                 "detect_fps": round(fps["detect"], 2),
                 "track_fps": round(fps["track"], 2),
+                "track_plain_fps": round(fps["track_plain"], 2),
                 "detect_track_fps": round(fps["both"], 2),
             }
         )
         print(
-            f"{scenario}: detect {fps['detect']:.1f} fps, track {fps['track']:.1f} fps, detect+track "
+            f"{scenario}: detect {fps['detect']:.1f} fps, track {fps['track']:.1f} fps (without the missed droplets "
+            f"and the lineage {fps['track_plain']:.1f}), detect+track "
             f"{fps['both']:.1f} fps ({n} frames, {a.backend} on {device})"
         )
     if a.json:

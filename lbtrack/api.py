@@ -469,8 +469,8 @@ class RunFolder:
     metrics : dict or None
         metrics.json (scored pipeline runs) or track.json (``pipelines.track``).
     events : pandas.DataFrame or None
-        Break-ups and merges found from the tracks (events.csv: frame, kind, parents, children as lists
-        of track ids, x, y px), where the run wrote them.
+        Births, break-ups and merges found (events.csv: frame, kind, parents, children as lists of
+        track ids, x, y px; a birth has no parents), where the run wrote them.
     """
 
     def __init__(self, path):

@@ -1,14 +1,14 @@
-"""Break-ups and merges found from the tracks (vision.track.lineage) scored against the solver's exact events.
+"""Births, break-ups and merges found (pipelines.lineage_stage) scored against the solver's exact events.
 
-Births (a droplet made at a nozzle or entering) are scored the same way: a
-track that begins after the first frame as no event's child
-(vision.track.lineage.find_births) against the solver's births after frame
-0. A found event matches a true one of the same kind within MAX_FRAMES frames
+A found event matches a true one of the same kind within MAX_FRAMES frames
 and one droplet diameter (the parent's for a break-up, the child's for a
-merge), with the right droplets on each side: the true droplets its tracks
-follow (the frame-by-frame IoU matches of pipelines.physics_metrics) are
-the true event's parents and children. Matching is one to one, nearest in
-time first. The truth is the settled one (lbm.flicker): labelling flicker
+merge or a birth), with the right droplets on each side: the true droplets
+its tracks follow (the frame-by-frame IoU matches of
+pipelines.physics_metrics) nearest the event, the parents' in the frames
+before it and the children's from it on, are the true event's parents and
+children. Matching is one to one, nearest in time first. Only births after
+frame 0 count (the droplets there from the start: no track can see them
+begin). The truth is the settled one (lbm.flicker): labelling flicker
 undone there is not an event to find.
 """
 

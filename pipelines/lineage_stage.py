@@ -27,7 +27,7 @@ def write_lineage(out: pathlib.Path, rows, n_frames: int, areas=None, regions=No
     from vision.track.lineage import find_births, find_events, lineage_segments, write_events, write_res_track
 
     if regions is not None:
-        events, _ = regions.events()
+        events, _ = regions.events({int(r[1]) for r in rows})
     else:
         found = find_events(rows, n_frames, areas)
         events = sorted([*found, *find_births(rows, found)], key=lambda e: (e.frame, e.kind, e.parents))

@@ -164,10 +164,11 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
     events = ph.get("events")
     if events:
         s.append(
-            "<h3>Break-ups and merges found from the tracks</h3><p>Found from the tracks alone (areas conserved, "
-            "children where the parent was; <code>events.csv</code>, lineage in <code>res_track.txt</code>), "
-            "matched to the solver's events of the same kind within 2 frames and one diameter, with the same "
-            "droplets on each side.</p>"
+            "<h3>Births, break-ups and merges found from the frames</h3><p>Read from the droplets measured in "
+            "consecutive frames (one region overlapping several in the next is a break-up, several one a merge, "
+            "none a birth; labelling flicker undone as in the truth) and named by the tracks that follow them "
+            "(<code>events.csv</code>, lineage in <code>res_track.txt</code>), matched to the solver's events of "
+            "the same kind within 2 frames and one diameter, with the same droplets on each side.</p>"
         )
         s.append(
             _table(

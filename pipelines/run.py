@@ -325,12 +325,12 @@ def tracking_stage(run: Run) -> None:
         run.progress,
         association=run.args.association,
         complete=True,
+        lineage=(regions := RegionLineage()),
     )
     with replaced_atomically(run.out / "tracks.txt", run.out / "tracks.csv", run.out / "gt.txt") as (txt, csv, gt):
         write_tracks(run.rows, txt, csv)
         write_gt(gt, run.truth)
-    regions = RegionLineage()
-    run.areas = tracked_areas(iter(run.source), run.tracks, lineage=regions)
+    run.areas = tracked_areas(iter(run.source), run.tracks)
     run.lineage = write_lineage(run.out, run.rows, run.n, run.areas, regions)
     print(
         f"[3/5] tracks.txt, tracks.csv: {len(np.unique(run.tracks[:, 1]))} tracks, "

@@ -19,7 +19,6 @@ import numpy as np
 
 from vision.track.centroid import MeasuredDroplets
 from vision.track.iou_matching import edge_touching
-from vision.track.region_lineage import tracks_on
 
 
 def tracked_areas(frames, rows: np.ndarray, dark=False, lineage=None) -> np.ndarray:
@@ -40,13 +39,10 @@ def tracked_areas(frames, rows: np.ndarray, dark=False, lineage=None) -> np.ndar
         j = measured.match(rows[idx, 2:6])
         areas[idx[j >= 0]] = measured.areas[j[j >= 0]]
         if lineage is not None:
-            labels = measured.all_labels()
-            matched = np.full(len(measured.areas), -1)
-            matched[j[j >= 0]] = np.flatnonzero(j >= 0)
             r = rows[idx]
-            centres = r[:, 7:9] if rows.shape[1] > 8 else r[:, 2:4] + r[:, 4:6] / 2
-            on = tracks_on(labels, matched, r[:, 1], centres)
-            lineage.add(k, labels, on, measured.centroids)
+            lineage.add_frame(
+                k, measured, r[:, 1], r[:, 2:6], r[:, 7:9] if rows.shape[1] > 8 else r[:, 2:4] + r[:, 4:6] / 2
+            )
     return areas
 
 

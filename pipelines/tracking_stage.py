@@ -60,6 +60,7 @@ def track_all(
     backfill=True,
     association="droplet",
     complete=False,
+    lineage=None,
     **tracker_kw,
 ):
     """Run DeepSORT; return (rows, seconds embedding, seconds tracking + centroids).
@@ -88,6 +89,8 @@ def track_all(
     slivers below the detector's reach) and the border does not cut are detections too, of confidence
     MEASURED_CONFIDENCE, so that the tracks hold every droplet a break-up or a merge involves. Camera
     frames' textures pass the labelling rule too: not for them.
+    ``lineage``: a vision.track.region_lineage.RegionLineage fed each frame's measured droplets and the
+    tracks on them as tracking goes (read it with ``lineage.events(ids of the rows)``).
     """
     if association not in ASSOCIATIONS:
         raise ValueError(f"association must be one of {ASSOCIATIONS}, not {association!r}")
@@ -130,6 +133,8 @@ def track_all(
             centres = boxes[:, :2] + boxes[:, 2:4] / 2
         else:
             centres = droplets.centroids_in(boxes) if measured else droplets.region_centroids(boxes)
+            if lineage is not None:
+                lineage.add_frame(k, droplets, [t.track_id for t in shown], boxes, centres)
         t_track += time.perf_counter() - t0
         for t, b, c in zip(shown, boxes, centres):
             row = (k, t.track_id, *b, det[t.detection, 4], *c)

@@ -104,13 +104,19 @@ def test_a_neck_that_flickers_is_no_event_and_an_untracked_droplet_leaves_its_ev
 
 
 def test_all_labels_is_the_solvers_labelling_with_its_debris():
-    # a droplet with a core-less blob of phi > 0 beside it: the solver gives the blob to the nearest core
-    blob = 1.4 * (tanh_ellipse(SHAPE, 82, 40, 4, 4) + 1) / 2 - 1  # phi up to 0.4: no core
-    phi = np.maximum(_field((60, 40, 12, 12)), blob)
+    # a droplet with core-less blobs of phi > 0 beside it and far from it: the solver gives both to the
+    # nearest core; all_labels the one within DEBRIS_REACH px
+    def blob(x):
+        return 1.4 * (tanh_ellipse(SHAPE, x, 40, 3, 3) + 1) / 2 - 1  # phi up to 0.4: no core
+
+    phi = np.maximum(np.maximum(_field((60, 40, 12, 12)), blob(80)), blob(150))
     labels, table = label_droplets(phi)
     m = MeasuredDroplets(render_frame(phi))
-    assert (m.labels > 0).sum() < (labels > 0).sum()  # the region rule leaves the blob out
-    assert np.array_equal(m.all_labels() > 0, labels > 0)
+    near, far = np.zeros(SHAPE, bool), np.zeros(SHAPE, bool)
+    near[:, 74:90], far[:, 140:] = True, True
+    assert (m.labels[near] > 0).sum() == 0 and (labels[near] > 0).sum() > 10  # the region rule leaves it out
+    assert np.array_equal(m.all_labels()[~far] > 0, labels[~far] > 0)
+    assert (m.all_labels()[far] > 0).sum() == 0 < (labels[far] > 0).sum()
 
 
 def test_a_satellite_boxed_small_is_its_region_and_a_texture_region_is_not():

@@ -127,6 +127,25 @@ def _eroded(mask: np.ndarray, iterations: int = 1) -> np.ndarray:
     return out.astype(bool)
 
 
+def _opened(mask: np.ndarray) -> np.ndarray:
+    """ndimage.binary_opening(mask, iterations=1): eroded, then dilated, by the 4-connected cross."""
+    return _dilated(_eroded(mask), 1)
+
+
+def _local_maxima(dist: np.ndarray) -> np.ndarray:
+    """``dist == ndimage.maximum_filter(dist, size=3)``: the pixels no 8-neighbour exceeds (cv2.dilate's maximum;
+    outside the array counts as lower, which gives the same maxima as the filter's mirrored border)."""
+    return dist == cv2.dilate(dist, np.ones((3, 3), np.uint8))
+
+
+def _label_max(values: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
+    """(n,) ndimage.maximum(values, labels, range(1, n + 1)) of non-negative values, without its sort."""
+    out = np.zeros(n + 1)
+    inside = labels > 0
+    np.maximum.at(out, labels[inside], values[inside])
+    return out[1:]
+
+
 def _median(values: np.ndarray) -> float:
     """np.median of a small 1-D sample, without its wrapper's overhead (called a few times per component)."""
     n = len(values)
@@ -234,12 +253,17 @@ def _centres(dist: np.ndarray) -> np.ndarray:
     """
     from scipy.spatial import cKDTree
 
-    peaks = (dist == ndimage.maximum_filter(dist, size=3)) & (dist >= MIN_DIAMETER_PX / 2)
+    peaks = _local_maxima(dist) & (dist >= MIN_DIAMETER_PX / 2)
     plateaus, n = ndimage.label(peaks, structure=np.ones((3, 3)))
     if n < 2:
         return plateaus.astype(np.int32)
-    pos = np.array(ndimage.center_of_mass(peaks, plateaus, range(1, n + 1)))
-    r = np.asarray(ndimage.maximum(dist, plateaus, range(1, n + 1)))
+    at = np.flatnonzero(plateaus)  # the plateaus' centres (ndimage.center_of_mass of the peaks, by counts)
+    which, count = plateaus.ravel()[at], np.bincount(plateaus.ravel()[at], minlength=n + 1)[1:]
+    width = dist.shape[1]
+    pos = np.column_stack(
+        [np.bincount(which, at // width, n + 1)[1:] / count, np.bincount(which, at % width, n + 1)[1:] / count]
+    )
+    r = _label_max(dist, plateaus, n)
     # pairs close enough to overlap; a ridge's maxima are a pixel or two apart, so the search radius
     # need not reach the largest object's diameter (its ridge chains its maxima together)
     reach = min(2.0 * r.max(), 2.0 * np.percentile(r, 95) + 2.0)
@@ -272,7 +296,7 @@ def _split_touching(mask: np.ndarray, cores: np.ndarray | None = None) -> np.nda
         comp = ndimage.label(mask)[0]
         seeds, n_seeds = ndimage.label(cores)
         # the gaps between three touching rings are holes too, far smaller than a droplet's core
-        area = ndimage.sum(cores, seeds, range(1, n_seeds + 1))
+        area = np.bincount(seeds.ravel(), minlength=n_seeds + 1)[1:].astype(float)
         kept = np.concatenate([[False], area >= MIN_CORE_SHARE * np.median(area)])
         cores = kept[seeds]
         seeds, n_seeds = ndimage.label(cores)
@@ -323,7 +347,7 @@ def merged_without_necks(labels: np.ndarray) -> np.ndarray:
             seam |= (other != labels) & (other > 0)
     inside = _distance((labels > 0) & ~seam)
     width = np.zeros(n + 1)
-    width[1:] = 2.0 * np.asarray(ndimage.maximum(inside, labels, range(1, n + 1)), float)
+    width[1:] = 2.0 * _label_max(inside, labels, n)
     join = length >= NECK_LENGTH * np.minimum(width[i], width[j])
     if not join.any():
         return labels
@@ -421,7 +445,7 @@ def without_overlay(grey: np.ndarray) -> np.ndarray:
 def wall_half_width(walls: np.ndarray) -> float:
     """Half the typical width (px) of the walls between cells: the distance transform along their ridges."""
     dist = _distance(walls)
-    ridge = walls & (dist == ndimage.maximum_filter(dist, size=3))
+    ridge = walls & _local_maxima(dist)
     return float(np.median(dist[ridge])) if ridge.any() else 0.5
 
 
@@ -436,11 +460,11 @@ def object_labels(flat: np.ndarray, hypothesis: Hypothesis) -> tuple[np.ndarray,
     if hypothesis.cells:
         # the walls closed by one pixel so a faint gap does not join two cells
         walls = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-        cells = _split_touching(ndimage.binary_opening(~walls, iterations=1))
+        cells = _split_touching(_opened(~walls))
         return cells, 1.0 + wall_half_width(walls), mask
-    opened = ndimage.binary_opening(mask, iterations=1)
+    opened = _opened(mask)
     objects = _filled(opened)
-    cores = ndimage.binary_opening(objects & ~opened, iterations=1)
+    cores = _opened(objects & ~opened)
     return _split_touching(objects, cores), 0.0, mask
 
 

@@ -31,6 +31,7 @@ CORE_FRACTION = 0.75  # c of a droplet's core: phi = 0.5, the solver's core rule
 MIN_CORE = 20  # px: smaller cores are debris of a diffuse interface, as the solver drops them
 CONTAINED = 0.6  # share of the smaller of a box and a droplet's box inside the other for the box to be the
 MAX_GROWTH = 4.0  # droplet's (match_within), the larger at most this many times the smaller (no texture's region)
+DEBRIS_REACH = 12  # px around core-less debris searched for its nearest core first (all_labels)
 
 
 def phase_levels(image: np.ndarray) -> tuple[float, float]:
@@ -158,12 +159,27 @@ class MeasuredDroplets:
     def all_labels(self) -> np.ndarray:
         """``labels`` with the c > 1/2 regions that hold no core given to the nearest core too (Euclidean), as
         the solver labels every phi > 0 node (lbm.droplets): the debris of a neck about to pinch off is
-        its droplet's, and the satellite it becomes overlaps that droplet's footprint."""
+        its droplet's, and the satellite it becomes overlaps that droplet's footprint. Unlike the solver,
+        debris pixels farther than DEBRIS_REACH px from every core stay unlabelled (the frame's distance
+        transform for them cost more than the rest of the frame's lineage)."""
         coreless = (self.regions > 0) & (self.labels == 0)
-        if not coreless.any() or not len(self.areas):
+        if not len(self.areas) or not coreless.any():
             return self.labels
-        _, (iy, ix) = ndimage.distance_transform_edt(self.labels == 0, return_indices=True)
-        return np.where(coreless, self.labels[iy, ix], self.labels)
+        out = self.labels.copy()
+        h, w = out.shape
+        for r, sl in enumerate(ndimage.find_objects(np.where(coreless, self.regions, 0)), start=1):
+            if sl is None:
+                continue
+            # the distance transform in the debris' box widened by DEBRIS_REACH px is the frame's for every
+            # pixel whose nearest core it finds within that reach
+            y0, x0 = max(0, sl[0].start - DEBRIS_REACH), max(0, sl[1].start - DEBRIS_REACH)
+            y1, x1 = min(h, sl[0].stop + DEBRIS_REACH), min(w, sl[1].stop + DEBRIS_REACH)
+            crop = self.labels[y0:y1, x0:x1]
+            if crop.any():
+                dist, (iy, ix) = ndimage.distance_transform_edt(crop == 0, return_indices=True)
+                own = (self.regions[y0:y1, x0:x1] == r) & (dist <= DEBRIS_REACH)
+                out[y0:y1, x0:x1][own] = crop[iy, ix][own]
+        return out
 
     def match(self, boxes: np.ndarray, min_iou: float = 0.5) -> np.ndarray:
         """(N,) index of the measured droplet each box is, or -1: one box per droplet, greedily by IoU >= min_iou."""

@@ -1,5 +1,8 @@
 """Break-ups and merges found from the tracks alone: which tracks a droplet's split or coalescence links.
 
+For camera frames, whose grey levels are no phase fraction; frames in the solver's look are read region
+by region instead (vision.track.region_lineage), which finds far more of the events.
+
 A break-up is seen in the tracks in one of two ways: the parent's track ends
 and two or more tracks begin where it was (``ended``), or the tracker keeps
 the parent's id on one child while another track begins beside it

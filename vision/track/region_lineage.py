@@ -55,11 +55,11 @@ class _Chain:
     def last(self) -> int:
         return self.first + len(self.tracks) - 1
 
-    def track(self, frames) -> int | None:
+    def track(self, frames, tracks=None) -> int | None:
         """The track on this chain's region in the first of ``frames`` that has one (nearest the event
-        first), None if none."""
+        first; only ids in ``tracks`` where given), None if none."""
         ids = (self.tracks[f - self.first] for f in frames if self.first <= f <= self.last)
-        return next((i for i in ids if i >= 0), None)
+        return next((i for i in ids if i >= 0 and (tracks is None or i in tracks)), None)
 
 
 def tracks_on(labels: np.ndarray, matched: np.ndarray, ids, centroids) -> np.ndarray:
@@ -94,6 +94,15 @@ class RegionLineage:
         self._labels = None
         self._chain_of = np.zeros(1, np.int64)  # previous frame's label -> chain, index 0 unused
         self._frame = -1
+
+    def add_frame(self, frame: int, droplets, ids, boxes, centroids) -> None:
+        """One frame from its droplets (vision.track.centroid.MeasuredDroplets) and the track rows on it:
+        track ``ids`` (n,), ``boxes`` (n, 4) px, ``centroids`` (n, 2) px."""
+        j = droplets.match(boxes)
+        matched = np.full(len(droplets.areas), -1)
+        matched[j[j >= 0]] = np.flatnonzero(j >= 0)
+        labels = droplets.all_labels()
+        self.add(frame, labels, tracks_on(labels, matched, ids, centroids), droplets.centroids)
 
     def add(self, frame: int, labels: np.ndarray, tracks, centroids) -> None:
         """One frame: ``labels`` (H, W) droplet k at k + 1 (0 none); ``tracks`` (n,) the track id on each (-1);
@@ -165,13 +174,17 @@ class RegionLineage:
                     break
         return [e for k, e in enumerate(events) if k not in drop]
 
-    def events(self) -> tuple[list[Event], int]:
-        """(the settled events in track ids, sorted by frame; how many were left out, unnamed by the tracks)."""
+    def events(self, tracks=None) -> tuple[list[Event], int]:
+        """(the settled events in track ids, sorted by frame; how many were left out, unnamed by the tracks).
+
+        ``tracks``: the ids of the tracks written, where the regions were named as tracking went on (a
+        tentative track that never confirmed names nothing); None: every id named.
+        """
         out, unnamed = [], 0
         for f, kind, parents, children in self.settled():
-            before, after = range(f - SIDE_FRAMES, f), range(f, f + SIDE_FRAMES)
-            p_ids = [self.chains[c].track(reversed(before)) for c in parents]
-            c_ids = [self.chains[c].track(after) for c in children]
+            before, after = range(f - 1, f - SIDE_FRAMES - 1, -1), range(f, f + SIDE_FRAMES)
+            p_ids = [self.chains[c].track(before, tracks) for c in parents]
+            c_ids = [self.chains[c].track(after, tracks) for c in children]
             if None in p_ids or None in c_ids or len(set(p_ids)) < len(p_ids) or len(set(c_ids)) < len(c_ids):
                 unnamed += 1
                 continue
