@@ -327,6 +327,9 @@ def tracking_stage(run: Run) -> None:
         complete=True,
         lineage=(regions := RegionLineage()),
     )
+    # the droplets of a break-up or a merge no track follows (a satellite that lives a frame or two)
+    ids = {int(r[1]) for r in run.rows}
+    run.rows = sorted(run.rows + regions.track_untracked(ids, max(ids, default=0) + 1), key=lambda r: (r[0], r[1]))
     with replaced_atomically(run.out / "tracks.txt", run.out / "tracks.csv", run.out / "gt.txt") as (txt, csv, gt):
         write_tracks(run.rows, txt, csv)
         write_gt(gt, run.truth)

@@ -69,7 +69,7 @@ def _read(phis, truth, drop=()):
         g = truth[truth["frame"] == k]
         d = np.hypot(m.centroids[:, :1] - g["cx"][None], m.centroids[:, 1:] - g["cy"][None])
         ids = g["droplet_id"][np.argmin(d, axis=1)]
-        lineage.add(k, m.all_labels(), np.where(np.isin(ids, drop), -1, ids), m.centroids)
+        lineage.add(k, m.all_labels(), np.where(np.isin(ids, drop), -1, ids), m.centroids, m.boxes)
     return lineage
 
 
@@ -91,7 +91,7 @@ def test_the_frames_hold_the_solvers_breakups_merges_and_births_and_not_its_flic
         assert (e.parents, e.children) == (parents, children)
 
 
-def test_a_neck_that_flickers_is_no_event_and_an_untracked_droplet_leaves_its_event_out():
+def test_a_neck_that_flickers_is_no_event_and_an_untracked_droplet_is_tracked_by_its_regions():
     phis = _history()
     truth, events = _truth(phis)
     lineage = _read(phis, truth)
@@ -99,8 +99,18 @@ def test_a_neck_that_flickers_is_no_event_and_an_untracked_droplet_leaves_its_ev
     assert kinds.count("breakup") == 2 and kinds.count("merge") == 2  # raw: the flicker's pair is there
     assert [e[1] for e in lineage.settled()].count("breakup") == 1
     child = int(events[events["kind"] == b"breakup"][0]["other_ids"].decode().split(",")[0])
-    found, unnamed = _read(phis, truth, drop=(child,)).events()
+    lineage = _read(phis, truth, drop=(child,))
+    found, unnamed = lineage.events()
     assert "breakup" not in [e.kind for e in found] and unnamed == 1
+    # ... until the regions track that droplet themselves: every frame of it, under a new id
+    rows = lineage.track_untracked(set(truth["droplet_id"].tolist()) - {child}, 100)
+    assert {r[1] for r in rows} == {100} and [r[0] for r in rows] == sorted(
+        truth["frame"][truth["droplet_id"] == child]
+    )
+    found, unnamed = lineage.events()
+    assert [(e.kind, len(e.children), 100 in e.children) for e in found if e.kind == "breakup"] == [
+        ("breakup", 2, True)
+    ]
 
 
 def test_all_labels_is_the_solvers_labelling_with_its_debris():

@@ -29,6 +29,7 @@ side. Sizes are in input pixels: ``MIN_DIAMETER_PX`` to the frame's size.
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import cv2
 import numpy as np
@@ -233,14 +234,28 @@ def structure_mask(flat: np.ndarray, dark: bool, otsu: bool = True) -> np.ndarra
     where the frame splits in two classes (rims against interiors, discs
     against their halo): the texture of a droplet's contents stays inside it.
     """
+    smooth, level, margin, otsu_level, _ = _levels(flat)
+    threshold = level - margin if dark else level + margin
+    if otsu:
+        threshold = min(otsu_level, threshold) if dark else max(otsu_level, threshold)
+    return smooth < threshold if dark else smooth > threshold
+
+
+_last_levels = threading.local()  # one frame's _levels per thread: the hypotheses of a frame share them
+
+
+def _levels(flat: np.ndarray) -> tuple:
+    """(the frame blurred by 1 px, its background level, the noise margin, Otsu's threshold, the unblurred
+    frame's background level) of a flattened frame, computed once for all the hypotheses segmenting it."""
+    cached = getattr(_last_levels, "value", None)
+    if cached is not None and cached[0] is flat:
+        return cached[1]
     smooth = cv2.GaussianBlur(flat, (0, 0), 1.0)
     # the noise left after the 1 px blur: a Gaussian of sigma s averages it down by 2 sqrt(pi) s
     level, margin = background_level(smooth), max(NOISE_SIGMAS * noise_sigma(flat) / 3.545, MIN_CONTRAST)
-    threshold = level - margin if dark else level + margin
-    if otsu:
-        otsu = otsu_threshold(smooth[:: max(1, smooth.shape[0] // 256), :: max(1, smooth.shape[1] // 256)].ravel())
-        threshold = min(otsu, threshold) if dark else max(otsu, threshold)
-    return smooth < threshold if dark else smooth > threshold
+    otsu = otsu_threshold(smooth[:: max(1, smooth.shape[0] // 256), :: max(1, smooth.shape[1] // 256)].ravel())
+    _last_levels.value = (flat, (smooth, level, margin, otsu, background_level(flat)))
+    return _last_levels.value[1]
 
 
 def _centres(dist: np.ndarray) -> np.ndarray:
@@ -312,10 +327,39 @@ def _split_touching(mask: np.ndarray, cores: np.ndarray | None = None) -> np.nda
         height = np.where(held, to_core, height)
     if markers.max() == 0:
         return ndimage.label(mask)[0].astype(np.int32)
+    return merged_without_necks(_flooded(height, markers, mask))
+
+
+def _flooded(height: np.ndarray, markers: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """skimage's watershed(height, markers, mask=mask): each object floods from its seeds up its own relief,
+    background pixels are no basin's.
+
+    Flooding never crosses the mask's background, so each 4-connected object floods alone: one with a
+    single seed is that seed's whole, one with none nobody's, and only those with several are flooded,
+    each in its own box (the same pixels as the frame's watershed, in a fraction of its time).
+    """
     from skimage.segmentation import watershed
 
-    # background pixels are no basin's (mask=); each object floods from its seeds up its own relief
-    return merged_without_necks(watershed(height, markers, mask=mask).astype(np.int32))
+    comp, n = ndimage.label(mask)
+    at = np.flatnonzero((markers > 0) & mask)
+    seed, where = markers.ravel()[at], comp.ravel()[at]
+    comp_of = np.zeros(int(markers.max()) + 1, np.int64)
+    comp_of[seed] = where
+    if (comp_of[seed] != where).any():  # a seed across two objects: the frame's watershed
+        return watershed(height, markers, mask=mask).astype(np.int32)
+    used = np.flatnonzero(comp_of)
+    seeds = np.bincount(comp_of[used], minlength=n + 1)
+    single = np.zeros(n + 1, np.int32)
+    one = seeds[comp_of[used]] == 1
+    single[comp_of[used][one]] = used[one]
+    out = single[comp]
+    boxes = ndimage.find_objects(comp)
+    for c in np.flatnonzero(seeds > 1):
+        sl = boxes[c - 1]
+        own = comp[sl] == c
+        flooded = watershed(height[sl], np.where(own, markers[sl], 0), mask=own)
+        out[sl][own] = flooded[own]
+    return out.astype(np.int32)
 
 
 def merged_without_necks(labels: np.ndarray) -> np.ndarray:
@@ -538,7 +582,7 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
     grey = without_overlay(as_grey(frame))
     flat = flatten(grey) if flat is None else flat
     labels, grow, structure = object_labels(flat, hypothesis)
-    level = background_level(flat)
+    level = _levels(flat)[4]
     h, w = grey.shape
     min_area = np.pi * (MIN_DIAMETER_PX / 2) ** 2
     out, covered = [], 0

@@ -40,6 +40,8 @@ MIN_SHARE = 0.3
 FLICKER_FRAMES = 2
 #: frames of a region's chain looked at on each side of an event for the track that follows it
 SIDE_FRAMES = 3
+#: the confidence column of the rows of a droplet that only the regions follow (track_untracked)
+REGION_CONFIDENCE = 0.5
 
 
 @dataclasses.dataclass
@@ -50,6 +52,7 @@ class _Chain:
     first: int
     tracks: list = dataclasses.field(default_factory=list)
     centres: list = dataclasses.field(default_factory=list)
+    boxes: list = dataclasses.field(default_factory=list)
 
     @property
     def last(self) -> int:
@@ -102,14 +105,15 @@ class RegionLineage:
         matched = np.full(len(droplets.areas), -1)
         matched[j[j >= 0]] = np.flatnonzero(j >= 0)
         labels = droplets.all_labels()
-        self.add(frame, labels, tracks_on(labels, matched, ids, centroids), droplets.centroids)
+        self.add(frame, labels, tracks_on(labels, matched, ids, centroids), droplets.centroids, droplets.boxes)
 
-    def add(self, frame: int, labels: np.ndarray, tracks, centroids) -> None:
+    def add(self, frame: int, labels: np.ndarray, tracks, centroids, boxes=None) -> None:
         """One frame: ``labels`` (H, W) droplet k at k + 1 (0 none); ``tracks`` (n,) the track id on each (-1);
-        ``centroids`` (n, 2) px."""
+        ``centroids`` (n, 2) px; ``boxes`` (n, 4) px (x, y, w, h), for :meth:`track_untracked`."""
         labels = np.asarray(labels)
         tracks = np.asarray(tracks, int)
         centroids = np.asarray(centroids, float).reshape(-1, 2)
+        boxes = np.full((len(tracks), 4), np.nan) if boxes is None else np.asarray(boxes, float).reshape(-1, 4)
         n = len(tracks)
         chain_of = np.zeros(n + 1, np.int64)
         linked = self._labels is not None and frame == self._frame + 1 and self._labels.shape == labels.shape
@@ -127,6 +131,7 @@ class RegionLineage:
                 self.chains.append(_Chain(frame))
             self.chains[chain_of[c]].tracks.append(int(tracks[c - 1]))
             self.chains[chain_of[c]].centres.append(tuple(centroids[c - 1]))
+            self.chains[chain_of[c]].boxes.append(tuple(boxes[c - 1]))
             if len(ps) == 0 and linked:  # no footprint in the frame before: entering, or made at a nozzle
                 self.raw.append((frame, "birth", (), (int(chain_of[c]),)))
             if len(ps) > 1:
@@ -173,6 +178,24 @@ class RegionLineage:
                     drop.update((k, j))  # split again into as many: the film flickered
                     break
         return [e for k, e in enumerate(events) if k not in drop]
+
+    def track_untracked(self, tracks, next_id: int) -> list[tuple]:
+        """Track rows for the droplets of the settled break-ups and merges that no track follows at all (a
+        satellite that lives a frame or two is never a confirmed track): each such region chain becomes a
+        track of its own, ids from ``next_id`` on, so that the event can be written. ``tracks``: the ids
+        of the tracks written. Returns the rows (frame, id, x, y, w, h, REGION_CONFIDENCE, cx, cy).
+        """
+        involved = sorted({c for _, kind, ps, cs in self.settled() if kind != "birth" for c in (*ps, *cs)})
+        rows = []
+        for c in involved:
+            chain = self.chains[c]
+            if chain.track(range(chain.first, chain.last + 1), tracks) is not None or np.isnan(chain.boxes).any():
+                continue
+            chain.tracks = [next_id] * len(chain.tracks)
+            for k, (box, centre) in enumerate(zip(chain.boxes, chain.centres)):
+                rows.append((chain.first + k, next_id, *box, REGION_CONFIDENCE, *centre))
+            next_id += 1
+        return rows
 
     def events(self, tracks=None) -> tuple[list[Event], int]:
         """(the settled events in track ids, sorted by frame; how many were left out, unnamed by the tracks).
