@@ -128,6 +128,13 @@ def _eroded(mask: np.ndarray, iterations: int = 1) -> np.ndarray:
     return out.astype(bool)
 
 
+def _padded(a: np.ndarray, pad: int, dtype=None) -> np.ndarray:
+    """np.pad(a, pad) with zeros, as ``dtype`` (default a's): without np.pad's overhead on small masks."""
+    out = np.zeros((a.shape[0] + 2 * pad, a.shape[1] + 2 * pad), dtype or a.dtype)
+    out[pad : pad + a.shape[0], pad : pad + a.shape[1]] = a
+    return out
+
+
 def _opened(mask: np.ndarray) -> np.ndarray:
     """ndimage.binary_opening(mask, iterations=1): eroded, then dilated, by the 4-connected cross."""
     return _dilated(_eroded(mask), 1)
@@ -159,7 +166,7 @@ def _median(values: np.ndarray) -> float:
 
 def _filled(mask: np.ndarray) -> np.ndarray:
     """ndimage.binary_fill_holes(mask): the background not 4-connected to the array's border becomes ``mask``."""
-    outside = np.pad(~mask, 1).astype(np.uint8)
+    outside = _padded(~mask, 1, np.uint8)
     outside[0, :] = outside[-1, :] = outside[:, 0] = outside[:, -1] = 1
     cv2.floodFill(outside, None, (0, 0), 2, flags=4)  # the border ring is one background, reached from a corner
     return outside[1:-1, 1:-1] != 2
@@ -415,16 +422,18 @@ def shape_score(component: np.ndarray, polygons: bool = False, cut=(False, False
     where the frame cuts the object; its outline there is the frame's, and
     the rest is fitted by its own ellipse (cv2.fitEllipse) instead.
     """
-    cnts, _ = cv2.findContours(component.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    c = max(cnts, key=cv2.contourArea)
+    as_bytes = component.astype(np.uint8)
+    cnts, _ = cv2.findContours(as_bytes, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    c = max(cnts, key=cv2.contourArea) if len(cnts) > 1 else cnts[0]
     if sum(cut) > 1:  # a frame's corner: too little of the outline is the object's to tell
         return 0.0, np.inf
     if any(cut):
         return _cut_shape_score(component, c, polygons, cut)
-    area = float(component.sum())
-    hull = cv2.contourArea(cv2.convexHull(c)) + 0.5 * cv2.arcLength(cv2.convexHull(c), True) + 1.0
+    m = cv2.moments(as_bytes, binaryImage=True)
+    area = float(m["m00"])
+    convex = cv2.convexHull(c)
+    hull = cv2.contourArea(convex) + 0.5 * cv2.arcLength(convex, True) + 1.0
     solidity = min(1.0, area / hull)
-    m = cv2.moments(component.astype(np.uint8), binaryImage=True)
     mean = np.array([m["m10"], m["m01"]]) / m["m00"]
     # the sample covariance (np.cov's N - 1) of the pixel positions, from the central moments
     cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / (area - 1) if area > 2 else np.eye(2)
@@ -598,10 +607,10 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
             # contents touching the rim bite into the interior: closed at a tenth of the cell's size
             r = max(1, int(round(CONTENTS_CLOSING * np.sqrt(area))))
             disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-            padded = cv2.morphologyEx(np.pad(comp, r + 1).astype(np.uint8), cv2.MORPH_CLOSE, disk)
+            padded = cv2.morphologyEx(_padded(comp, r + 1, np.uint8), cv2.MORPH_CLOSE, disk)
             comp = padded[r + 1 : -r - 1, r + 1 : -r - 1].astype(bool) | comp
         cut = (sl[0].start <= 1, sl[0].stop >= h - 1, sl[1].start <= 1, sl[1].stop >= w - 1)  # the opening's pixel
-        score, _ = shape_score(np.pad(comp, 1), polygons=hypothesis.polygons, cut=cut)
+        score, _ = shape_score(_padded(comp, 1), polygons=hypothesis.polygons, cut=cut)
         if score < MIN_SHAPE_SCORE:
             continue
         if hypothesis.cells and wall_contrast(flat, comp, sl, structure) < WALL_CONTRAST:
