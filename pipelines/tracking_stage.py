@@ -111,6 +111,8 @@ def track_all(
         image = next(frames) if frames is not None else None
         t0 = time.perf_counter()
         droplets = MeasuredDroplets(image, dark=dark) if image is not None else None
+        if complete and measured:
+            droplets = droplets.with_debris()
         detected = det[:, :4]
         if measured:
             det = det.copy()

@@ -157,9 +157,9 @@ class SegmentationDetector:
 
     ``hypothesis`` finds the droplets, its ``partners`` (Choice.partners)
     their outer outlines and containers, on each frame as on the frames it
-    was chosen from. Frames are segmented in parallel threads (the array
-    work releases the GIL), as many as the process's thread budget
-    (lbtrack.resources).
+    was chosen from. A batch of frames is segmented in worker processes
+    (vision.detect.segment_workers), as many as the process's thread budget
+    (lbtrack.resources), or here where none can be had.
     """
 
     batch = 8
@@ -181,16 +181,15 @@ class SegmentationDetector:
 
     def __call__(self, frames) -> list[np.ndarray]:
         import os
-        from concurrent.futures import ThreadPoolExecutor
 
         from lbtrack.resources import cpu_threads
 
+        from .segment_workers import segment_batch
+
         frames = list(frames)
         workers = min(len(frames), cpu_threads() or os.cpu_count() or 1)
-        if workers <= 1:
-            return [self.one(f) for f in frames]
-        with ThreadPoolExecutor(workers) as pool:
-            return list(pool.map(self.one, frames))
+        boxes = segment_batch(self, frames, workers) if workers > 1 else None
+        return boxes if boxes is not None else [self.one(f) for f in frames]
 
 
 def segmentation_scale(size_px: float) -> float:

@@ -181,6 +181,17 @@ class MeasuredDroplets:
                 out[y0:y1, x0:x1][own] = crop[iy, ix][own]
         return out
 
+    def with_debris(self) -> MeasuredDroplets:
+        """These droplets with their boxes over :meth:`all_labels`: the solver's boxes, which take in the
+        core-less debris a droplet trails (solver-look frames only: a camera frame's texture is no debris)."""
+        labels = self.all_labels()
+        if labels is not self.labels:
+            found = ndimage.find_objects(labels, max_label=len(self.areas))
+            self.boxes = np.array(
+                [(xs.start - 0.5, ys.start - 0.5, xs.stop - xs.start, ys.stop - ys.start) for ys, xs in found]
+            )
+        return self
+
     def match(self, boxes: np.ndarray, min_iou: float = 0.5) -> np.ndarray:
         """(N,) index of the measured droplet each box is, or -1: one box per droplet, greedily by IoU >= min_iou."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
