@@ -134,6 +134,7 @@ class MeasuredDroplets:
         self._region_moments = None
         self.boxes, self.centroids, self.areas = np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(0)
         self.labels = np.zeros(self.regions.shape, np.int32)
+        self._all_labels = None
         cores, n = ndimage.label(self.c > CORE_FRACTION, structure=_FOUR)
         keep = np.bincount(cores.ravel(), minlength=n + 1) >= MIN_CORE
         keep[0] = False
@@ -162,6 +163,12 @@ class MeasuredDroplets:
         its droplet's, and the satellite it becomes overlaps that droplet's footprint. Unlike the solver,
         debris pixels farther than DEBRIS_REACH px from every core stay unlabelled (the frame's distance
         transform for them cost more than the rest of the frame's lineage)."""
+        if self._all_labels is not None:
+            return self._all_labels
+        self._all_labels = self._with_debris_labels()
+        return self._all_labels
+
+    def _with_debris_labels(self) -> np.ndarray:
         coreless = (self.regions > 0) & (self.labels == 0)
         if not len(self.areas) or not coreless.any():
             return self.labels
