@@ -246,3 +246,36 @@ def events_along(counts, bin_px: float, n_frames: int, path):
     ax.legend(fontsize=7, ncol=4)
     ax.grid(alpha=0.3)
     _save(fig, path, 110)
+
+
+def event_snapshots(frames, tracks, events, path, kinds=("breakup", "merge")) -> bool:
+    """One break-up and one merge found, each as the frame before it and the frame of it, cropped round
+    the event, with the tracks' boxes and ids. ``frames``: indexable grey frames; ``tracks``: rows (frame,
+    id, x, y, w, h, ...); ``events``: vision.track.lineage.Event. False (no file) where neither was found."""
+    shown = [next((e for e in events if e.kind == k), None) for k in kinds]
+    shown = [e for e in shown if e is not None]
+    if not shown:
+        return False
+    tracks = np.asarray(tracks, float).reshape(-1, np.shape(tracks)[-1] if len(tracks) else 9)
+    fig = Figure(figsize=(7, 3.3 * len(shown)))
+    axes = np.asarray(fig.subplots(len(shown), 2, squeeze=False))
+    for row, e in zip(axes, shown):
+        ids = set(e.parents) | set(e.children)
+        near = tracks[np.isin(tracks[:, 1], list(ids))]
+        size = max(float(np.max(near[:, 4:6])) if len(near) else 20.0, 20.0)
+        for ax, k, when in ((row[0], e.frame - 1, "before"), (row[1], e.frame, "at")):
+            frame = np.asarray(frames[max(0, k)])
+            h, w = frame.shape
+            x0, x1 = int(max(0, e.x - 2.5 * size)), int(min(w, e.x + 2.5 * size))
+            y0, y1 = int(max(0, e.y - 2.5 * size)), int(min(h, e.y + 2.5 * size))
+            ax.imshow(frame[y0:y1, x0:x1], cmap="gray", extent=(x0 - 0.5, x1 - 0.5, y1 - 0.5, y0 - 0.5))
+            for r in tracks[(tracks[:, 0] == k) & np.isin(tracks[:, 1], list(ids))]:
+                c = id_colour(r[1])
+                ax.add_patch(Rectangle((r[2], r[3]), r[4], r[5], fill=False, ec=c, lw=1.5))
+                ax.text(r[2], r[3] - 1, str(int(r[1])), color=c, fontsize=8, va="bottom")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            side = e.parents if when == "before" else e.children
+            ax.set_title(f"{e.kind} {when}: frame {k}, tracks {', '.join(map(str, side))}", fontsize=8)
+    _save(fig, path, 110)
+    return True

@@ -181,6 +181,9 @@ def write_report(path, m: dict, figures: dict) -> pathlib.Path:
         )
         if "events" in figures:
             s.append(_img(figures["events"]))
+        if "event_snapshots" in figures:
+            s.append("<p>A break-up and a merge found, the frame before and the frame of each.</p>")
+            s.append(_img(figures["event_snapshots"]))
         if "events_along" in figures:
             s.append(
                 "<p>Where along the channel: break-ups and merges per 100 frames in streamwise bins of "

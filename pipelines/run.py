@@ -503,6 +503,8 @@ def _figures(run: Run) -> dict:
     solver = [(e["frame"], e["kind"]) for e in true_events(run.events, truth)]
     found = [(e.frame, e.kind) for e in run.lineage]
     figures.event_timeline(solver, found, n, figs["events"])
+    if figures.event_snapshots(frames, tr, run.lineage, out / "event_snapshots.png"):
+        figs["event_snapshots"] = out / "event_snapshots.png"
     along = run.physics["events_along"]
     figs["events_along"] = out / "events_along.png"
     figures.events_along(

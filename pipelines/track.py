@@ -242,7 +242,7 @@ def main(argv=None) -> int:
         }
         with replaced_atomically(out / "track.json") as tmp:
             tmp.write_text(json.dumps(summary, indent=1) + "\n")
-        figs = track_figures(out, source, tr, dets, table, areas)
+        figs = track_figures(out, source, tr, dets, table, areas, lineage)
         with replaced_atomically(out / "report.html") as tmp:
             write_track_report(tmp, summary, table, figs)
         source.close()

@@ -27,9 +27,10 @@ FIELD_SAMPLES = 5
 FIELD_MIN_BINS = 2
 
 
-def track_figures(out: pathlib.Path, source, rows: np.ndarray, detections, table, areas=None) -> dict:
+def track_figures(out: pathlib.Path, source, rows: np.ndarray, detections, table, areas=None, events=()) -> dict:
     """Draw the figures into ``out``; return {name: png path}. ``areas``: each row's droplet area (px^2,
-    pipelines.size_distribution.tracked_areas), for the areas over time."""
+    pipelines.size_distribution.tracked_areas), for the areas over time; ``events``: the break-ups and
+    merges found (pipelines.lineage_stage), a snapshot of one of each kind."""
     n = len(detections)
     n_tracked = np.bincount(rows[:, 0].astype(int), minlength=n) if len(rows) else np.zeros(n, int)
     snap_k = int(np.argmax(n_tracked)) if len(rows) else 0  # the frame where most droplets are tracked
@@ -47,6 +48,12 @@ def track_figures(out: pathlib.Path, source, rows: np.ndarray, detections, table
         keep = uncut(rows, source.shape[:2])
         figs["areas"] = out / "areas.png"
         figures.areas_over_time((rows[keep, 0], np.asarray(areas)[keep]), figs["areas"])
+    first = [next((e for e in events if e.kind == k), None) for k in ("breakup", "merge")]
+    wanted = {k for e in first if e is not None for k in (max(0, e.frame - 1), e.frame)}
+    if wanted:  # the frames the snapshots show, read in one pass
+        frames = {k: f for k, f in enumerate(itertools.islice(iter(source), max(wanted) + 1)) if k in wanted}
+        if figures.event_snapshots(frames, rows, [e for e in first if e is not None], out / "event_snapshots.png"):
+            figs["event_snapshots"] = out / "event_snapshots.png"
     field = _velocity_field(rows, source.shape[:2])
     if field is not None:
         um, fps = table.attrs.get("um_per_px"), table.attrs.get("fps")
@@ -100,7 +107,7 @@ def write_track_report(path, summary: dict, table, figs: dict) -> pathlib.Path:
     found = [
         ("detections", summary["detections"]),
         ("tracks", summary["tracks"]),
-        ("break-ups / merges found from the tracks (events.csv)", f"{summary['breakups']} / {summary['merges']}"),
+        ("break-ups / merges found (events.csv)", f"{summary['breakups']} / {summary['merges']}"),
         (f"tracks of at least {SHORT_TRACK} frames", int((lengths >= SHORT_TRACK).sum())),
         ("median track length (frames)", _fmt(float(lengths.median())) if len(lengths) else "n/a"),
         (
@@ -137,6 +144,12 @@ def write_track_report(path, summary: dict, table, figs: dict) -> pathlib.Path:
             "network read the frames in the solver's look, else the box's inscribed ellipse; droplets cut by the "
             "frame's border left out).</p>" + _img(figs["areas"])
             if "areas" in figs
+            else ""
+        ),
+        (
+            "<h2>Break-ups and merges</h2><p>One of each kind found (<code>events.csv</code>), the frame before "
+            "and the frame of it.</p>" + _img(figs["event_snapshots"])
+            if "event_snapshots" in figs
             else ""
         ),
         (

@@ -148,3 +148,18 @@ def test_missed_droplets_join_the_detections_but_not_the_border_or_the_covered()
     det = np.array([[47.0, 27.0, 26.0, 26.0, 0.9]])  # the large droplet, detected
     out = with_missed_droplets(det, m)
     assert len(out) == 2 and out[1, 4] == 0.5 and out[1, 0] + out[1, 2] / 2 == pytest.approx(100, abs=0.6)
+
+
+def test_a_snapshot_of_each_kind_of_event_found(tmp_path):
+    from pipelines.figures import event_snapshots
+
+    phis = _history()
+    truth, _ = _truth(phis)
+    lineage = _read(phis, truth)
+    found, _ = lineage.events()
+    frames = [render_frame(phi) for phi in phis]
+    rows = np.stack([truth["frame"], truth["droplet_id"], truth["x"], truth["y"], truth["w"], truth["h"]], 1)
+    assert event_snapshots(frames, rows, found, tmp_path / "events.png")
+    assert (tmp_path / "events.png").stat().st_size > 5000
+    births = [e for e in found if e.kind == "birth"]
+    assert not event_snapshots(frames, rows, births, tmp_path / "none.png") and not (tmp_path / "none.png").exists()
