@@ -107,7 +107,7 @@ class Looks:
         except NothingDetectable:
             return np.zeros((0, 5)), "nothing", 0.0
         run = ScaledDetector(det, scale["scale"])
-        found = run([grey])[0]
+        found = run([grey, grey])[0]  # two frames: the segmentation's workers started, as a video's are once
         # timed as a video of this frame runs: a batch of VIDEO_BATCH frames (the segmentation's threads)
         t = time.perf_counter()
         run([grey] * VIDEO_BATCH)

@@ -121,20 +121,22 @@ class RegionLineage:
             links = np.zeros((1, n + 1), bool)
         else:
             links = self._links(self._labels, labels, len(self._chain_of) - 1, n)
-        n_children = links.sum(axis=1)
-        for c in range(1, n + 1):
-            ps = np.flatnonzero(links[:, c])
-            if len(ps) == 1 and n_children[ps[0]] == 1:
-                chain_of[c] = self._chain_of[ps[0]]
+        n_children, n_parents, parent = links.sum(axis=1), links.sum(axis=0), links.argmax(axis=0)
+        same = (n_parents == 1) & (n_children[parent] == 1)  # one to one: the same droplet goes on
+        for c, t, centre, box in zip(range(1, n + 1), tracks.tolist(), centroids.tolist(), boxes.tolist()):
+            if same[c]:
+                chain_of[c] = self._chain_of[parent[c]]
             else:
                 chain_of[c] = len(self.chains)
                 self.chains.append(_Chain(frame))
-            self.chains[chain_of[c]].tracks.append(int(tracks[c - 1]))
-            self.chains[chain_of[c]].centres.append(tuple(centroids[c - 1]))
-            self.chains[chain_of[c]].boxes.append(tuple(boxes[c - 1]))
-            if len(ps) == 0 and linked:  # no footprint in the frame before: entering, or made at a nozzle
+            chain = self.chains[chain_of[c]]
+            chain.tracks.append(t)
+            chain.centres.append(tuple(centre))
+            chain.boxes.append(tuple(box))
+            if n_parents[c] == 0 and linked:  # no footprint in the frame before: entering, or made at a nozzle
                 self.raw.append((frame, "birth", (), (int(chain_of[c]),)))
-            if len(ps) > 1:
+            if n_parents[c] > 1:
+                ps = np.flatnonzero(links[:, c])
                 self.raw.append((frame, "merge", tuple(int(self._chain_of[p]) for p in ps), (int(chain_of[c]),)))
         for p in np.flatnonzero(n_children > 1):
             kids = np.flatnonzero(links[p])
@@ -144,11 +146,11 @@ class RegionLineage:
     @staticmethod
     def _links(prev: np.ndarray, cur: np.ndarray, n_prev: int, n_cur: int) -> np.ndarray:
         """(n_prev + 1, n_cur + 1) bool: which regions of the two frames are linked (row and column 0 unused)."""
-        both = (prev > 0) & (cur > 0)
-        pair = prev[both].astype(np.int64) * (n_cur + 1) + cur[both]
-        counts = np.bincount(pair, minlength=(n_prev + 1) * (n_cur + 1)).reshape(n_prev + 1, n_cur + 1)
-        area_prev = np.bincount(prev.ravel(), minlength=n_prev + 1)[:, None]
-        area_cur = np.bincount(cur.ravel(), minlength=n_cur + 1)[None, :]
+        # one count over every pixel: row 0 and column 0 hold the background's, so the sums are the areas
+        pair = prev.astype(np.int64) * (n_cur + 1) + cur
+        counts = np.bincount(pair.ravel(), minlength=(n_prev + 1) * (n_cur + 1)).reshape(n_prev + 1, n_cur + 1)
+        area_prev = counts.sum(axis=1, keepdims=True)
+        area_cur = counts.sum(axis=0, keepdims=True)
         share = counts / np.maximum(np.minimum(area_prev, area_cur), 1)
         links = (counts >= MIN_OVERLAP) & (share >= MIN_SHARE)
         links[0, :] = links[:, 0] = False
