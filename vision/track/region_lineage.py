@@ -9,7 +9,8 @@ measured droplets' regions (vision.track.centroid.MeasuredDroplets) link
 frame to frame by their overlap:
 
 * one region -> one region: the same droplet;
-* one region -> several: a break-up; several -> one: a merge.
+* one region -> several: a break-up; several -> one: a merge;
+* a region with no footprint in the frame before: a birth (entering, or made).
 
 A link needs at least MIN_OVERLAP px covering at least MIN_SHARE of one of
 the two regions (in a dense packing a droplet that moved also grazes its
@@ -19,9 +20,12 @@ film that vanishes for as long joins two that part again: a break-up
 re-merged (a merge split again into as many) within FLICKER_FRAMES frames is
 no event, the rule the solver's truth is settled by. Regions are then named
 by the tracks whose rows are their droplets (IoU >= 1/2 with the region's
-box, the rows of pipelines.tracking_stage), looked at over SIDE_FRAMES
-frames on each side of the event; an event some droplet of which no track
-follows cannot be written in track ids and is left out (``unnamed``).
+box, else the row whose centroid lies on it; the rows of
+pipelines.tracking_stage), in the frame nearest the event within
+SIDE_FRAMES on its side. A droplet of a break-up or a merge that no track
+follows at all can be made a track of its own from its regions
+(:meth:`RegionLineage.track_untracked`); an event some droplet of which is
+still unnamed is left out (``unnamed``).
 """
 
 from __future__ import annotations
@@ -46,8 +50,8 @@ REGION_CONFIDENCE = 0.5
 
 @dataclasses.dataclass
 class _Chain:
-    """One droplet's run of regions between events: from frame ``first``, the track (or -1) and centroid (px)
-    of each."""
+    """One droplet's run of regions between events: from frame ``first``, the track (or -1), centroid and
+    box (px) of each."""
 
     first: int
     tracks: list = dataclasses.field(default_factory=list)
