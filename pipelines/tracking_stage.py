@@ -87,7 +87,8 @@ def track_all(
     ``complete`` (with ``association="droplet"``, for frames in the solver's look only): the droplets
     measured in a frame that no detection covers (IoU < COVERED_IOU with every box: the satellites and
     slivers below the detector's reach) and the border does not cut are detections too, of confidence
-    MEASURED_CONFIDENCE, so that the tracks hold every droplet a break-up or a merge involves. Camera
+    MEASURED_CONFIDENCE, so that the tracks hold every droplet a break-up or a merge involves, and the
+    droplets' boxes are the solver's, over the debris they trail (MeasuredDroplets.with_debris). Camera
     frames' textures pass the labelling rule too: not for them.
     ``lineage``: a vision.track.region_lineage.RegionLineage fed each frame's measured droplets and the
     tracks on them as tracking goes (read it with ``lineage.events(ids of the rows)``).
