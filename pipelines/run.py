@@ -455,7 +455,7 @@ def _velocity(run: Run) -> tuple[dict, dict | None]:
 
 
 def _events_along(run: Run) -> dict:
-    """Break-ups and merges per streamwise bin, the solver's and those found from the tracks."""
+    """Break-ups and merges per streamwise bin, the solver's and those found (pipelines.lineage_stage)."""
     from .event_metrics import true_events
 
     width = run.source.shape[1]

@@ -8,8 +8,8 @@
 Writes detections.csv, tracks.txt (MOTChallenge), tracks.csv (boxes and
 centroids), trajectories.csv (trackpy's columns: frame, particle, x, y, size,
 mass, ..., velocities, and um / s columns when --um-per-px and --fps are
-given: pipelines.tables), events.csv and res_track.txt (break-ups and merges
-found from the tracks: vision.track.lineage), report.html (the look chosen, a
+given: pipelines.tables), events.csv and res_track.txt (births, break-ups and
+merges found: pipelines.lineage_stage), report.html (the look chosen, a
 snapshot with ids, trajectories, droplets per frame, sizes), track.json (the
 droplet size, the scale detected at, the calibration, counts, speeds) and
 video.mp4 into ``--out``. Inputs: a frames file, a folder of images (natural

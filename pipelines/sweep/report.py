@@ -112,10 +112,10 @@ def write_report(path, title: str, rows: list[dict], varied_keys: list[str], not
             s.append(f"<h2>Outputs against {html.escape(key)}</h2>")
             s.append(plot_against(rows, key, varied_keys))
     s.append(
-        "<h2>Events, pooled over the points</h2><p>Break-ups, merges and births found from the tracks "
-        "(vision.track.lineage), matched to the solver's settled events of the same kind within 2 frames and "
-        "one diameter, with the right droplets on each side (pipelines.event_metrics); counts summed over the "
-        "done points.</p>"
+        "<h2>Events, pooled over the points</h2><p>Break-ups, merges and births found from the frames and "
+        "the tracks (pipelines.lineage_stage), matched to the solver's settled events of the same kind within "
+        "2 frames and one diameter, with the right droplets on each side (pipelines.event_metrics); counts "
+        "summed over the done points.</p>"
     )
     s.append(
         _table(

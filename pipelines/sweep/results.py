@@ -26,14 +26,14 @@ OUTPUTS = {
     "HOTA": "HOTA",
     "centroid_rmse_px": "centroid RMSE of the tracks (px)",
 }
-#: the events found from the tracks, scored against the solver's (pipelines.event_metrics)
+#: the events found (pipelines.lineage_stage), scored against the solver's (pipelines.event_metrics)
 EVENT_KINDS = ("breakup", "merge", "birth")
 OUTPUTS |= {
     f"{kind}_{n}": f"{kind}s {what}"
     for kind in EVENT_KINDS
     for n, what in (
         ("true", "in the solver's events"),
-        ("found", "found from the tracks"),
+        ("found", "found"),
         ("matched", "found and true"),
     )
 }
