@@ -32,10 +32,9 @@ from vision.options import add_arch_option, add_backend_option, torch_device
 def measure(path, backend, device, repeats=2):
     from pipelines.detection_stage import detect_all
     from pipelines.sources import ArraySource, FramesFileSource
-    from pipelines.tracking_stage import track_all
+    from pipelines.tracking_stage import track_all, track_with_lineage
     from vision.detect.detector import Detector
     from vision.embed.embedder import Embedder
-    from vision.track.region_lineage import RegionLineage
 
     detector = Detector(backend=backend, device=device)
     embedder = Embedder(device=device)
@@ -47,8 +46,7 @@ def measure(path, backend, device, repeats=2):
 
     def tracked(source, dets):
         """The pipelines' tracking and lineage; (rows, seconds embedding, seconds tracking)."""
-        lineage = RegionLineage()
-        rows, t_emb, t_trk = track_all(source, dets, embedder, progress=False, complete=True, lineage=lineage)
+        rows, t_emb, t_trk, lineage = track_with_lineage(source, dets, embedder, progress=False)
         t0 = time.perf_counter()
         lineage.events({int(r[1]) for r in rows})
         return rows, t_emb, t_trk + time.perf_counter() - t0

@@ -256,7 +256,7 @@ def event_snapshots(frames, tracks, events, path, kinds=("breakup", "merge")) ->
     shown = [e for e in shown if e is not None]
     if not shown:
         return False
-    tracks = np.asarray(tracks, float).reshape(-1, np.shape(tracks)[-1] if len(tracks) else 9)
+    tracks = np.asarray(tracks, float).reshape(len(tracks), -1) if len(tracks) else np.zeros((0, 9))
     fig = Figure(figsize=(7, 3.3 * len(shown)))
     axes = np.asarray(fig.subplots(len(shown), 2, squeeze=False))
     for row, e in zip(axes, shown):

@@ -24,7 +24,6 @@ from lbm.errors import InstabilityError
 from lbtrack.cli_parser import CommandParser, positive_int
 from lbtrack.resources import CPU_THREADS_ENV, cpu_threads, machine_name
 from vision.options import add_arch_option, add_backend_option, add_detector_options, add_embedder_option, torch_device
-from vision.track.region_lineage import RegionLineage
 
 from . import figures
 from .atomic import replaced_atomically
@@ -38,7 +37,7 @@ from .physics_metrics import physics_metrics
 from .report import write_metrics, write_report
 from .size_distribution import size_metrics, tracked_areas, uncut
 from .sources import FramesFileSource
-from .tracking_stage import add_association_option, rows_array, track_all
+from .tracking_stage import add_association_option, rows_array, track_all, track_with_lineage
 from .velocity_field import events_along, velocity_metrics
 
 # The ablations of a report: stable ids (metrics.json keys), with the label the report shows.
@@ -318,18 +317,13 @@ def tracking_stage(run: Run) -> None:
     if run.use_embedder or not run.args.no_ablations:
         run.embedder = Embedder(device=run.detector.device)
     # the solver's frames: the droplets the detector missed are measured in them (the events' satellites)
-    run.rows, run.t_emb, run.t_trk = track_all(
+    run.rows, run.t_emb, run.t_trk, regions = track_with_lineage(
         run.source,
         run.dets,
         run.embedder if run.use_embedder else None,
         run.progress,
         association=run.args.association,
-        complete=True,
-        lineage=(regions := RegionLineage()),
     )
-    # the droplets of a break-up or a merge no track follows (a satellite that lives a frame or two)
-    ids = {int(r[1]) for r in run.rows}
-    run.rows = sorted(run.rows + regions.track_untracked(ids, max(ids, default=0) + 1), key=lambda r: (r[0], r[1]))
     with replaced_atomically(run.out / "tracks.txt", run.out / "tracks.csv", run.out / "gt.txt") as (txt, csv, gt):
         write_tracks(run.rows, txt, csv)
         write_gt(gt, run.truth)

@@ -156,6 +156,24 @@ def track_all(
     return rows, t_embed, t_track
 
 
+def track_with_lineage(source, detections, embedder=None, progress=True, **track_kw):
+    """The pipelines' tracking of the solver's frames: :func:`track_all` with the droplets the detector
+    missed (``complete=True``) and the region lineage read as it goes, then the droplets of a break-up or
+    a merge that no track follows (a satellite that lives a frame or two) as tracks of their own
+    (RegionLineage.track_untracked). Returns (rows, seconds embedding, seconds tracking, the lineage).
+    """
+    from vision.track.region_lineage import RegionLineage
+
+    lineage = RegionLineage()
+    rows, t_embed, t_track = track_all(
+        source, detections, embedder, progress, complete=True, lineage=lineage, **track_kw
+    )
+    t0 = time.perf_counter()
+    ids = {int(r[1]) for r in rows}
+    rows = sorted(rows + lineage.track_untracked(ids, max(ids, default=0) + 1), key=lambda r: (r[0], r[1]))
+    return rows, t_embed, t_track + time.perf_counter() - t0, lineage
+
+
 def with_missed_droplets(det: np.ndarray, droplets) -> np.ndarray:
     """Detections (N, 5+) and the measured droplets no box covers (``complete`` of :func:`track_all`)."""
     boxes = droplets.boxes

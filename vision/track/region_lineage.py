@@ -77,13 +77,13 @@ def tracks_on(labels: np.ndarray, matched: np.ndarray, ids, centroids) -> np.nda
     matches takes the row whose centroid lies on it: a satellite the detector boxes smaller than its
     region is still its track's.
     """
-    ids = np.asarray(ids, int)
+    ids, centroids = np.asarray(ids, int), np.asarray(centroids, float).reshape(-1, 2)
     on = np.full(len(matched), -1)
     on[matched >= 0] = ids[matched[matched >= 0]]
     free = np.setdiff1d(np.arange(len(ids)), matched[matched >= 0])
     h, w = labels.shape
     for r in free:
-        x, y = np.rint(np.asarray(centroids, float)[r]).astype(int)
+        x, y = np.rint(centroids[r]).astype(int)
         if 0 <= x < w and 0 <= y < h and labels[y, x] > 0 and on[labels[y, x] - 1] < 0:
             on[labels[y, x] - 1] = ids[r]
     return on
