@@ -9,7 +9,9 @@ Layout (``../shared/DESIGN.md``)::
     /truth    TRUTH_DTYPE rows    one per droplet per frame (lbm.droplets)
     /events   EVENT_DTYPE rows    birth / exit / breakup / merge (lbm.identity)
     attrs     scenario, parameters (JSON), steps_per_frame, arch, version, git revision
-    /checkpoint                   latest solver state for --resume (lbm.checkpoint)
+
+The latest solver state for ``--resume`` is a file of its own beside it,
+``frames.checkpoint.h5`` (lbm.simulate.checkpoint_path).
 
 Frames are appended one at a time and flushed, chunked per frame and
 gzip-compressed, so an interrupted file stays readable. The truth and
@@ -123,26 +125,19 @@ class FramesWriter:
         """Rows of truth and events written so far (a checkpoint keeps them, for ``truncate``)."""
         return {name: int(self.h5[name].shape[0]) for name in ("truth", "events")}
 
-    def truncate(self, n_frames: int, rows: dict | None = None) -> None:
+    def truncate(self, n_frames: int, rows: dict) -> None:
         """Drop frames (and their truth and events) from index n_frames on (for --resume).
 
         ``rows``: the truth and events row counts of the first n_frames frames (``row_counts`` at the
         checkpoint); the rows after them are dropped unread, since a kill may have left them half
-        written. Without it (older files keep no counts) the rows' frame numbers decide.
+        written.
         """
         h = self.h5
         for name in ("frames", "phase", "velocity", "time"):
             if name in h:
                 h[name].resize(n_frames, axis=0)
         for name in ("truth", "events"):
-            if rows is not None:
-                h[name].resize(rows[name], axis=0)
-                continue
-            keep = h[name]["frame"] < n_frames if h[name].shape[0] else np.zeros(0, bool)
-            kept = h[name][()][keep]
-            h[name].resize(len(kept), axis=0)
-            if len(kept):
-                h[name][:] = kept
+            h[name].resize(rows[name], axis=0)
         h.flush()
 
     def close(self):

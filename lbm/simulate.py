@@ -4,16 +4,16 @@ The run advances in chunks of ``scenario.inlet_switch_period()`` steps
 (updating the inlet's phase between chunks). Every ``steps_per_frame``
 steps it renders a frame, labels the droplets and appends both to the file.
 The solver state and the identity tracker are checkpointed into
-``/checkpoint`` every ``checkpoint_every`` frames and when the run is
+``frames.checkpoint.h5`` every ``checkpoint_every`` frames and when the run is
 interrupted (SIGINT/Ctrl-C is turned into a stop request honoured between
 chunks, so the file and checkpoint are always consistent). ``resume=True``
 drops the frames written after the checkpoint and continues from it; the
 result is identical to an uninterrupted run on the same arch.
 
-A checkpoint is written whole beside the previous one (``/checkpoint.next``,
-flushed) and only then swapped in, so a kill at any instant leaves a
-complete checkpoint to resume from: the previous one, or the new one under
-either name (:func:`checkpoint_group`).
+The checkpoint is a file of its own beside the frames file
+(:func:`checkpoint_path`), written whole under a temporary name, flushed to
+the disk and renamed over the previous one, so a kill at any instant leaves
+a complete checkpoint to resume from: the previous one or the new one.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import pathlib
 import signal
 import time
 
+import h5py
 import numpy as np
 from tqdm import tqdm
 
@@ -60,10 +61,11 @@ def _stop_on_sigint():
         signal.signal(signal.SIGINT, old)
 
 
-CHECKPOINT, STAGING = "checkpoint", "checkpoint.next"
+CHECKPOINT = "checkpoint"  # the group inside the checkpoint file
 # Fault injection for the tests: LBTRACK_KILL_AT=<point>:<n> SIGKILLs the process the n-th
-# time a checkpoint write reaches <point> ("staged": the new checkpoint is complete beside the
-# old one; "swapping": the old one is deleted, the new one not yet renamed).
+# time a checkpoint write reaches <point> ("staged": the new checkpoint file is complete beside
+# the old one; "replaced": it has just been renamed over the old one, and at the first
+# checkpoint the frames file does not yet have its name).
 _KILL_AT = os.environ.get("LBTRACK_KILL_AT", "")
 _reached: dict = {}
 
@@ -81,32 +83,50 @@ def _partial(path: pathlib.Path) -> pathlib.Path:
     return path if os.name == "nt" else path.with_name(path.name + ".partial")
 
 
-def checkpoint_group(h5) -> str | None:
-    """Name of the complete checkpoint in an open frames file, or None.
+def checkpoint_path(frames: pathlib.Path) -> pathlib.Path:
+    """The checkpoint of the frames file ``frames``: ``frames.checkpoint.h5`` beside ``frames.h5``.
 
-    ``/checkpoint`` when present; else ``/checkpoint.next``, which is then
-    complete (it is flushed before the old one is deleted).
+    A file of its own, replaced by a rename, rather than a group inside the frames file: HDF5
+    rewrites a file's metadata in place, and a kill in the middle of a flush can leave the links
+    of neither the old group nor the new one, where a rename (atomic on POSIX and Windows) leaves
+    one of the two files.
     """
-    if CHECKPOINT in h5:
-        return CHECKPOINT
-    return STAGING if STAGING in h5 else None
+    frames = pathlib.Path(frames)
+    return frames.with_name(frames.name.removesuffix(".h5") + ".checkpoint.h5")
 
 
-def _write_checkpoint(h5, solver, tracker, frames_done: int, rows: dict) -> None:
-    """Stage the new checkpoint beside the old one, flush, then swap it in. ``rows``: the truth and
-    events rows of the frames done (FramesWriter.row_counts), which a resume keeps unread."""
-    save_checkpoint(solver, h5, group=STAGING)  # replaces a partial one left by a kill
-    h5[STAGING].attrs["frames_done"] = frames_done
-    for name, n in rows.items():
-        h5[STAGING].attrs[f"{name}_rows"] = n
-    _save_tracker(h5[STAGING], tracker)
-    h5.flush()
+def has_checkpoint(frames) -> bool:
+    """Whether the frames file ``frames`` has a checkpoint to resume from."""
+    return checkpoint_path(frames).exists()
+
+
+def _write_checkpoint(path: pathlib.Path, solver, tracker, frames_done: int, rows: dict) -> None:
+    """Write the checkpoint file ``path`` whole beside the old one, then rename it over it. ``rows``:
+    the truth and events rows of the frames done (FramesWriter.row_counts), which a resume keeps unread."""
+    staged = path.with_name(path.name + ".next")
+    with h5py.File(staged, "w") as h5:  # a partial one left by a kill is overwritten
+        save_checkpoint(solver, h5, group=CHECKPOINT)
+        g = h5[CHECKPOINT]
+        g.attrs["frames_done"] = frames_done
+        for name, n in rows.items():
+            g.attrs[f"{name}_rows"] = n
+        _save_tracker(g, tracker)
+    _durable(staged)
     _fault_point("staged")
-    if CHECKPOINT in h5:
-        del h5[CHECKPOINT]
-    _fault_point("swapping")
-    h5.move(STAGING, CHECKPOINT)
-    h5.flush()
+    os.replace(staged, path)
+    _durable(path.parent)
+    _fault_point("replaced")
+
+
+def _durable(path: pathlib.Path) -> None:
+    """fsync a file or folder, so that a rename after it survives a power cut too (a kill needs no more)."""
+    if os.name == "nt" and path.is_dir():
+        return  # folders cannot be opened for fsync there
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def _save_tracker(g, tracker):
@@ -188,14 +208,14 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
         if not overwrite:
             raise ValueError(f"{path} exists: resume it, or simulate into another folder")
         path.unlink()
+    checkpoint_file = checkpoint_path(path)
     if resume:
         if not path.exists():
             before = " (it was stopped before its first checkpoint: simulate again)" if _partial(path).exists() else ""
             raise ValueError(f"{path}: nothing to resume{before}")
+        if not checkpoint_file.exists():
+            raise ValueError(f"{path}: no checkpoint to resume from ({checkpoint_file.name} is missing)")
         with read_frames_file(path, complete=False) as h5:  # its last frame may be declared, unwritten
-            group = checkpoint_group(h5)
-            if group is None:
-                raise ValueError(f"{path}: no checkpoint to resume from")
             if h5.attrs.get("scenario") != scenario.name:
                 raise ValueError(f"{path} holds scenario {h5.attrs.get('scenario')!r}, not {scenario.name!r}")
             changed = changed_parameters(json.loads(h5.attrs.get("scenario_config", "{}")), scenario)
@@ -204,17 +224,22 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
                     f"{path} was simulated with other parameters ({'; '.join(changed)}): "
                     "resume with the same ones, or simulate into another folder"
                 )
-            tracker = _load_tracker(h5[group])
-            n_done = int(h5[group].attrs["frames_done"])
-            attrs = h5[group].attrs  # row counts: checkpoints since 2026-12-20
-            rows = {k: int(attrs[f"{k}_rows"]) for k in ("truth", "events")} if "truth_rows" in attrs else None
-        solver = load_checkpoint(path, group=group, arch=arch)
+            stored = h5["frames"].shape[0]
+        with h5py.File(checkpoint_file, "r") as ck:
+            g = ck[CHECKPOINT]
+            tracker = _load_tracker(g)
+            n_done = int(g.attrs["frames_done"])
+            rows = {k: int(g.attrs[f"{k}_rows"]) for k in ("truth", "events")}
+        if n_done > stored:
+            raise ValueError(f"{checkpoint_file} covers {n_done} frames, {path} holds {stored}: not its checkpoint")
+        solver = load_checkpoint(checkpoint_file, group=CHECKPOINT, arch=arch)
         writer = FramesWriter(path, mode="a")
         writer.truncate(n_done, rows)
         before = writer.h5.attrs.get("kernel")
         if before is not None and not str(before).endswith(solver.kernel):  # a resume on another kernel says so
             writer.h5.attrs["kernel"] = f"{before} to frame {n_done}, then {solver.kernel}"
     else:
+        checkpoint_file.unlink(missing_ok=True)  # a stale one, from a run stopped before its frames file was named
         inlet, outlet = scenario.boundaries()
         ux, uy = scenario.inlet_velocity()
         solver = ColorGradientSolver(
@@ -258,7 +283,8 @@ def _simulate(scenario, out_dir, arch, resume, save_phase, checkpoint_every, pro
         )
 
     def checkpoint():
-        _write_checkpoint(writer.h5, solver, tracker, writer.n_frames, writer.row_counts())
+        os.fsync(writer.h5.id.get_vfd_handle())  # the frames it covers are on the disk before it is
+        _write_checkpoint(checkpoint_file, solver, tracker, writer.n_frames, writer.row_counts())
 
     total_steps = (scenario.frames - 1) * spf
     interrupted = False

@@ -123,7 +123,7 @@ def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
     """Frames file of this run and the simulation summary (run now, or read from simulation.json)."""
     from lbm.framefile import read_frames_file
     from lbm.scenarios import SCENARIOS
-    from lbm.simulate import changed_parameters, checkpoint_group, simulate
+    from lbm.simulate import changed_parameters, has_checkpoint, simulate
 
     if args.frames:
         path = pathlib.Path(args.frames)
@@ -143,7 +143,6 @@ def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
             stored = h5.attrs.get("scenario")
             config = json.loads(h5.attrs.get("scenario_config", "{}"))
             done = h5["frames"].shape[0]
-            has_checkpoint = checkpoint_group(h5) is not None
         if stored != scenario.name:
             raise ValueError(f"{out} holds a {stored!r} simulation, not {scenario.name!r}: use another --out")
         changed = changed_parameters(config, scenario)
@@ -154,7 +153,7 @@ def _frames_file(spec, args, out: pathlib.Path) -> tuple[pathlib.Path, dict]:
         if done >= scenario.frames:
             info = json.loads(info_path.read_text()) if info_path.exists() else {}
             return path, info | {"reused": str(path)}
-        if not has_checkpoint:
+        if not has_checkpoint(path):
             raise ValueError(f"{path} is incomplete and has no checkpoint: use --resimulate")
         resume = True
     summary = simulate(scenario, out, arch=args.arch, resume=resume, progress=not args.no_progress, overwrite=True)

@@ -50,13 +50,14 @@ def simulate_once(scenario, out: pathlib.Path, arch="cpu"):
     An interrupted file resumes from its checkpoint. Returns lbm.simulate's summary, or None when
     the file was reused.
     """
-    from lbm.simulate import checkpoint_group, simulate  # taichi only when something is simulated
+    from lbm.simulate import has_checkpoint, simulate  # taichi only when something is simulated
 
     path = out / "frames.h5"
     resume = False
     if path.exists():
         with read_frames_file(path) as h5:
-            done, resume = h5["frames"].shape[0], checkpoint_group(h5) is not None
+            done = h5["frames"].shape[0]
+        resume = has_checkpoint(path)
         if done >= scenario.frames:
             return None
     return simulate(scenario, out, arch=arch, resume=resume, progress=False, overwrite=True)

@@ -12,7 +12,7 @@ from conftest import tiny_channel
 
 from lbm.framefile import read_frames_file
 from lbm.parameters import validate_inlet_velocity
-from lbm.simulate import simulate
+from lbm.simulate import checkpoint_path, simulate
 
 TESTS = os.path.dirname(os.path.abspath(__file__))
 
@@ -76,7 +76,7 @@ def long_run(tmp_path_factory):
     return _run_arrays(tmp_path_factory.mktemp("long"), KILLED_FRAMES), min(windows)
 
 
-@pytest.mark.parametrize("kill_at", ["staged:1", "swapping:1", "staged:3", "swapping:3"])
+@pytest.mark.parametrize("kill_at", ["staged:1", "replaced:1", "staged:3", "replaced:3"])
 def test_a_kill_inside_a_checkpoint_write_resumes_to_the_uninterrupted_run(tmp_path, uninterrupted, kill_at):
     _killed_by_the_fault_hook(tmp_path, kill_at)
     if kill_at.endswith(":1"):  # inside the first checkpoint: the file is still frames.h5.partial
@@ -87,17 +87,17 @@ def test_a_kill_inside_a_checkpoint_write_resumes_to_the_uninterrupted_run(tmp_p
     else:
         simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
     _assert_same_arrays(tmp_path / "frames.h5", uninterrupted)
-    with h5py.File(tmp_path / "frames.h5") as h:
-        assert "checkpoint" in h and "checkpoint.next" not in h
+    assert checkpoint_path(tmp_path / "frames.h5").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["frames.checkpoint.h5", "frames.h5", "frames.h5.lock"]
 
 
 def test_rows_half_written_after_the_checkpoint_are_dropped_unread_on_resume(tmp_path, uninterrupted):
     _killed_by_the_fault_hook(tmp_path)
     path = tmp_path / "frames.h5"
     torn = []
-    with h5py.File(path) as h:
+    with h5py.File(path) as h, h5py.File(checkpoint_path(path)) as ck:
         for name in ("truth", "events"):
-            kept, rows = int(h["checkpoint"].attrs[f"{name}_rows"]), h[name].shape[0]
+            kept, rows = int(ck["checkpoint"].attrs[f"{name}_rows"]), h[name].shape[0]
             if rows > kept:  # what a kill inside their write leaves: the rows' bytes garbage
                 info, size = h[name].id.get_chunk_info(0), h[name].dtype.itemsize
                 assert h[name].compression is None and info.size == h[name].chunks[0] * size
@@ -124,15 +124,16 @@ def test_a_frame_declared_but_not_yet_written_is_dropped_on_resume(tmp_path, uni
     _assert_same_arrays(tmp_path / "frames.h5", uninterrupted)
 
 
-def test_a_file_whose_checkpoint_keeps_no_row_counts_still_resumes(tmp_path, uninterrupted):
-    # files written before the checkpoints kept their row counts: the rows' frame numbers decide
+def test_a_checkpoint_that_is_not_the_files_is_refused(tmp_path, uninterrupted):
+    # a frames file copied back over a longer run's folder: its checkpoint covers frames it lacks
     _killed_by_the_fault_hook(tmp_path)
-    with h5py.File(tmp_path / "frames.h5", "r+") as h:
-        for name in ("truth", "events"):
-            del h["checkpoint"].attrs[f"{name}_rows"]
-        assert h["truth"]["frame"].max() > h["checkpoint"].attrs["frames_done"] - 1  # rows to drop
-    simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
-    _assert_same_arrays(tmp_path / "frames.h5", uninterrupted)
+    with h5py.File(checkpoint_path(tmp_path / "frames.h5"), "r+") as ck:
+        ck["checkpoint"].attrs["frames_done"] = 99
+    with pytest.raises(ValueError, match="covers 99 frames.*not its checkpoint"):
+        simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
+    checkpoint_path(tmp_path / "frames.h5").unlink()
+    with pytest.raises(ValueError, match="no checkpoint to resume from"):
+        simulate(tiny_channel(), tmp_path, progress=False, checkpoint_every=2, resume=True)
 
 
 def test_a_second_simulation_of_a_folder_is_refused_and_the_first_file_survives(tmp_path):
@@ -228,7 +229,8 @@ def test_a_full_disk_stops_the_run_between_writes_and_resume_completes_it(
         with pytest.raises(ValueError, match=r"stopped at frame \d+; free space, then resume\) needs about"):
             simulate(tiny_channel(), disk / "run", progress=False, checkpoint_every=2)
         with read_frames_file(disk / "run" / "frames.h5") as h:  # readable, with its checkpoint
-            assert 1 <= h["frames"].shape[0] < 8 and "checkpoint" in h
+            assert 1 <= h["frames"].shape[0] < 8
+        assert checkpoint_path(disk / "run" / "frames.h5").exists()
         if mounted:
             subprocess.run(["mount", "-o", "remount,size=64m", str(disk)], check=True)
         else:
@@ -252,7 +254,7 @@ def test_a_kill_at_a_random_instant_resumes_to_the_uninterrupted_run(tmp_path, l
         out.mkdir()
         proc = _child(out, frames=KILLED_FRAMES)
         deadline = time.time() + 120
-        while not (out / "frames.h5").exists() and time.time() < deadline:  # it exists once checkpointed
+        while not (out / "frames.h5").exists() and time.time() < deadline:  # named once checkpointed
             time.sleep(0.01)
         # somewhere in the run (stepping, labelling, appending, checkpointing), well before its end
         time.sleep(delay)

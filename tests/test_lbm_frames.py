@@ -118,7 +118,8 @@ def test_ctrl_c_leaves_a_resumable_file(tmp_path):
     assert "interrupted" in text
     with read_frames_file(out / "frames.h5") as h:
         done = h["frames"].shape[0]
-        assert 3 <= done < 30 and "checkpoint" in h
+        assert 3 <= done < 30
+    assert (out / "frames.checkpoint.h5").exists()
     rc = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=180)
     assert rc.returncode == 0, rc.stdout + rc.stderr
     with read_frames_file(out / "frames.h5") as h:

@@ -92,6 +92,7 @@ def main(folder: str) -> int:
     if finished(request["config"], folder):
         return 0  # finished by an earlier attempt that outlived its worker for a moment
     from lbm.flowstats import summarize
+    from lbm.simulate import checkpoint_path
 
     from ..run import main as pipeline
 
@@ -106,7 +107,8 @@ def main(folder: str) -> int:
     flow = summarize(frames)
     if request["keep"] == "results":
         frames.unlink()
-        (folder / "frames.h5.lock").unlink(missing_ok=True)
+        for left in (checkpoint_path(frames), folder / "frames.h5.lock"):
+            left.unlink(missing_ok=True)
     usage = resource.getrusage(resource.RUSAGE_SELF)
     speed, sim = metrics["speed"], metrics["simulation"]
     record = {
