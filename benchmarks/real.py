@@ -88,11 +88,17 @@ class Looks:
     """The shipped detectors (or ``weights``), made once, and the look pipelines.scaling chooses for one image."""
 
     def __init__(self, look: str, backend: str, weights=None, camera_weights=None):
+        from pipelines.track import CAMERA_CONF
         from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_WEIGHTS, Detector
 
         self.look = look
-        self.native = Detector(weights=weights or DEFAULT_WEIGHTS, backend=backend)
-        self.camera = None if weights else Detector(weights=camera_weights or CAMERA_WEIGHTS, backend=backend)
+        # camera images: pipelines.track's threshold for them
+        self.native = Detector(weights=weights or DEFAULT_WEIGHTS, backend=backend, conf_threshold=CAMERA_CONF)
+        self.camera = (
+            None
+            if weights
+            else Detector(weights=camera_weights or CAMERA_WEIGHTS, backend=backend, conf_threshold=CAMERA_CONF)
+        )
 
     def detect(self, grey: np.ndarray, droplet_size=None) -> tuple[np.ndarray, str, float]:
         """(detections, the look's name, seconds the look took to detect the image); ``droplet_size``

@@ -234,7 +234,7 @@ def _detect_keywords(droplet_size, look, weights, backend, conf, arch) -> dict:
         "look": look,
         "weights": None if weights is None else str(weights),
         "backend": backend,
-        "conf": checked("conf", conf, probability),
+        "conf": None if conf is None else checked("conf", conf, probability),
         "arch": arch,
     }
 
@@ -250,7 +250,7 @@ def track(
     embedder=True,
     weights=None,
     backend=None,
-    conf=0.25,
+    conf=None,
     arch="auto",
     progress=True,
 ):
@@ -334,7 +334,7 @@ def detect(
     look="auto",
     weights=None,
     backend=None,
-    conf=0.25,
+    conf=None,
     arch="auto",
     progress=True,
 ):

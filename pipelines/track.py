@@ -72,6 +72,21 @@ class Tracked:
     seconds: dict
 
 
+#: the network's confidence threshold on the solver's frames, and on camera frames (images, stacks, videos),
+#: where its less sure boxes are mostly the gaps between droplets, not droplets (BENCHMARKS.md, 2026-12-24
+#: evening: no rendered or real set loses recall at 0.5, packed and channel droplets gain precision)
+SOLVER_CONF, CAMERA_CONF = 0.25, 0.5
+CONF_HELP = (
+    f"the network's confidence threshold (default {SOLVER_CONF} on a frames file of the solver, "
+    f"{CAMERA_CONF} on camera frames: images, stacks, videos)"
+)
+
+
+def confidence_threshold(source) -> float:
+    """The network's confidence threshold for ``source``: SOLVER_CONF on a frames file, else CAMERA_CONF."""
+    return SOLVER_CONF if getattr(source, "kind", None) == "frames file" else CAMERA_CONF
+
+
 def detect_source(
     source,
     *,
@@ -79,7 +94,7 @@ def detect_source(
     cfg=None,
     backend=DEFAULT_BACKEND,
     arch="auto",
-    conf=0.25,
+    conf=None,
     droplet_size=None,
     look="auto",
     progress=True,
@@ -87,12 +102,14 @@ def detect_source(
     """(per-frame detections, settings, seconds detecting) of every frame of ``source``.
 
     The look and scale are chosen from the first frames (pipelines.scaling.droplet_scale): the shipped
-    native and camera-look detectors or ``weights``, and the classical segmentation.
+    native and camera-look detectors or ``weights``, and the classical segmentation. ``conf``: the
+    network's confidence threshold; None, :func:`confidence_threshold`'s.
     """
     from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
     from vision.detect.scale import ScaledDetector
 
     device = torch_device(arch)
+    conf = confidence_threshold(source) if conf is None else conf
 
     def make(w):
         return Detector(cfg or DEFAULT_CFG, w, backend=backend, device=device, conf_threshold=conf)
@@ -106,7 +123,7 @@ def detect_source(
     dets, seconds = detect_all(ScaledDetector(detector, scale["scale"]), source, progress)
     if not dets:
         raise ValueError(f"{source.path}: no frames")
-    return dets, scale | {"backend": backend, "device": device}, seconds
+    return dets, scale | {"backend": backend, "device": device, "conf": conf}, seconds
 
 
 def track_source(source, *, embedder=True, association="droplet", progress=True, **detect) -> Tracked:
@@ -151,6 +168,7 @@ def main(argv=None) -> int:
         "detector weights (.pt or Darknet .weights; default: the shipped native detector, on frames as "
         "they are, inverted or level-stretched, or the shipped camera-look one: whichever finds the droplets "
         "of the first frames best)",
+        conf_help=CONF_HELP,
     )
     p.add_argument(
         "--droplet-size",

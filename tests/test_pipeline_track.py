@@ -135,3 +135,20 @@ def test_dark_droplets_on_a_bright_background_are_tracked_on_inverted_frames(tmp
         return t[np.lexsort((t[:, 2], t[:, 0]))][:, [0, 2, 3, 4, 5]]
 
     np.testing.assert_array_equal(boxes(tracks), boxes(up))
+
+
+def test_camera_frames_box_the_droplets_not_the_gaps_between_them():
+    """Large rimmed droplets in a channel: the plugs between them look like droplets to the network, less surely
+    (0.28-0.30 here); on camera frames its threshold is CAMERA_CONF, on the solver's SOLVER_CONF."""
+    from pipelines.sources import ArraySource
+    from pipelines.track import CAMERA_CONF, SOLVER_CONF, confidence_threshold, detect_source
+    from vision.conventions import matched_pairs
+    from vision.detect import optics
+
+    grey, truth = optics.channel_droplets(np.random.default_rng([77, 0]), (300, 900), diameter=70, n=6, rim=5)
+    dets, settings, _ = detect_source(ArraySource(grey[None]), progress=False)
+    assert settings["conf"] == CAMERA_CONF
+    assert matched_pairs(truth, dets[0]) == len(truth) == len(dets[0]) == 6
+    at_solver_threshold, _, _ = detect_source(ArraySource(grey[None]), conf=SOLVER_CONF, progress=False)
+    assert len(at_solver_threshold[0]) > 6  # what the threshold is for: the gaps' boxes
+    assert confidence_threshold(type("F", (), {"kind": "frames file"})()) == SOLVER_CONF

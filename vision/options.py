@@ -61,12 +61,22 @@ def add_embedder_option(parser: argparse.ArgumentParser, default: bool = True, w
     )
 
 
-def add_detector_options(parser: argparse.ArgumentParser, weights_help: str | None = None) -> None:
-    """``--weights``, ``--cfg`` and ``--conf`` of the commands that detect, spelled and checked alike."""
+def add_detector_options(
+    parser: argparse.ArgumentParser, weights_help: str | None = None, conf_help: str | None = None
+) -> None:
+    """``--weights``, ``--cfg`` and ``--conf`` of the commands that detect, spelled and checked alike.
+
+    ``conf_help`` given, ``--conf`` defaults to None and the command chooses the threshold (as it says).
+    """
     from lbtrack.cli_parser import probability
 
     parser.add_argument(
         "--weights", help=weights_help or "detector weights (.pt or Darknet .weights; default the shipped model)"
     )
     parser.add_argument("--cfg", help="detector Darknet cfg (default the shipped one)")
-    parser.add_argument("--conf", type=probability, default=0.25, help="detector confidence threshold (default 0.25)")
+    parser.add_argument(
+        "--conf",
+        type=probability,
+        default=None if conf_help else 0.25,
+        help=conf_help or "detector confidence threshold (default 0.25)",
+    )

@@ -343,29 +343,31 @@ def _flooded(height: np.ndarray, markers: np.ndarray, mask: np.ndarray) -> np.nd
 
     Flooding never crosses the mask's background, so each 4-connected object floods alone: one with a
     single seed is that seed's whole, one with none nobody's, and only those with several are flooded,
-    each in its own box (the same pixels as the frame's watershed, in a fraction of its time).
+    each in its own box (the same pixels as the frame's watershed, in a fraction of its time). A seed
+    that lies across several objects is one seed in each, which keeps its label.
     """
     from skimage.segmentation import watershed
 
     comp, n = ndimage.label(mask)
     at = np.flatnonzero((markers > 0) & mask)
-    seed, where = markers.ravel()[at], comp.ravel()[at]
-    comp_of = np.zeros(int(markers.max()) + 1, np.int64)
-    comp_of[seed] = where
-    if (comp_of[seed] != where).any():  # a seed across two objects: the frame's watershed
-        return watershed(height, markers, mask=mask).astype(np.int32)
-    used = np.flatnonzero(comp_of)
-    seeds = np.bincount(comp_of[used], minlength=n + 1)
+    pair = markers.ravel()[at].astype(np.int64) * (n + 1) + comp.ravel()[at]
+    pairs, inverse = np.unique(pair, return_inverse=True)
+    label_of = np.concatenate([[0], pairs // (n + 1)]).astype(np.int32)  # each split seed's marker label
+    comp_of = pairs % (n + 1)  # and its object
+    split = np.zeros(markers.size, np.int32)
+    split[at] = inverse.ravel() + 1
+    split = split.reshape(markers.shape)
+    seeds = np.bincount(comp_of, minlength=n + 1)
     single = np.zeros(n + 1, np.int32)
-    one = seeds[comp_of[used]] == 1
-    single[comp_of[used][one]] = used[one]
+    one = seeds[comp_of] == 1
+    single[comp_of[one]] = label_of[1:][one]
     out = single[comp]
     boxes = ndimage.find_objects(comp)
     for c in np.flatnonzero(seeds > 1):
         sl = boxes[c - 1]
         own = comp[sl] == c
-        flooded = watershed(height[sl], np.where(own, markers[sl], 0), mask=own)
-        out[sl][own] = flooded[own]
+        flooded = watershed(height[sl], np.where(own, split[sl], 0), mask=own)
+        out[sl][own] = label_of[flooded[own]]
     return out.astype(np.int32)
 
 
