@@ -71,6 +71,8 @@ STEP_PARAMETERS = {
     "A_h": "near-contact repulsion strength (0: off)",
     "h_min": "near-contact range, nodes",
 }
+#: the integer ones among them (the rest are REAL)
+INTEGER_STEP_PARAMETERS = frozenset({"h_min"})
 
 
 # ----------------------------------------------------------------------- index helpers (shared with
@@ -169,7 +171,7 @@ class Lattice:
         if self.n_inlet_links:
             self.inlet_links.from_numpy(inlet_links.astype(np.int32))
             self.inlet_share.from_numpy(np.asarray(inlet_share, dtype=np.float32 if real == ti.f32 else np.float64))
-        members = {k: (ti.i32 if k == "h_min" else real) for k in STEP_PARAMETERS}
+        members = {k: (ti.i32 if k in INTEGER_STEP_PARAMETERS else real) for k in STEP_PARAMETERS}
         self.params = ti.types.struct(**members).field(shape=())
 
     def set_parameters(self, **values) -> None:

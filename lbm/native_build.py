@@ -27,6 +27,7 @@ import time
 
 from .kernels import FLUID, INLET, MASS_SCALE, OUTLET, SOLID
 from .lattice import CX, CY, INV_NORM, B, W
+from .native_lattice import c_member_offsets, parameter_members
 
 SOURCE = pathlib.Path(__file__).with_name("native_step.c")
 #: compile: -ffast-math without -ffinite-math-only (the near-contact march tests its normal for NaN)
@@ -60,7 +61,8 @@ def compiler() -> str | None:
 
 
 def preamble(precision: str) -> str:
-    """The #defines ``native_step.c`` expects: the lattice constants, REAL and the node kinds."""
+    """The #defines ``native_step.c`` expects: the lattice constants, REAL, the node kinds and the step's
+    parameters as struct members (from kernels.STEP_PARAMETERS, as the ctypes mirror is)."""
     real = {"f32": "float", "f64": "double"}[precision]
     suffix = "f" if precision == "f32" else ""
 
@@ -82,6 +84,7 @@ def preamble(precision: str) -> str:
             f"#define KIND_{k} {v}"
             for k, v in (("FLUID", FLUID), ("SOLID", SOLID), ("INLET", INLET), ("OUTLET", OUTLET))
         ),
+        f"#define STEP_PARAMETER_MEMBERS {parameter_members()}",
     ]
     return "\n".join(lines) + "\n"
 
@@ -95,7 +98,7 @@ def _version(cc: str) -> str:
 
 def build(precision: str = "f32") -> pathlib.Path:
     """Path of the compiled library for ``precision``, building it if needed (RuntimeError on failure)."""
-    return compile_library(preamble(precision) + SOURCE.read_text(), f"native_step-{precision}")
+    return compile_library(preamble(precision) + SOURCE.read_text() + c_member_offsets(), f"native_step-{precision}")
 
 
 def compile_library(source: str, name: str) -> pathlib.Path:

@@ -15,7 +15,7 @@ import numpy as np
 
 from lbtrack.resources import cpu_threads
 
-from .kernels import FLUID, OUTLET, SOLID, STEP_PARAMETERS
+from .kernels import FLUID, INTEGER_STEP_PARAMETERS, OUTLET, SOLID, STEP_PARAMETERS
 from .lattice import CX, CY, Q, W
 
 ALIGNMENT = 64  # bytes: one cache line, one AVX-512 vector
@@ -84,16 +84,62 @@ _POINTERS += ("inlet_phi", "flag", "links", "inlet_links", "inlet_share", "runs"
 _POINTERS += ("bulk_nodes", "row_walls")
 
 
+def _members(real) -> list[tuple[str, type, str]]:
+    """(mirror name, ctypes type, C member) of ``native_step.c``'s Lattice struct, in its order.
+
+    The step's parameters are generated into the C struct from the same list
+    (:func:`parameter_members`), and every member's offset is checked against
+    the compiled struct's (:func:`c_member_offsets`), so the two cannot drift apart.
+    """
+    i, p = ctypes.c_int, ctypes.c_void_p
+    out = [(n, i, n) for n in ("ny", "nx", "threads", "plane", "pitch")]
+    out += [(n, p, f"{n[:-1]}[{n[-1]}]" if n[:-1] in ("fR", "fB") else n) for n in _POINTERS]
+    out += [(n, i, n) for n in ("n_links", "n_inlet_links")]
+    out += [(n, i if n in INTEGER_STEP_PARAMETERS else real, n) for n in _parameter_order()]
+    out += [("bulk_update", i, "bulk_update")]
+    return out
+
+
+def _parameter_order() -> list[str]:
+    """The step's parameters in the struct's order: the REAL ones, then the integer ones (no padding between)."""
+    reals = [n for n in STEP_PARAMETERS if n not in INTEGER_STEP_PARAMETERS]
+    return reals + [n for n in STEP_PARAMETERS if n in INTEGER_STEP_PARAMETERS]
+
+
+def parameter_members() -> str:
+    """C declarations of the step's parameters, as ``native_step.c``'s STEP_PARAMETER_MEMBERS expands them."""
+    return " ".join(f"{'int' if n in INTEGER_STEP_PARAMETERS else 'REAL'} {n};" for n in _parameter_order())
+
+
+def c_member_offsets() -> str:
+    """C appended to ``native_step.c``: ``lb_member_offset(k)``, offsetof the k-th member of the mirror (-1 past
+    the last), for the member-by-member check of :class:`NativeLattice`."""
+    offsets = ", ".join(f"offsetof(Lattice, {member})" for _, _, member in _members(ctypes.c_float))
+    return (
+        f"static const long LB_MEMBER_OFFSETS[] = {{{offsets}}};\n"
+        "long lb_member_offset(int k) {\n"
+        "    return k >= 0 && k < (int)(sizeof LB_MEMBER_OFFSETS / sizeof *LB_MEMBER_OFFSETS) ? "
+        "LB_MEMBER_OFFSETS[k] : -1;\n}\n"
+    )
+
+
 def _structure(real) -> type:
-    """ctypes mirror of ``native_step.c``'s Lattice struct (the field order there)."""
-    p = ctypes.c_void_p
-    fields = [("ny", ctypes.c_int), ("nx", ctypes.c_int), ("threads", ctypes.c_int), ("plane", ctypes.c_int)]
-    fields += [("pitch", ctypes.c_int)]
-    fields += [(name, p) for name in _POINTERS]
-    fields += [(n, ctypes.c_int) for n in ("n_links", "n_inlet_links")]
-    fields += [(n, real) for n in STEP_PARAMETERS if n != "h_min"] + [("h_min", ctypes.c_int)]
-    fields += [("bulk_update", ctypes.c_int)]
-    return type("LatticeStruct", (ctypes.Structure,), {"_fields_": fields})
+    """ctypes mirror of ``native_step.c``'s Lattice struct (:func:`_members`)."""
+    return type("LatticeStruct", (ctypes.Structure,), {"_fields_": [(n, t) for n, t, _ in _members(real)]})
+
+
+def check_mirror(lib, structure: type) -> None:
+    """RuntimeError naming the first member whose offset in the compiled struct is not the mirror's."""
+    lib.lb_struct_size.restype = ctypes.c_size_t
+    lib.lb_member_offset.restype, lib.lb_member_offset.argtypes = ctypes.c_long, (ctypes.c_int,)
+    for k, (name, _) in enumerate(structure._fields_):
+        c, mirror = lib.lb_member_offset(k), getattr(structure, name).offset
+        if c != mirror:
+            raise RuntimeError(f"native_step.c's Lattice has {name} at byte {c}, its mirror at {mirror}")
+    if lib.lb_member_offset(len(structure._fields_)) != -1 or lib.lb_struct_size() != ctypes.sizeof(structure):
+        raise RuntimeError(
+            f"native_step.c's Lattice is {lib.lb_struct_size()} bytes, its mirror {ctypes.sizeof(structure)}"
+        )
 
 
 def fluid_runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -162,11 +208,7 @@ class NativeLattice:
             setattr(s, name, array.ctypes.data)
         s.n_links, s.n_inlet_links = self.n_links, self.n_inlet_links
         s.bulk_update = 1
-        lib.lb_struct_size.restype = ctypes.c_size_t
-        if lib.lb_struct_size() != ctypes.sizeof(s):  # an edit of one side without the other
-            raise RuntimeError(
-                f"native_step.c's Lattice is {lib.lb_struct_size()} bytes, its mirror {ctypes.sizeof(s)}"
-            )
+        check_mirror(lib, type(s))  # an edit of one side without the other
         self._struct = s
         self._ref = ctypes.byref(s)
         lib.lb_step.restype = lib.lb_update_moments.restype = ctypes.c_int  # 0, or -1: out of memory

@@ -99,8 +99,7 @@ typedef struct {
     int32_t *bulk_nodes;         /* (ny,): nodes of each row the last step updated as bulk (collide_runs) */
     const int32_t *row_walls;    /* (ny,): wall nodes in each row */
     int n_links, n_inlet_links;
-    REAL omega0, a_nu, b_nu, A, tau_interface, beta, bfx, bfy, wall_phi, outlet_rho, A_h;
-    int h_min;
+    STEP_PARAMETER_MEMBERS /* REAL omega0; ... int h_min;: kernels.STEP_PARAMETERS, by native_build.preamble */
     int bulk_update; /* 1: bulk vectors take the short node update (collide_runs); 0: the full one everywhere */
 } Lattice;
 
@@ -760,7 +759,8 @@ void lb_inlet_bounce_back(const Lattice *L, int buf) {
 }
 
 /* -------------------------------------------------------------------------------- entry points */
-/* sizeof(Lattice): the Python side checks its ctypes mirror against it */
+/* sizeof(Lattice): the Python side checks its ctypes mirror against it, and every member's offset
+ * (lb_member_offset, appended by native_build from the mirror's list) */
 size_t lb_struct_size(void) { return sizeof(Lattice); }
 
 /* The search's arrays of thread t in one block of SEARCH_ARRAYS arrays of search_stride entries per thread

@@ -75,6 +75,8 @@ CONTAINER_AREA = 9.0
 NOISE_SIGMAS = 4.0
 #: a cell's wall must stand this many times further off its interior than the interior varies
 WALL_CONTRAST = 2.8
+#: ... and a cell the frame's edge cuts, whose wall is seen round part of it only, this many times
+CUT_WALL_CONTRAST = 3.5
 #: a blob must stand this many times further off the background's level than the background round it varies
 LOCAL_CONTRAST = 4.0
 #: and by less than this fraction of the illumination (weak texture under a clean sensor)
@@ -615,7 +617,9 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
         score, _ = shape_score(_padded(comp, 1), polygons=hypothesis.polygons, cut=cut)
         if score < MIN_SHAPE_SCORE:
             continue
-        if hypothesis.cells and wall_contrast(flat, comp, sl, structure) < WALL_CONTRAST:
+        if hypothesis.cells and wall_contrast(flat, comp, sl, structure) < (
+            CUT_WALL_CONTRAST if any(cut) else WALL_CONTRAST
+        ):
             continue
         if not hypothesis.cells:
             if edge_width(flat, comp, sl) > max(MAX_EDGE_PX, MAX_EDGE_SHARE * np.sqrt(area)):
