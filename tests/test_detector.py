@@ -103,3 +103,18 @@ def test_boxes_are_centred_on_the_droplets(synthetic_frames):
             offsets.append((det[k, :2] + det[k, 2:4] / 2 - truth[:, :2] - truth[:, 2:4] / 2)[ok])
     mean = np.concatenate(offsets).mean(0)
     assert np.all(np.abs(mean) < 0.25), mean
+
+
+def test_a_droplet_the_frame_cuts_is_boxed_as_far_as_the_frame_shows_it():
+    """The network guesses a cut droplet's whole outline, beyond the frame; the box is what the frame holds (as
+    the solver's truth and every labelling tool's): a large foam cell's IoU at the edge fell below 0.5 without."""
+    from vision.conventions import clipped_to_frame
+    from vision.detect import optics
+    from vision.detect.detector import CAMERA_WEIGHTS, Detector
+
+    boxes = clipped_to_frame(np.array([[-10.0, 5.0, 30.0, 40.0, 0.9], [90.0, 70.0, 20.0, 60.0, 0.8]]), (100, 100))
+    np.testing.assert_allclose(boxes, [[-0.5, 5, 20.5, 40, 0.9], [90, 70, 9.5, 29.5, 0.8]])
+    grey, _ = optics.foam(np.random.default_rng([77, 0]), (500, 500), cell=40, film=2, border=5)
+    found = Detector(weights=CAMERA_WEIGHTS, backend="onnxruntime")([grey[::2, ::2]])[0]  # cells at its size
+    assert len(found) > 50
+    assert found[:, :2].min() >= -0.5 and (found[:, :2] + found[:, 2:4]).max() <= 249.5

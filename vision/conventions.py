@@ -162,6 +162,20 @@ def nms(dets: np.ndarray, iou_threshold: float = 0.45) -> np.ndarray:
     return d[keep]
 
 
+def clipped_to_frame(boxes: np.ndarray, shape) -> np.ndarray:
+    """(N, >=4) boxes cut to the frame of ``shape`` (H, W), whose pixels span [-0.5, W - 0.5] x [-0.5, H - 0.5]:
+    what a frame shows of an object its edge cuts (the network guesses the rest beyond it). Other columns kept."""
+    out = np.array(boxes, dtype=np.float32)
+    if not out.size:
+        return out
+    h, w = shape
+    x0, y0 = np.maximum(out[:, 0], -0.5), np.maximum(out[:, 1], -0.5)
+    x1, y1 = np.minimum(out[:, 0] + out[:, 2], w - 0.5), np.minimum(out[:, 1] + out[:, 3], h - 0.5)
+    out[:, 0], out[:, 1] = x0, y0
+    out[:, 2], out[:, 3] = np.maximum(x1 - x0, 0.0), np.maximum(y1 - y0, 0.0)
+    return out
+
+
 def yolo_labels(boxes, shape) -> np.ndarray:
     """(x, y, w, h) px boxes -> YOLO rows (class 0, cx, cy, w, h) normalised, clipped to the image.
 

@@ -17,7 +17,7 @@ import torch
 
 from lbtrack.resources import cpu_threads
 
-from ..conventions import DARKNET_SHIFT, as_grey, nms, pad_to_multiple
+from ..conventions import DARKNET_SHIFT, as_grey, clipped_to_frame, nms, pad_to_multiple
 from ..models import model_file
 from ..options import BACKENDS
 from ..weights import WeightsError, load_torch_file, state_dict_of
@@ -127,5 +127,5 @@ class Detector:
             for d in decode(self._heads(x), self.anchors, (w, h)):
                 d = d[d[:, 4] >= self.conf]
                 d[:, :2] -= DARKNET_SHIFT  # the network's boxes are in Darknet's pixel convention
-                results.append(nms(d, self.iou))
+                results.append(clipped_to_frame(nms(d, self.iou), grey[0].shape))
         return results[0:1] if single else results
