@@ -19,7 +19,8 @@ The sets:
   (the Darknet / Ultralytics layout ``images/``, ``labels/``);
 - the looks of vision.detect.optics rendered with exact boxes (``--renders``
   seeds each): foam, backlit bubbles (grey and binarised), brightfield
-  particles, packed rimmed droplets, droplets in a channel, bare texture.
+  particles, packed rimmed droplets, droplets in a channel, bare texture;
+  and the same looks at other sizes and frames (VARIED).
 
 Speed: the seconds the chosen look takes to detect each image in a batch
 of 8 copies (as the frames of a video run), as a pixel rate beside the
@@ -65,6 +66,34 @@ def development_images():
         images = [p for p in (REAL / label.parent.name).glob(label.stem + ".*") if p.suffix.lower() in IMAGE_SUFFIXES]
         if images:
             yield label.parent.name, images[0], label
+
+
+#: the looks away from rendered()'s defaults: other sizes (12-110 px), frames (up to 800x800) and rims, as
+#: other microscopes and cameras show the same kinds; rendered(), not tuned on, judge no better
+VARIED = {
+    "particles 12 px": lambda r, o: o.brightfield_particles(r, (500, 500), diameter=12, ring=2),
+    "particles 20 px, 500x500": lambda r, o: o.brightfield_particles(r, (500, 500)),
+    "particles 30 px": lambda r, o: o.brightfield_particles(r, (500, 500), diameter=30, ring=5),
+    "particles 45 px": lambda r, o: o.brightfield_particles(r, (500, 500), diameter=45, ring=6, n=8),
+    "foam 14 px cells": lambda r, o: o.foam(r, (400, 400), cell=14),
+    "foam 40 px cells": lambda r, o: o.foam(r, (500, 500), cell=40, film=2, border=5),
+    "bubbles 14 px": lambda r, o: o.shadowgraph_bubbles(r, (400, 400), diameter=14, n=60),
+    "bubbles 60 px": lambda r, o: o.shadowgraph_bubbles(r, (600, 800), diameter=60, n=30),
+    "binarised 20 px": lambda r, o: o.shadowgraph_bubbles(r, (600, 800), diameter=20, n=50, binarised=True),
+    "binarised 50 px": lambda r, o: o.shadowgraph_bubbles(r, (600, 800), diameter=50, n=40, binarised=True),
+    "packed 24 px": lambda r, o: o.packed_droplets(r, (400, 400), diameter=24, rim=2),
+    "packed 60 px": lambda r, o: o.packed_droplets(r, (600, 600), diameter=60, rim=4),
+    "packed 110 px": lambda r, o: o.packed_droplets(r, (800, 800), diameter=110, rim=6),
+    "channel 20 px": lambda r, o: o.channel_droplets(r, (120, 480), diameter=20, n=8, rim=2),
+    "channel 70 px": lambda r, o: o.channel_droplets(r, (300, 900), diameter=70, n=6, rim=5),
+}
+
+
+def varied(name: str, seed: int):
+    """(grey image, boxes) of one of the VARIED looks."""
+    from vision.detect import optics
+
+    return VARIED[name](np.random.default_rng([77, seed]), optics)
 
 
 def rendered(kind: str, seed: int):
@@ -162,7 +191,7 @@ def score(looks: Looks, cases, sizes_given=False) -> tuple[list, dict]:
             s[k] += rows[-1][k]
         s["images"] += 1
         print(
-            f"{set_name:28s} {name[-28:]:28s} {look[:40]:40s} "
+            f"{set_name:34s} {name[-28:]:28s} {look[:40]:40s} "
             f"truth {len(truth):4d} found {len(found):4d} matched {tp:4d}"
         )
     return rows, sets
@@ -197,10 +226,14 @@ def main(argv=None) -> int:
             for seed in range(args.renders):
                 grey, truth = rendered(kind, seed)
                 cases.append((f"rendered {kind}", f"seed {seed}", grey, truth))
+        for name in VARIED:
+            for seed in range(args.renders):
+                grey, truth = varied(name, seed)
+                cases.append((f"varied {name}", f"seed {seed}", grey, truth))
 
     rows, sets = score(looks, cases)
     peer = network_pixel_rate(looks)
-    print(f"\n{'set':28s} images truth found recall precision  Mpx/s  x network")
+    print(f"\n{'set':34s} images truth found recall precision  Mpx/s  x network")
     for set_name, s in sets.items():
         recall = s["matched"] / s["truth"] if s["truth"] else float("nan")
         precision = s["matched"] / s["found"] if s["found"] else (1.0 if not s["truth"] else float("nan"))
@@ -208,7 +241,7 @@ def main(argv=None) -> int:
         s.update(recall=round(recall, 3), precision=round(precision, 3), mpx_per_s=round(rate / 1e6, 3))
         s["x_network"] = round(rate / peer, 2)
         print(
-            f"{set_name:28s} {s['images']:6d} {s['truth']:5d} {s['found']:5d} {recall:6.3f} {precision:9.3f} "
+            f"{set_name:34s} {s['images']:6d} {s['truth']:5d} {s['found']:5d} {recall:6.3f} {precision:9.3f} "
             f"{rate / 1e6:6.2f} {rate / peer:9.2f}"
         )
     print(f"network on 850x250 channel frames: {peer / 1e6:.2f} Mpx/s ({args.backend})")
