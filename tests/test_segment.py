@@ -43,6 +43,29 @@ def test_each_camera_look_is_segmented(kind, recall, precision):
     assert r >= recall and p >= precision, (kind, r, p, len(found), len(truth))
 
 
+@pytest.mark.parametrize("diameter, ring", [(12, 2), (20, 3), (45, 6)])
+def test_a_particles_outline_is_its_refraction_rings_outer_edge(diameter, ring):
+    """Brightfield particles, a bright core in a dark ring: each particle's box spans the ring, not the core.
+
+    At 12 px the core is 8 px across: a box of the core alone has IoU 0.44 with the particle's.
+    """
+    from vision.detect import optics
+    from vision.detect.segment_look import choose_hypothesis
+
+    for seed in range(2):
+        grey, truth = optics.brightfield_particles(np.random.default_rng([5, seed]), (300, 300), diameter, ring=ring)
+        found = choose_hypothesis([grey]).detections[0]
+        assert _scores(found, truth)[0] == 1.0, (seed, found, truth)
+        centre = found[:, :2] + found[:, 2:4] / 2
+        nearest = np.argmin(
+            np.hypot(*(centre[None] - (truth[:, :2] + truth[:, 2:4] / 2)[:, None]).transpose(2, 0, 1)), 1
+        )
+        size = np.sqrt(found[nearest, 2] * found[nearest, 3])
+        # the camera's blur widens a thin ring (12 px particles come out 14-15 px), and a blob's threshold lies
+        # near the background's level (20 px ones outlined as dark blobs 22-24.5 px); the core alone fails
+        assert np.all(np.abs(size - diameter) <= 0.2 * diameter + 1.0), (seed, size)
+
+
 def test_texture_alone_is_not_taken_for_droplets():
     """A mottled background with dust: the network's confident boxes there are not trusted, nothing is found."""
     from benchmarks.real import rendered

@@ -81,6 +81,9 @@ CUT_WALL_CONTRAST = 3.5
 LOCAL_CONTRAST = 4.0
 #: and by less than this fraction of the illumination (weak texture under a clean sensor)
 MIN_CONTRAST = 0.06
+#: a bright core's dark refraction ring is its particle's edge, where the ring ends within this share of the
+#: core's width (a backlit bubble's bright spot inside its dark disc is no particle's core)
+MAX_RING_GROWTH = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -590,6 +593,35 @@ def wall_contrast(flat, comp, sl, structure) -> float:
     return float(abs(_median(patch[wall]) - _median(patch[core])) / spread)
 
 
+def ring_width(comp: np.ndarray, sl, flat: np.ndarray, level: float, margin: float) -> float:
+    """How wide (px) the dark ring round a bright blob is, out from the blob's outline: 0 where there is none.
+
+    A particle in brightfield is a bright core (light focused through it)
+    inside a dark ring (light refracted away at its edge); the ring is the
+    particle's, so its outline is the ring's outer edge: where the mean grey
+    level of 1 px shells round the blob, past the darkest, climbs back half
+    way to the background's ``level``. No ring: the darkest shell is within
+    ``margin`` (the noise) of the background, or the ring does not end within
+    MAX_RING_GROWTH of the blob's width (the bright spot of a backlit
+    bubble's dark disc, a bright droplet in a dark channel).
+    """
+    reach = int(np.ceil(MAX_RING_GROWTH * max(comp.shape))) + 2
+    inside, (patch,) = _around(comp, sl, reach, flat)
+    dist = np.ceil(_distance(~inside)).astype(np.int64).ravel()
+    count = np.bincount(dist, minlength=reach + 1)[1 : reach + 1]
+    mean = np.bincount(dist, weights=patch.ravel(), minlength=reach + 1)[1 : reach + 1] / np.maximum(count, 1)
+    darkest = int(np.argmin(mean[: reach - 1]))
+    if mean[darkest] > level - margin:
+        return 0.0
+    half = 0.5 * (level + mean[darkest])
+    up = np.flatnonzero(mean[darkest:] >= half)
+    if not len(up) or not count[darkest + up[0]]:
+        return 0.0
+    k = darkest + int(up[0])  # shell k + 1 (centred k + 0.5 px out) is the first back over half
+    f = (half - mean[k - 1]) / max(mean[k] - mean[k - 1], 1e-6)
+    return float(k - 0.5 + f)
+
+
 def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np.ndarray:
     """(N, 5) boxes ``x, y, w, h, score`` of the droplets ``hypothesis`` finds in one frame."""
     grey = without_overlay(as_grey(frame))
@@ -628,8 +660,11 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
                 continue
         covered += comp.sum()
         ys, xs = np.nonzero(comp)
-        x0, y0 = sl[1].start + xs.min() - 0.5 - grow, sl[0].start + ys.min() - 0.5 - grow
-        x1, y1 = x0 + np.ptp(xs) + 1.0 + 2 * grow, y0 + np.ptp(ys) + 1.0 + 2 * grow
+        out_by = grow
+        if not hypothesis.cells and not hypothesis.dark:  # segment_look.own_outlines
+            out_by = ring_width(comp, sl, flat, level, _levels(flat)[2])
+        x0, y0 = sl[1].start + xs.min() - 0.5 - out_by, sl[0].start + ys.min() - 0.5 - out_by
+        x1, y1 = x0 + np.ptp(xs) + 1.0 + 2 * out_by, y0 + np.ptp(ys) + 1.0 + 2 * out_by
         x0, y0, x1, y1 = max(x0, -0.5), max(y0, -0.5), min(x1, w - 0.5), min(y1, h - 0.5)  # in the frame
         out.append((x0, y0, x1 - x0, y1 - y0, score))
     boxes = drop_nested(np.array(out, np.float32).reshape(-1, 5))

@@ -57,9 +57,17 @@ def steadiness(counts) -> float:
     return float(np.clip(1.0 - excess / c.mean(), 0.0, 1.0))
 
 
-def combined(boxes: np.ndarray, other_looks, used: dict | None = None) -> np.ndarray:
-    """One look's boxes with what other looks say of the same objects: contents out, outer outlines in."""
-    return outer_outlines(without_contents(boxes, other_looks, used), other_looks, used)
+def combined(boxes: np.ndarray, other_looks, used: dict | None = None, outlines: bool = True) -> np.ndarray:
+    """One look's boxes with what other looks say of the same objects: contents out, outer outlines in
+    (unless not ``outlines``: the look found its objects' outlines itself)."""
+    boxes = without_contents(boxes, other_looks, used)
+    return outer_outlines(boxes, other_looks, used) if outlines else boxes
+
+
+def own_outlines(hypothesis: Hypothesis) -> bool:
+    """Whether ``hypothesis`` finds its objects' outer outlines itself: bright blobs grow through their dark
+    refraction rings (vision.detect.segment.ring_width), and another look's larger box round one is not its."""
+    return not hypothesis.dark and not hypothesis.cells
 
 
 def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
@@ -83,7 +91,8 @@ def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
         others = [h for h in found if h != hyp]
         used: dict = {}
         raw = sum(len(d) for d in dets)
-        dets = [combined(d, [found[o][k] for o in others], used) for k, d in enumerate(dets)]
+        outlines = not own_outlines(hyp)
+        dets = [combined(d, [found[o][k] for o in others], used, outlines) for k, d in enumerate(dets)]
         steady = steadiness([len(d) for d in dets])
         quality = float(np.mean([d[:, 4].sum() for d in dets])) * (1.0 - STEADINESS_WEIGHT * (1.0 - steady))
         if best is None or quality > best.quality:
@@ -96,8 +105,9 @@ def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
 def outer_outlines(boxes: np.ndarray, other_looks, used: dict | None = None) -> np.ndarray:
     """``boxes``, each replaced by the larger box another look finds round the same object, if any.
 
-    A particle's bright core inside its dark ring, a cell's interior inside
-    its rim: two looks see one object, and its outline is the outer one. A
+    A cell's interior inside its rim, a bubble's dark disc seen strictly and
+    faintly: two looks see one object, and its outline is the outer one (a
+    particle's bright core finds its dark ring itself: :func:`own_outlines`). A
     box of another look is the same object's when it holds the box entirely,
     is centred within a tenth of its size of it, and is at most
     OUTLINE_GROWTH times as wide. ``used`` counts, by the index of each
@@ -177,7 +187,9 @@ class SegmentationDetector:
         boxes = segment(grey, self.hypothesis, flat)
         if not self.partners:
             return boxes
-        return combined(boxes, [segment(grey, p, flat) for p in self.partners])
+        return combined(
+            boxes, [segment(grey, p, flat) for p in self.partners], outlines=not own_outlines(self.hypothesis)
+        )
 
     def __call__(self, frames) -> list[np.ndarray]:
         import os
