@@ -8,12 +8,13 @@ frames: detection alone (YOLOv3-tiny, batched), tracking alone (embedder +
 DeepSORT, the image centroids) and the two together including reading the
 frames from HDF5. Tracking is the pipelines': the droplets the detector
 missed tracked too and the lineage read from the regions as it goes
-(``complete=True``, ``lineage``); ``track_plain`` times it without those,
-in the same run, for their cost. The embedder is always on, the heavier
-setting (the tapered pipeline's default is motion only, which is faster).
+(``complete=True``, ``lineage``); ``track_plain`` and ``detect_track_plain``
+time it without those, alone and end to end, in the same run, for their
+cost. The embedder is always on, the heavier setting (the tapered
+pipeline's default is motion only, which is faster).
 ``--json`` prints one JSON object last:
 ``{"results": [{"scenario", "device", "backend", "detect_fps", "track_fps", "track_plain_fps",
-"detect_track_fps"}, ...]}``.
+"detect_track_fps", "detect_track_plain_fps"}, ...]}``.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ def measure(path, backend, device, repeats=2):
     frames = ArraySource(np.stack(list(source)))  # in memory: detection and tracking without the disk
     n = len(frames)
     detector(list(frames)[: detector.batch])  # warm-up
-    best = {"detect": 1e9, "track": 1e9, "track_plain": 1e9, "both": 1e9}
+    best = dict.fromkeys(("detect", "track", "track_plain", "both", "both_plain"), 1e9)
 
     def tracked(source, dets):
         """The pipelines' tracking and lineage; (rows, seconds embedding, seconds tracking)."""
@@ -59,11 +60,16 @@ def measure(path, backend, device, repeats=2):
         d2, _ = detect_all(detector, source, progress=False)  # from disk, end to end
         tracked(source, d2)
         both = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        d3, _ = detect_all(detector, source, progress=False)
+        track_all(source, d3, embedder, progress=False)
+        both_plain = time.perf_counter() - t0
         best = {
             "detect": min(best["detect"], t_det),
             "track": min(best["track"], t_emb + t_trk),
             "track_plain": min(best["track_plain"], p_emb + p_trk),
             "both": min(best["both"], both),
+            "both_plain": min(best["both_plain"], both_plain),
         }
     source.close()
     return n, {k: n / v for k, v in best.items()}
@@ -101,12 +107,14 @@ def main(argv=None):
                 "track_fps": round(fps["track"], 2),
                 "track_plain_fps": round(fps["track_plain"], 2),
                 "detect_track_fps": round(fps["both"], 2),
+                "detect_track_plain_fps": round(fps["both_plain"], 2),
             }
         )
         print(
             f"{scenario}: detect {fps['detect']:.1f} fps, track {fps['track']:.1f} fps (without the missed droplets "
             f"and the lineage {fps['track_plain']:.1f}), detect+track "
-            f"{fps['both']:.1f} fps ({n} frames, {a.backend} on {device})"
+            f"{fps['both']:.1f} fps ({fps['both'] / fps['both_plain']:.2f}x the same without them, "
+            f"{fps['both_plain']:.1f}; {n} frames, {a.backend} on {device})"
         )
     if a.json:
         print(json.dumps({"results": results}))

@@ -10,5 +10,5 @@ def test_detect_and_track_are_timed_on_a_small_frames_file(tmp_path):
 
     simulate(tiny_channel(), tmp_path, progress=False)
     n, fps = measure(tmp_path / "frames.h5", "onnxruntime-int8", "cpu", repeats=1)
-    assert n == 8 and set(fps) == {"detect", "track", "track_plain", "both"}
+    assert n == 8 and set(fps) == {"detect", "track", "track_plain", "both", "both_plain"}
     assert all(v > 0 for v in fps.values())
