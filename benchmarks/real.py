@@ -117,17 +117,14 @@ class Looks:
     """The shipped detectors (or ``weights``), made once, and the look pipelines.scaling chooses for one image."""
 
     def __init__(self, look: str, backend: str, weights=None, camera_weights=None):
-        from pipelines.track import CAMERA_CONF
+        from pipelines.track import CAMERA_CONF, SOLVER_CONF
         from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_WEIGHTS, Detector
 
         self.look = look
-        # camera images: pipelines.track's threshold for them
-        self.native = Detector(weights=weights or DEFAULT_WEIGHTS, backend=backend, conf_threshold=CAMERA_CONF)
-        self.camera = (
-            None
-            if weights
-            else Detector(weights=camera_weights or CAMERA_WEIGHTS, backend=backend, conf_threshold=CAMERA_CONF)
-        )
+        # camera images: pipelines.track's thresholds for them
+        conf = {"backend": backend, "conf_threshold": CAMERA_CONF, "rescue_threshold": SOLVER_CONF}
+        self.native = Detector(weights=weights or DEFAULT_WEIGHTS, **conf)
+        self.camera = None if weights else Detector(weights=camera_weights or CAMERA_WEIGHTS, **conf)
 
     def detect(self, grey: np.ndarray, droplet_size=None) -> tuple[np.ndarray, str, float]:
         """(detections, the look's name, seconds the look took to detect the image); ``droplet_size``

@@ -73,8 +73,8 @@ class Tracked:
 
 
 #: the network's confidence threshold on the solver's frames, and on camera frames (images, stacks, videos),
-#: where its less sure boxes are mostly the gaps between droplets, not droplets (BENCHMARKS.md, 2026-12-24
-#: evening: no rendered or real set loses recall at 0.5, packed and channel droplets gain precision)
+#: where its less sure boxes are mostly the gaps between droplets, not droplets (BENCHMARKS.md, "Camera
+#: frames: the network's threshold"); those sized like the sure ones are kept (detector.size_consistent)
 SOLVER_CONF, CAMERA_CONF = 0.25, 0.5
 CONF_HELP = (
     f"the network's confidence threshold (default {SOLVER_CONF} on a frames file of the solver, "
@@ -103,16 +103,21 @@ def detect_source(
 
     The look and scale are chosen from the first frames (pipelines.scaling.droplet_scale): the shipped
     native and camera-look detectors or ``weights``, and the classical segmentation. ``conf``: the
-    network's confidence threshold; None, :func:`confidence_threshold`'s.
+    network's confidence threshold; None, :func:`confidence_threshold`'s, and on camera frames boxes down
+    to SOLVER_CONF sized like the sure ones (vision.detect.detector.size_consistent).
     """
     from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
     from vision.detect.scale import ScaledDetector
 
     device = torch_device(arch)
+    # camera frames' default: the less sure boxes sized like the sure ones kept too (detector.size_consistent)
+    rescue = SOLVER_CONF if conf is None and confidence_threshold(source) == CAMERA_CONF else None
     conf = confidence_threshold(source) if conf is None else conf
 
     def make(w):
-        return Detector(cfg or DEFAULT_CFG, w, backend=backend, device=device, conf_threshold=conf)
+        return Detector(
+            cfg or DEFAULT_CFG, w, backend=backend, device=device, conf_threshold=conf, rescue_threshold=rescue
+        )
 
     if weights:  # the user's detector, in the looks pipelines.scaling tries
         detector, scale = droplet_scale(make(weights), source, droplet_size, name=pathlib.Path(weights).name, look=look)
@@ -123,7 +128,7 @@ def detect_source(
     dets, seconds = detect_all(ScaledDetector(detector, scale["scale"]), source, progress)
     if not dets:
         raise ValueError(f"{source.path}: no frames")
-    return dets, scale | {"backend": backend, "device": device, "conf": conf}, seconds
+    return dets, scale | {"backend": backend, "device": device, "conf": conf, "rescue_conf": rescue}, seconds
 
 
 def track_source(source, *, embedder=True, association="droplet", progress=True, **detect) -> Tracked:

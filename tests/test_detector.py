@@ -118,3 +118,19 @@ def test_a_droplet_the_frame_cuts_is_boxed_as_far_as_the_frame_shows_it():
     found = Detector(weights=CAMERA_WEIGHTS, backend="onnxruntime")([grey[::2, ::2]])[0]  # cells at its size
     assert len(found) > 50
     assert found[:, :2].min() >= -0.5 and (found[:, :2] + found[:, 2:4]).max() <= 249.5
+
+
+def test_less_sure_boxes_are_kept_only_where_sized_like_the_sure_ones():
+    """Camera frames: a box under the threshold stays where it is the size of the frame's sure boxes (pressed
+    droplets of one emulsion), not where it is a plug between droplets (1.5x) or a speck (0.3x), nor where
+    the frame's edge cuts it (what it shows of the continuous phase there has any size)."""
+    from vision.detect.detector import size_consistent
+
+    sure = [(10.0 * k, 5, 20, 20, 0.9) for k in range(4)]
+    unsure = [(100, 5, 18, 18, 0.3), (130, 5, 31, 30, 0.3), (170, 5, 6, 6, 0.3), (200, 5, 22, 21, 0.45)]
+    unsure += [(280.5, 5, 19, 20, 0.3), (150, -0.5, 20, 18, 0.3)]  # cut by the right and the top edge
+    kept = size_consistent(np.array(sure + unsure, np.float32), 0.5, (100, 300))
+    assert sorted(kept[:, 0].tolist()) == [0, 10, 20, 30, 100, 200]
+    # too few sure boxes to say what size the droplets are: only the sure ones
+    assert len(size_consistent(np.array(sure[:2] + unsure, np.float32), 0.5, (100, 300))) == 2
+    assert size_consistent(np.zeros((0, 5), np.float32), 0.5, (100, 300)).shape == (0, 5)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from vision.track.lineage import Event, find_events, lineage_segments, write_events, write_res_track
+from vision.track.lineage import Event, find_births, find_events, lineage_segments, write_events, write_res_track
 
 
 def _rows(track, frames, x0, vx, d, y=50.0):
@@ -107,6 +107,7 @@ def test_found_events_are_scored_against_the_solvers():
 def test_empty_inputs():
     assert find_events([]) == []
     assert lineage_segments(np.zeros((0, 9)), []) == []
+    assert lineage_segments([], []) == [] and find_births([], []) == []  # a video where nothing was tracked
 
 
 def test_a_fragment_boxed_for_a_few_frames_is_no_breakup():
@@ -119,7 +120,6 @@ def test_a_fragment_boxed_for_a_few_frames_is_no_breakup():
 
 
 def test_births_are_the_tracks_that_begin_as_no_events_child():
-    from vision.track.lineage import find_births
 
     rows = (
         _rows(1, range(10), 10, 2, D)

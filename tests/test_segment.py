@@ -45,17 +45,24 @@ def test_each_camera_look_is_segmented(kind, recall, precision):
 
 @pytest.mark.parametrize("diameter, ring", [(12, 2), (20, 3), (45, 6)])
 def test_a_particles_outline_is_its_refraction_rings_outer_edge(diameter, ring):
-    """Brightfield particles, a bright core in a dark ring: each particle's box spans the ring, not the core.
+    """Brightfield particles, a bright core in a dark ring, on a mottled background: each particle's box spans
+    the ring, not the core, and no light patch of the mottle is one.
 
-    At 12 px the core is 8 px across: a box of the core alone has IoU 0.44 with the particle's.
+    At 12 px the core is 8 px across: a box of the core alone has IoU 0.44 with the particle's, and its
+    pixels alone score 0.55-0.9 as a shape, under the pipelines' trust in the segmentation (the particle's
+    shape is its grown outline's). Seen as cells walled by the ring, a particle reaches half way into its
+    own ring, not into the mottle's wider dark patches (once 27 px boxes for 20 px particles); the light
+    patches have no ring.
     """
+    from pipelines.scaling import SEGMENTATION_MEDIAN
     from vision.detect import optics
     from vision.detect.segment_look import choose_hypothesis
 
-    for seed in range(2):
-        grey, truth = optics.brightfield_particles(np.random.default_rng([5, seed]), (300, 300), diameter, ring=ring)
+    for seed in range(3):
+        grey, truth = optics.brightfield_particles(np.random.default_rng([5, seed]), (500, 500), diameter, ring=ring)
         found = choose_hypothesis([grey]).detections[0]
-        assert _scores(found, truth)[0] == 1.0, (seed, found, truth)
+        assert _scores(found, truth) == (1.0, 1.0), (seed, found, truth)
+        assert np.median(found[:, 4]) >= SEGMENTATION_MEDIAN, (seed, found[:, 4])
         centre = found[:, :2] + found[:, 2:4] / 2
         nearest = np.argmin(
             np.hypot(*(centre[None] - (truth[:, :2] + truth[:, 2:4] / 2)[:, None]).transpose(2, 0, 1)), 1

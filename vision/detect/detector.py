@@ -32,6 +32,34 @@ DEFAULT_WEIGHTS = model_file("yolov3-tiny-droplet.pt")
 CAMERA_WEIGHTS = model_file("yolov3-tiny-camera.pt")
 #: the detector trained on the paper's recipe, for the pipelines' ablation
 PAPER_WEIGHTS = model_file("yolov3-tiny-paper.pt")
+#: a box under the confidence threshold is kept (``rescue_threshold``) where it is sized like the frame's sure
+#: boxes, within this factor of their median, and there are this many of those to say what size that is
+RESCUE_SIZE = 1.3
+RESCUE_MIN_SURE = 3
+
+
+def size_consistent(boxes: np.ndarray, conf: float, shape) -> np.ndarray:
+    """``boxes`` (x, y, w, h, score) at or over ``conf``, and those under it sized like them, in a frame of
+    ``shape`` (H, W).
+
+    Droplets of one emulsion are alike: where a dense train presses them
+    together (a camera's chain of touching droplets), the network is less
+    sure of each, but they stay the size of the others. What else it boxes
+    less surely differs in size (the plugs between droplets in a channel,
+    1.5-1.6x; a packed monolayer's interstices, 0.2x; dust specks) or lies
+    at the frame's edge, where a box shows only what the frame cuts, whose
+    size says nothing (the continuous phase between the last droplet and
+    the edge).
+    """
+    sure = boxes[:, 4] >= conf
+    if sure.sum() < RESCUE_MIN_SURE:
+        return boxes[sure]
+    size = np.sqrt(boxes[:, 2] * boxes[:, 3])
+    alike = np.abs(np.log(np.maximum(size, 1e-3) / max(np.median(size[sure]), 1e-3))) <= np.log(RESCUE_SIZE)
+    h, w = shape
+    whole = (boxes[:, 0] > 0) & (boxes[:, 1] > 0)
+    whole &= (boxes[:, 0] + boxes[:, 2] < w - 1) & (boxes[:, 1] + boxes[:, 3] < h - 1)
+    return boxes[sure | (alike & whole)]
 
 
 def load_model(cfg=DEFAULT_CFG, weights=DEFAULT_WEIGHTS) -> DarknetModel:
@@ -62,6 +90,9 @@ class Detector:
         onnxruntime-int8 runs the statically quantized network (vision.detect.quantize).
     device : "cpu" or "cuda" (torch; onnxruntime uses CUDA if its CUDA provider is installed)
     conf_threshold, nms_threshold : float
+    rescue_threshold : float or None
+        Boxes from this confidence up to ``conf_threshold`` are kept where they are sized like the frame's
+        boxes over it (:func:`size_consistent`); None: none.
     batch : int
         Frames per forward pass.
     """
@@ -75,6 +106,7 @@ class Detector:
         conf_threshold=0.25,
         nms_threshold=0.45,
         batch=8,
+        rescue_threshold=None,
     ):
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
@@ -82,6 +114,7 @@ class Detector:
         self.anchors = [head.anchors for head in self.model.yolo_heads]
         self.backend, self.device = backend, device
         self.conf, self.iou, self.batch = conf_threshold, nms_threshold, batch
+        self.rescue = conf_threshold if rescue_threshold is None else min(rescue_threshold, conf_threshold)
         self._ort = None
         if backend.startswith("onnxruntime"):
             import onnxruntime as ort
@@ -125,7 +158,8 @@ class Detector:
             x = to_input(chunk).numpy()
             h, w = chunk.shape[1:]
             for d in decode(self._heads(x), self.anchors, (w, h)):
-                d = d[d[:, 4] >= self.conf]
+                d = d[d[:, 4] >= self.rescue]
                 d[:, :2] -= DARKNET_SHIFT  # the network's boxes are in Darknet's pixel convention
-                results.append(clipped_to_frame(nms(d, self.iou), grey[0].shape))
+                d = clipped_to_frame(nms(d, self.iou), grey[0].shape)
+                results.append(size_consistent(d, self.conf, grey[0].shape) if self.rescue < self.conf else d)
         return results[0:1] if single else results

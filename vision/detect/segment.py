@@ -84,6 +84,10 @@ MIN_CONTRAST = 0.06
 #: a bright core's dark refraction ring is its particle's edge, where the ring ends within this share of the
 #: core's width (a backlit bubble's bright spot inside its dark disc is no particle's core)
 MAX_RING_GROWTH = 0.5
+#: where this share of a frame's bright blobs have a refraction ring, those without one are not particles
+RINGED_SHARE = 0.5
+#: a cell's wall is measured this many times its width out from it (vision.detect.segment.wall_half_width)
+WALL_REACH = 0.3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -502,30 +506,49 @@ def without_overlay(grey: np.ndarray) -> np.ndarray:
     return grey
 
 
-def wall_half_width(walls: np.ndarray) -> float:
-    """Half the typical width (px) of the walls between cells: the distance transform along their ridges."""
+def wall_ridges(walls: np.ndarray) -> np.ndarray:
+    """The walls' half width (px) along their ridges (the distance transform's local maxima), 0 elsewhere."""
     dist = _distance(walls)
-    ridge = walls & _local_maxima(dist)
-    return float(np.median(dist[ridge])) if ridge.any() else 0.5
+    return np.where(walls & _local_maxima(dist), dist, 0.0)
 
 
-def object_labels(flat: np.ndarray, hypothesis: Hypothesis) -> tuple[np.ndarray, float, np.ndarray]:
-    """(labels, grow, structure): the candidate objects of a flattened frame, how far (px) their outlines lie
-    beyond them, and the structure mask they came from.
+def wall_half_width(ridges: np.ndarray, comp: np.ndarray, sl) -> float:
+    """Half the width (px) of the wall round one cell: the median of :func:`wall_ridges` in a band round it.
+
+    Measured round each cell, not over the frame: a particle's refraction
+    ring is thinner than the mottle of the background the same threshold
+    takes in, and rims differ between droplets. The band reaches
+    WALL_REACH of the cell's width out (at least 3 px, past a thin rim's
+    ridge); no ridge there, the frame's median.
+    """
+    reach = max(3, int(np.ceil(WALL_REACH * np.sqrt(comp.sum()))))
+    inside, (patch,) = _around(comp, sl, reach, ridges)
+    near = patch[_dilated(inside, reach) & ~inside]
+    near = near[near > 0]
+    if len(near):
+        return _median(near)
+    every = ridges[ridges > 0]
+    return _median(every) if len(every) else 0.5
+
+
+def object_labels(flat: np.ndarray, hypothesis: Hypothesis) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """(labels, ridges, structure): the candidate objects of a flattened frame, the walls' :func:`wall_ridges`
+    between cells (None for blobs) and the structure mask they came from.
 
     A cell's droplet reaches halfway into the wall round it (the middle of the
-    rim it shares with a neighbour); a blob's outline is its own.
+    rim it shares with a neighbour; :func:`wall_half_width`); a blob's outline
+    is its own.
     """
     mask = structure_mask(flat, hypothesis.dark, otsu=not hypothesis.faint)
     if hypothesis.cells:
         # the walls closed by one pixel so a faint gap does not join two cells
         walls = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
         cells = _split_touching(_opened(~walls))
-        return cells, 1.0 + wall_half_width(walls), mask
+        return cells, wall_ridges(walls), mask
     opened = _opened(mask)
     objects = _filled(opened)
     cores = _opened(objects & ~opened)
-    return _split_touching(objects, cores), 0.0, mask
+    return _split_touching(objects, cores), None, mask
 
 
 def _around(comp: np.ndarray, sl, pad: int, *images) -> tuple[np.ndarray, list]:
@@ -626,11 +649,11 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
     """(N, 5) boxes ``x, y, w, h, score`` of the droplets ``hypothesis`` finds in one frame."""
     grey = without_overlay(as_grey(frame))
     flat = flatten(grey) if flat is None else flat
-    labels, grow, structure = object_labels(flat, hypothesis)
+    labels, ridges, structure = object_labels(flat, hypothesis)
     level = _levels(flat)[4]
     h, w = grey.shape
     min_area = np.pi * (MIN_DIAMETER_PX / 2) ** 2
-    out, covered = [], 0
+    out, rings, covered = [], [], 0
     for k, sl in enumerate(ndimage.find_objects(labels), start=1):
         if sl is None:
             continue
@@ -660,13 +683,28 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
                 continue
         covered += comp.sum()
         ys, xs = np.nonzero(comp)
-        out_by = grow
-        if not hypothesis.cells and not hypothesis.dark:  # segment_look.own_outlines
+        if hypothesis.cells:  # the wall's middle; the dilation that closed the walls undone
+            out_by = 1.0 + wall_half_width(ridges, comp, sl)
+        elif not hypothesis.dark:  # segment_look.own_outlines
             out_by = ring_width(comp, sl, flat, level, _levels(flat)[2])
+            if out_by >= 1.0:
+                # a particle is its core and its ring, and its shape the ring's outer outline: scored on the
+                # core grown by the ring (an 8 px core's pixels alone make a perfect disc score 0.65-0.75)
+                r = int(round(out_by))
+                disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+                grown = cv2.dilate(_padded(comp, r + 1, np.uint8), disk)
+                score = max(score, shape_score(grown, cut=cut)[0])
+        else:
+            out_by = 0.0
         x0, y0 = sl[1].start + xs.min() - 0.5 - out_by, sl[0].start + ys.min() - 0.5 - out_by
         x1, y1 = x0 + np.ptp(xs) + 1.0 + 2 * out_by, y0 + np.ptp(ys) + 1.0 + 2 * out_by
         x0, y0, x1, y1 = max(x0, -0.5), max(y0, -0.5), min(x1, w - 0.5), min(y1, h - 0.5)  # in the frame
         out.append((x0, y0, x1 - x0, y1 - y0, score))
+        rings.append(out_by > 0)
+    if not hypothesis.cells and not hypothesis.dark and np.mean(rings or [0]) >= RINGED_SHARE:
+        # particles in one field of view are imaged alike: where most have a refraction ring, a bright
+        # blob without one is a light patch of the background's mottle
+        out = [box for box, ringed in zip(out, rings) if ringed]
     boxes = drop_nested(np.array(out, np.float32).reshape(-1, 5))
     if hypothesis.polygons and covered < FOAM_COVER * h * w:
         return boxes[:0]  # polygons that do not tile the frame are the gaps of a channel, not a foam

@@ -137,6 +137,8 @@ class _Track:
 
 def _tracks(rows: np.ndarray, areas=None) -> dict:
     rows = np.asarray(rows, float)
+    if not rows.size:  # nothing tracked (a video without a droplet the tracker kept)
+        return {}
     order = np.lexsort((rows[:, 0], rows[:, 1]))
     rows = rows[order]
     cx = rows[:, 7] if rows.shape[1] > 8 else rows[:, 2] + rows[:, 4] / 2
@@ -271,7 +273,7 @@ def find_births(rows, events: list[Event]) -> list[Event]:
     (at a nozzle), as ``birth`` events with no parent."""
     children = {(c, e.frame) for e in events for c in e.children}
     out = []
-    for t in _tracks(np.asarray(rows, float)).values() if np.size(rows) else []:
+    for t in _tracks(np.asarray(rows, float)).values():
         if t.first > 0 and not any((t.id, f) in children for f in range(t.first - MAX_GAP, t.first + MAX_GAP + 1)):
             out.append(Event(t.first, "birth", (), (t.id,), float(t.x[0]), float(t.y[0])))
     return sorted(out, key=lambda e: (e.frame, e.children))
