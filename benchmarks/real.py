@@ -202,6 +202,12 @@ def main(argv=None) -> int:
     p.add_argument("--weights", help="a detector of your own (lbtrack finetune) instead of the shipped ones")
     p.add_argument("--camera-weights", help="another camera-look detector beside the shipped native one")
     p.add_argument("--renders", type=int, default=2, help="rendered images of each look (default 2; 0: none)")
+    p.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        help="the renders' first seed (default 0; others: looks the benchmark's own seeds never showed)",
+    )
     p.add_argument("--json", type=pathlib.Path, help="write the table here too")
     args = p.parse_args(argv)
     from PIL import Image
@@ -219,12 +225,13 @@ def main(argv=None) -> int:
         for name, img, lab in development_images():
             grey = as_grey(np.asarray(Image.open(img).convert("RGB")))
             cases.append((name, img.name, grey, read_yolo_boxes(lab, grey.shape)))
+        seeds = range(args.first_seed, args.first_seed + args.renders)
         for kind in RENDERED:
-            for seed in range(args.renders):
+            for seed in seeds:
                 grey, truth = rendered(kind, seed)
                 cases.append((f"rendered {kind}", f"seed {seed}", grey, truth))
         for name in VARIED:
-            for seed in range(args.renders):
+            for seed in seeds:
                 grey, truth = varied(name, seed)
                 cases.append((f"varied {name}", f"seed {seed}", grey, truth))
 
