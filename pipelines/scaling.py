@@ -141,6 +141,17 @@ def _network_look(detector, probe, droplet_size, camera, name):
     return next(look for look in looks if look[0] >= (1 - LOOK_TIE) * best)
 
 
+def out_of_focus(frames, detections) -> bool:
+    """Whether the median of the confident boxes' :func:`vision.detect.segment.defocus` in ``frames`` is over 1."""
+    from vision.detect.segment import defocus, flatten, without_overlay
+
+    widths = [
+        defocus(flatten(without_overlay(as_grey(f))), d[d[:, 4] >= CONFIDENT]) for f, d in zip(frames, detections)
+    ]
+    widths = np.concatenate(widths + [np.zeros(0)])
+    return bool(len(widths) and np.median(widths) > 1.0)
+
+
 def _segmentation_trusted(choice) -> bool:
     scores = np.concatenate([d[:, 4] for d in choice.detections] + [np.zeros(0)])
     per_frame = len(scores) / max(1, len(choice.detections))
@@ -160,7 +171,8 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
     segmentation finds no round object in (texture, walls) or missing what it
     finds, and the segmentation runs if its droplets are round
     (SEGMENTATION_MEDIAN) and present in every frame on average; otherwise
-    the network's look does, if it is detectable. ``look`` forces one
+    the network's look does, if it is detectable, surer than on texture
+    (UNSUPPORTED_MEDIAN) and its objects in focus (:func:`out_of_focus`). ``look`` forces one
     ("network", "segmentation"). Raises NothingDetectable when neither finds
     droplets.
     """
@@ -176,6 +188,9 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
     # it boxes mottled backgrounds confidently, though less surely than droplets (docs/real-images.md)
     alone = seg is not None and not agree >= AGREEMENT
     net_ok = net is not None and np.isfinite(net[3]) and detectable(net[4], UNSUPPORTED_MEDIAN if alone else None)
+    # ... and its objects in focus, as the segmentation's must be: a defocused smudge of dust in an empty
+    # channel is boxed at 1.00 in some look, but its grey level ramps over more than a droplet's edge does
+    net_ok = net_ok and not (alone and out_of_focus(probe, net[4]))
     seg_ok = seg is not None and _segmentation_trusted(seg)
     # where the segmentation's round droplets are all among the network's, the network's many others are
     # what a rimmed droplet's look also fits: the plugs of continuous phase between droplets in a channel

@@ -85,6 +85,26 @@ def test_texture_alone_is_not_taken_for_droplets():
         droplet_scale(Detector(), ArraySource(grey[None]), camera=Detector(weights=CAMERA_WEIGHTS))
 
 
+def test_an_empty_channel_with_a_dust_smudge_is_nothing_to_detect():
+    """The real empty channel: the network, in one of its looks, boxes a defocused smudge of dust at 1.00,
+    and the segmentation finds nothing; a box alone whose grey level ramps over more than a droplet's edge
+    does is not trusted (its step is 1.1 times the in-focus limit, the real droplets' boxes 0.4-0.7)."""
+    from PIL import Image
+
+    from pipelines.scaling import NothingDetectable, droplet_scale
+    from pipelines.sources import ArraySource
+    from vision.conventions import as_grey
+    from vision.detect.detector import CAMERA_WEIGHTS, Detector
+
+    path = REAL / "microfluidic_scenes" / "none.jpg"
+    if not path.exists():
+        pytest.skip("no shared/data/real")
+    grey = as_grey(np.asarray(Image.open(path).convert("RGB")))
+    camera = Detector(weights=CAMERA_WEIGHTS, conf_threshold=0.5, rescue_threshold=0.25)
+    with pytest.raises(NothingDetectable):
+        droplet_scale(Detector(conf_threshold=0.5, rescue_threshold=0.25), ArraySource(grey[None]), camera=camera)
+
+
 @pytest.mark.parametrize("seed", [1, 2])
 def test_the_plugs_between_droplets_in_a_channel_are_not_droplets(seed):
     """Rimmed droplets in a channel: the network also boxes the walled plugs of continuous phase between

@@ -583,6 +583,24 @@ def edge_width(flat: np.ndarray, comp: np.ndarray, sl) -> float:
     return abs(_median(patch[inside]) - _median(patch[ring])) / gradient
 
 
+def defocus(flat: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Each box's :func:`edge_width` over the width an in-focus object's step may have (MAX_EDGE_PX, or
+    MAX_EDGE_SHARE of its size): over 1, out of focus. The object is the ellipse inscribed in its box, in a
+    flattened frame (:func:`flatten`); boxes under 4 px are left out."""
+    h, w = flat.shape
+    out = []
+    for x, y, bw, bh in np.asarray(boxes, float).reshape(-1, 5)[:, :4]:
+        x0, y0 = int(max(0, np.floor(x + 0.5))), int(max(0, np.floor(y + 0.5)))
+        x1, y1 = int(min(w, np.ceil(x + bw + 0.5))), int(min(h, np.ceil(y + bh + 0.5)))
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            continue
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        comp = ((xx - x - bw / 2) / (bw / 2)) ** 2 + ((yy - y - bh / 2) / (bh / 2)) ** 2 <= 1.0
+        limit = max(MAX_EDGE_PX, MAX_EDGE_SHARE * np.sqrt(comp.sum()))
+        out.append(edge_width(flat, comp, (slice(y0, y1), slice(x0, x1))) / limit)
+    return np.array(out)
+
+
 def local_contrast(flat, comp, sl, structure, level) -> float:
     """How far a blob's structure stands off the background's level, over the spread of the background round it.
 
