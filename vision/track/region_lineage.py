@@ -150,9 +150,11 @@ class RegionLineage:
     @staticmethod
     def _links(prev: np.ndarray, cur: np.ndarray, n_prev: int, n_cur: int) -> np.ndarray:
         """(n_prev + 1, n_cur + 1) bool: which regions of the two frames are linked (row and column 0 unused)."""
-        # one count over every pixel: row 0 and column 0 hold the background's, so the sums are the areas
-        pair = prev.astype(np.int64) * (n_cur + 1) + cur
-        counts = np.bincount(pair.ravel(), minlength=(n_prev + 1) * (n_cur + 1)).reshape(n_prev + 1, n_cur + 1)
+        # one count over the pixels of a droplet in either frame: row 0 and column 0 hold each droplet's pixels
+        # over the other frame's background, so the row and column sums are the droplets' areas
+        either = np.flatnonzero((prev.ravel() != 0) | (cur.ravel() != 0))
+        pair = prev.ravel()[either].astype(np.int64) * (n_cur + 1) + cur.ravel()[either]
+        counts = np.bincount(pair, minlength=(n_prev + 1) * (n_cur + 1)).reshape(n_prev + 1, n_cur + 1)
         area_prev = counts.sum(axis=1, keepdims=True)
         area_cur = counts.sum(axis=0, keepdims=True)
         share = counts / np.maximum(np.minimum(area_prev, area_cur), 1)
