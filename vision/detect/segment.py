@@ -181,6 +181,28 @@ def _filled(mask: np.ndarray) -> np.ndarray:
     return outside[1:-1, 1:-1] != 2
 
 
+def _filled_at_edges(comp: np.ndarray, cut) -> np.ndarray:
+    """``comp`` with the holes the frame's edge opens filled too: a bubble's bright centre cut by the
+    frame is a bite into the outline, not the outline. ``cut`` (top, bottom, left, right): the sides of
+    comp's box on the frame's edge; each is closed, along the stretch comp touches it, before filling."""
+    top, bottom, left, right = cut
+    closed = _padded(comp, 1)
+    for side, (line, outer) in zip(
+        cut,
+        (
+            (closed[1], closed[0]),
+            (closed[-2], closed[-1]),
+            (closed[:, 1], closed[:, 0]),
+            (closed[:, -2], closed[:, -1]),
+        ),
+    ):
+        on = np.flatnonzero(line)
+        if side and len(on):
+            outer[on[0] : on[-1] + 1] = True
+    filled = _filled(closed)[1:-1, 1:-1]
+    return filled | comp
+
+
 def _distance(mask: np.ndarray) -> np.ndarray:
     """The exact Euclidean distance (px, float64) of each ``mask`` pixel to the nearest pixel outside it.
 
@@ -687,6 +709,8 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
             padded = cv2.morphologyEx(_padded(comp, r + 1, np.uint8), cv2.MORPH_CLOSE, disk)
             comp = padded[r + 1 : -r - 1, r + 1 : -r - 1].astype(bool) | comp
         cut = (sl[0].start <= 1, sl[0].stop >= h - 1, sl[1].start <= 1, sl[1].stop >= w - 1)  # the opening's pixel
+        if not hypothesis.cells and any(cut):
+            comp = _filled_at_edges(comp, cut)
         score, _ = shape_score(_padded(comp, 1), polygons=hypothesis.polygons, cut=cut)
         if score < MIN_SHAPE_SCORE:
             continue
