@@ -185,7 +185,6 @@ def _filled_at_edges(comp: np.ndarray, cut) -> np.ndarray:
     """``comp`` with the holes the frame's edge opens filled too: a bubble's bright centre cut by the
     frame is a bite into the outline, not the outline. ``cut`` (top, bottom, left, right): the sides of
     comp's box on the frame's edge; each is closed, along the stretch comp touches it, before filling."""
-    top, bottom, left, right = cut
     closed = _padded(comp, 1)
     for side, (line, outer) in zip(
         cut,
