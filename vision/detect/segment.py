@@ -105,6 +105,12 @@ class Hypothesis:
     polygons: bool = False  # cells are a foam's polygons, which must tile the frame (FOAM_COVER)
 
     @property
+    def ringed(self) -> bool:
+        """Bright blobs: a particle's bright core, whose outline is its dark refraction ring's outer edge
+        (:func:`ring_width`), found here rather than taken from another look's larger box."""
+        return not self.dark and not self.cells
+
+    @property
     def name(self) -> str:
         tone = "dark" if self.dark else "bright"
         if self.polygons:
@@ -689,7 +695,8 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
     grey = without_overlay(as_grey(frame))
     flat = flatten(grey) if flat is None else flat
     labels, ridges, structure = object_labels(flat, hypothesis)
-    level = _levels(flat)[4]
+    levels = _levels(flat)
+    level, noise = levels[4], levels[2]
     h, w = grey.shape
     min_area = np.pi * (MIN_DIAMETER_PX / 2) ** 2
     out, rings, covered = [], [], 0
@@ -726,8 +733,8 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
         ys, xs = np.nonzero(comp)
         if hypothesis.cells:  # the wall's middle; the dilation that closed the walls undone
             out_by = 1.0 + wall_half_width(ridges, comp, sl)
-        elif not hypothesis.dark:  # segment_look.own_outlines
-            out_by = ring_width(comp, sl, flat, level, _levels(flat)[2])
+        elif hypothesis.ringed:
+            out_by = ring_width(comp, sl, flat, level, noise)
             if out_by >= 1.0:
                 # a particle is its core and its ring, and its shape the ring's outer outline: scored on the
                 # core grown by the ring (an 8 px core's pixels alone make a perfect disc score 0.65-0.75)
@@ -742,7 +749,7 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
         x0, y0, x1, y1 = max(x0, -0.5), max(y0, -0.5), min(x1, w - 0.5), min(y1, h - 0.5)  # in the frame
         out.append((x0, y0, x1 - x0, y1 - y0, score))
         rings.append(out_by > 0)
-    if not hypothesis.cells and not hypothesis.dark and np.mean(rings or [0]) >= RINGED_SHARE:
+    if hypothesis.ringed and np.mean(rings or [0]) >= RINGED_SHARE:
         # particles in one field of view are imaged alike: where most have a refraction ring, a bright
         # blob without one is a light patch of the background's mottle
         out = [box for box, ringed in zip(out, rings) if ringed]

@@ -64,12 +64,6 @@ def combined(boxes: np.ndarray, other_looks, used: dict | None = None, outlines:
     return outer_outlines(boxes, other_looks, used) if outlines else boxes
 
 
-def own_outlines(hypothesis: Hypothesis) -> bool:
-    """Whether ``hypothesis`` finds its objects' outer outlines itself: bright blobs grow through their dark
-    refraction rings (vision.detect.segment.ring_width), and another look's larger box round one is not its."""
-    return not hypothesis.dark and not hypothesis.cells
-
-
 def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
     """The hypothesis whose droplets in ``frames`` are roundest and steadiest in number.
 
@@ -91,7 +85,7 @@ def choose_hypothesis(frames, hypotheses=HYPOTHESES) -> Choice:
         others = [h for h in found if h != hyp]
         used: dict = {}
         raw = sum(len(d) for d in dets)
-        outlines = not own_outlines(hyp)
+        outlines = not hyp.ringed  # a particle's ring is its outline; another look's larger box is not
         dets = [combined(d, [found[o][k] for o in others], used, outlines) for k, d in enumerate(dets)]
         steady = steadiness([len(d) for d in dets])
         quality = float(np.mean([d[:, 4].sum() for d in dets])) * (1.0 - STEADINESS_WEIGHT * (1.0 - steady))
@@ -107,7 +101,7 @@ def outer_outlines(boxes: np.ndarray, other_looks, used: dict | None = None) -> 
 
     A cell's interior inside its rim, a bubble's dark disc seen strictly and
     faintly: two looks see one object, and its outline is the outer one (a
-    particle's bright core finds its dark ring itself: :func:`own_outlines`). A
+    particle's bright core finds its dark ring itself: ``Hypothesis.ringed``). A
     box of another look is the same object's when it holds the box entirely,
     is centred within a tenth of its size of it, and is at most
     OUTLINE_GROWTH times as wide. ``used`` counts, by the index of each
@@ -187,9 +181,7 @@ class SegmentationDetector:
         boxes = segment(grey, self.hypothesis, flat)
         if not self.partners:
             return boxes
-        return combined(
-            boxes, [segment(grey, p, flat) for p in self.partners], outlines=not own_outlines(self.hypothesis)
-        )
+        return combined(boxes, [segment(grey, p, flat) for p in self.partners], outlines=not self.hypothesis.ringed)
 
     def __call__(self, frames) -> list[np.ndarray]:
         import os
