@@ -11,7 +11,14 @@ shared machines are noisy):
   emulsion (area fraction 0.6); about a third of its nodes are walls, which
   cost almost nothing, so ``mflups`` (fluid nodes only) is given too;
 * ``dense``: a stress case, a dense emulsion filling a straight 850x250
-  channel with a body force, interface nodes nearly everywhere.
+  channel with a body force, interface nodes nearly everywhere;
+* ``large`` (not run by default): the dense case at 2000x1000, a 144 MB
+  lattice beyond any L3 here: the stand-in for a machine whose L3 the
+  channels' lattices do not fit.
+
+``LBTRACK_NATIVE_FLAGS=-mno-avx512f`` builds the native kernel as an
+AVX2-only CPU of this generation runs it; lbmpy's builds (``--peer
+lbmpy``) are then made without AVX-512 too.
 
 In the same run the memory floor B (GB/s, read + write) is measured and
 the roofline fraction is MLUPS * bytes_per_update / B, with
@@ -62,7 +69,8 @@ from lbtrack.cli_parser import non_negative_int
 
 from .memory_floor import BYTES_PER_UPDATE, pull_copy_mlups
 
-WORKLOADS = ("simple", "tapered", "dense")
+WORKLOADS = ("simple", "tapered", "dense", "large")
+LARGE = (1000, 2000)  # (ny, nx): the dense case on a 144 MB lattice (in place), beyond the L3 of every machine here
 
 
 def emulsion(shape, radius=12.0, gap=3.0):
@@ -119,8 +127,8 @@ def build(workload, arch, kernel="auto"):
     from lbm.solver import ColorGradientSolver
 
     chosen = {} if kernel == "auto" else {"kernel": kernel}
-    if workload == "dense":
-        shape = (250, 850)
+    if workload in ("dense", "large"):
+        shape = (250, 850) if workload == "dense" else LARGE
         solid = np.zeros(shape, bool)
         solid[0] = solid[-1] = True
         params = FluidParameters(A=0.01, beta=0.7, A_h=0.02, h_min=3, body_force=(1e-6, 0.0))
@@ -150,7 +158,7 @@ def build(workload, arch, kernel="auto"):
 class LbmpyPeer:
     """``benchmarks/lbmpy_peer.py --serve`` in lbmpy's venv: ``mlups(steps)`` times its steps."""
 
-    def __init__(self, shape, phi, python, threads):
+    def __init__(self, shape, phi, python, threads, no_avx512=False):
         import subprocess
         import tempfile
 
@@ -161,6 +169,7 @@ class LbmpyPeer:
         self._phi.close()
         script = pathlib.Path(__file__).with_name("lbmpy_peer.py")
         cmd = [str(python), str(script), "--serve", "--shape", str(nx), str(ny), "--threads", str(threads)]
+        cmd += ["--no-avx512"] if no_avx512 else []
         self.proc = subprocess.Popen(
             [*cmd, "--phi", self._phi.name], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
         )
@@ -189,6 +198,14 @@ def peer_python(path=None) -> pathlib.Path:
     return py
 
 
+def without_avx512() -> bool:
+    """Whether the native kernel is built as for an AVX2-only CPU (LBTRACK_NATIVE_FLAGS holds -mno-avx512f):
+    lbmpy's builds are then made so too, so that the two are compared on the same instructions."""
+    from lbm.native_build import FLAGS_ENV
+
+    return "-mno-avx512f" in os.environ.get(FLAGS_ENV, "").split()
+
+
 def time_step(workload, arch, steps, repeats, peer_kind="bgk", python=None, kernel="auto", warm=0):
     """(solver, MLUPS per repeat, peer MLUPS per repeat, peer): each repeat times the
     two-phase step, then the peer (single-phase BGK or lbmpy) on the same shape.
@@ -204,7 +221,7 @@ def time_step(workload, arch, steps, repeats, peer_kind="bgk", python=None, kern
     s.step(20 + warm)  # compile and warm up, and the --warm steps
     ti.sync()
     threads = cpu_threads() or os.cpu_count()  # Taichi's: the budget, else every core
-    peer = BGKPeer(s.shape) if peer_kind == "bgk" else LbmpyPeer(s.shape, phi, python, threads)
+    peer = BGKPeer(s.shape) if peer_kind == "bgk" else LbmpyPeer(s.shape, phi, python, threads, without_avx512())
     rates, peer_rates = [], []
     try:
         for _ in range(repeats):
@@ -237,7 +254,9 @@ def main(argv=None):
         "(default) or lbmpy's conservative Allen-Cahn two-phase model (needs `make peer-venv`)",
     )
     p.add_argument("--peer-python", help="python of the venv with lbmpy (default .peer-venv/bin/python)")
-    p.add_argument("--workloads", nargs="+", choices=WORKLOADS, default=list(WORKLOADS))
+    p.add_argument(
+        "--workloads", nargs="+", choices=WORKLOADS, default=list(WORKLOADS[:3]), help="default: all but large"
+    )
     p.add_argument(
         "--kernel",
         choices=("auto", "native", "taichi"),
@@ -284,6 +303,7 @@ def main(argv=None):
             "ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],  # of the pairs: the machine's noise
             "machine": f"{platform.processor() or platform.machine()}",
             "warm_steps": args.warm,
+            "native_flags_extra": os.environ.get("LBTRACK_NATIVE_FLAGS", ""),
         }
         if hasattr(s._lat, "bulk_nodes"):  # the native kernel: the share of nodes its last step took as bulk
             r["bulk_fraction"] = round(s._lat.bulk_nodes / (shape[0] * shape[1]), 3)

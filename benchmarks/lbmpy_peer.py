@@ -39,12 +39,20 @@ MOBILITY = 0.02
 WIDTH = 5
 
 
-def _instruction_set() -> str | None:
+def _instruction_set(no_avx512=False) -> str | None:
     try:
         flags = open("/proc/cpuinfo").read()
     except OSError:
         return None
-    return "avx512" if "avx512f" in flags else "avx" if " avx2" in flags else None
+    return "avx512" if "avx512f" in flags and not no_avx512 else "avx" if " avx2" in flags else None
+
+
+def _without_avx512() -> None:
+    """Every build compiled as for an AVX2-only CPU of this generation (pystencils compiles with -march=native)."""
+    from pystencils.cpu.cpujit import get_compiler_config
+
+    config = get_compiler_config()
+    config["flags"] += " -mno-avx512f"
 
 
 class AllenCahnPeer:
@@ -150,17 +158,19 @@ class AllenCahnPeer:
         return time.perf_counter() - t
 
 
-def best_build(nx, ny, c0, threads):
+def best_build(nx, ny, c0, threads, no_avx512=False):
     """(peer, build name, every build tried): the fastest build whose 100 steps stay sane.
 
     Each build is timed over 50 steps after 50 warm-up steps, sane or not,
     so the note can say how fast a build that fails would have been.
     """
-    simd = _instruction_set()
+    simd = _instruction_set(no_avx512)
+    if no_avx512:
+        _without_avx512()
     candidates = [("float32", np.float32, simd), ("float32", np.float32, None), ("float64", np.float64, simd)]
     best, tried = None, []
     for label, dtype, isa in candidates:
-        name = {"dtype": label, "simd": isa, "threads": threads}
+        name = {"dtype": label, "simd": isa, "threads": threads} | ({"avx512": False} if no_avx512 else {})
         try:
             peer = AllenCahnPeer(nx, ny, c0, threads, dtype, isa)
             peer.step(50)
@@ -185,6 +195,11 @@ def main(argv=None) -> int:
     ap.add_argument("--shape", type=int, nargs=2, metavar=("NX", "NY"), required=True)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--phi", help="initial phase field, .npy (ny, nx) in [-1, 1] (default: a row of droplets)")
+    ap.add_argument(
+        "--no-avx512",
+        action="store_true",
+        help="build as for an AVX2-only CPU: pystencils' AVX vectoriser, -mno-avx512f (as LBTRACK_NATIVE_FLAGS)",
+    )
     args = ap.parse_args(argv)
     nx, ny = args.shape
     if args.phi:
@@ -195,7 +210,7 @@ def main(argv=None) -> int:
         for cx in range(60, nx - 30, 90):
             phi = np.maximum(phi, np.tanh((22.0 - np.hypot(x - cx, y - ny / 2)) / 2.0))
     c0 = ((1.0 + np.asarray(phi, float)) / 2.0).T  # lbmpy indexes (x, y)
-    peer, build, tried = best_build(nx, ny, c0, args.threads)
+    peer, build, tried = best_build(nx, ny, c0, args.threads, args.no_avx512)
     print(json.dumps({"ready": True, "build": build, "tried": tried}), flush=True)
     if not args.serve:
         print(f"{nx}x{ny}: {nx * ny * 200 / peer.seconds(200) / 1e6:.1f} MLUPS ({build})")

@@ -7,7 +7,10 @@ Each image is read as ``pipelines.track`` reads a one-frame video: the look
 (the network in its looks, or the classical segmentation) is chosen by
 pipelines.scaling from that frame, then the frame is detected. A detection
 matches a reference box one to one (greedy by IoU) at IoU >= 0.5; recall
-and precision are summed over each set's images.
+and precision are summed over each set's images. "tracks": the recall of
+the boxes pipelines.track writes to tracks.csv for those detections (its
+tracking stage on a still video of the image): the detections' own unless
+that stage changes their boxes.
 
 The sets:
 
@@ -41,6 +44,7 @@ from vision.conventions import IMAGE_SUFFIXES
 from vision.detect.labelled import read_yolo_boxes
 
 VIDEO_BATCH = 8
+STILL_FRAMES = 3  # a still video long enough for DeepSORT to confirm its tracks (n_init)
 RENDERED = ("foam", "bubbles", "binarised bubbles", "particles", "packed droplets", "channel droplets", "texture")
 
 
@@ -126,9 +130,10 @@ class Looks:
         self.native = Detector(weights=weights or DEFAULT_WEIGHTS, **conf)
         self.camera = None if weights else Detector(weights=camera_weights or CAMERA_WEIGHTS, **conf)
 
-    def detect(self, grey: np.ndarray, droplet_size=None) -> tuple[np.ndarray, str, float]:
-        """(detections, the look's name, seconds the look took to detect the image); ``droplet_size``
-        (px) as ``--droplet-size`` gives it, else estimated."""
+    def detect(self, grey: np.ndarray, droplet_size=None) -> tuple[np.ndarray, dict, float]:
+        """(detections, the look's settings (pipelines.scaling.droplet_scale; "detector": "nothing" where it
+        refuses the image), seconds the look took to detect the image); ``droplet_size`` (px) as
+        ``--droplet-size`` gives it, else estimated."""
         from pipelines.scaling import NothingDetectable, droplet_scale
         from pipelines.sources import ArraySource
         from vision.detect.scale import ScaledDetector
@@ -137,13 +142,32 @@ class Looks:
         try:
             det, scale = droplet_scale(self.native, source, droplet_size, camera=self.camera, look=self.look)
         except NothingDetectable:
-            return np.zeros((0, 5)), "nothing", 0.0
+            return np.zeros((0, 5)), {"detector": "nothing", "dark_droplets": False}, 0.0
         run = ScaledDetector(det, scale["scale"])
         found = run([grey, grey])[0]  # two frames: the segmentation's workers started, as a video's are once
         # timed as a video of this frame runs: a batch of VIDEO_BATCH frames (the segmentation's threads)
         t = time.perf_counter()
         run([grey] * VIDEO_BATCH)
-        return found, scale["detector"], (time.perf_counter() - t) / VIDEO_BATCH
+        return found, scale, (time.perf_counter() - t) / VIDEO_BATCH
+
+
+def still_track_boxes(grey: np.ndarray, found: np.ndarray, settings: dict) -> np.ndarray:
+    """The boxes pipelines.track writes to tracks.csv for ``found`` in a still video of STILL_FRAMES copies of
+    ``grey`` (its tracking stage, as for a camera video), in the last frame."""
+    from pipelines.size_distribution import reads_phase_fraction
+    from pipelines.sources import ArraySource
+    from pipelines.tracking_stage import rows_array, track_all
+
+    source = ArraySource(np.stack([grey] * STILL_FRAMES), name="image")
+    rows, _, _ = track_all(
+        source,
+        [found] * STILL_FRAMES,
+        progress=False,
+        dark=settings["dark_droplets"],
+        phase_fraction=reads_phase_fraction(settings, source),
+    )
+    rows = rows_array(rows)
+    return rows[rows[:, 0] == STILL_FRAMES - 1, 2:6]
 
 
 def network_pixel_rate(looks: Looks, frames=16) -> float:
@@ -169,8 +193,9 @@ def score(looks: Looks, cases, sizes_given=False) -> tuple[list, dict]:
     rows, sets = [], {}
     for set_name, name, grey, truth in cases:
         size = median_size(truth) if sizes_given and len(truth) else None
-        found, look, seconds = looks.detect(grey, size)
-        tp = matches(truth, found)
+        found, settings, seconds = looks.detect(grey, size)
+        look, tp = settings["detector"], matches(truth, found)
+        tracked = matches(truth, still_track_boxes(grey, found, settings)) if len(found) else 0
         rows.append(
             {
                 "set": set_name,
@@ -179,17 +204,20 @@ def score(looks: Looks, cases, sizes_given=False) -> tuple[list, dict]:
                 "truth": len(truth),
                 "found": len(found),
                 "matched": tp,
+                "tracked": tracked,
                 "seconds": round(seconds, 3),
                 "pixels": int(grey.size),
             }
         )
-        s = sets.setdefault(set_name, {"truth": 0, "found": 0, "matched": 0, "seconds": 0.0, "pixels": 0, "images": 0})
-        for k in ("truth", "found", "matched", "seconds", "pixels"):
+        s = sets.setdefault(
+            set_name, {"truth": 0, "found": 0, "matched": 0, "tracked": 0, "seconds": 0.0, "pixels": 0, "images": 0}
+        )
+        for k in ("truth", "found", "matched", "tracked", "seconds", "pixels"):
             s[k] += rows[-1][k]
         s["images"] += 1
         print(
             f"{set_name:34s} {name[-28:]:28s} {look[:40]:40s} "
-            f"truth {len(truth):4d} found {len(found):4d} matched {tp:4d}"
+            f"truth {len(truth):4d} found {len(found):4d} matched {tp:4d} tracked {tracked:4d}"
         )
     return rows, sets
 
@@ -237,15 +265,18 @@ def main(argv=None) -> int:
 
     rows, sets = score(looks, cases)
     peer = network_pixel_rate(looks)
-    print(f"\n{'set':34s} images truth found recall precision  Mpx/s  x network")
+    print(f"\n{'set':34s} images truth found recall precision tracks  Mpx/s  x network")
     for set_name, s in sets.items():
         recall = s["matched"] / s["truth"] if s["truth"] else float("nan")
         precision = s["matched"] / s["found"] if s["found"] else (1.0 if not s["truth"] else float("nan"))
         rate = s["pixels"] / s["seconds"] if s["seconds"] else float("nan")
-        s.update(recall=round(recall, 3), precision=round(precision, 3), mpx_per_s=round(rate / 1e6, 3))
+        tracks = s["tracked"] / s["truth"] if s["truth"] else float("nan")
+        s.update(recall=round(recall, 3), precision=round(precision, 3), track_recall=round(tracks, 3))
+        s["mpx_per_s"] = round(rate / 1e6, 3)
         s["x_network"] = round(rate / peer, 2)
         print(
             f"{set_name:34s} {s['images']:6d} {s['truth']:5d} {s['found']:5d} {recall:6.3f} {precision:9.3f} "
+            f"{tracks:6.3f} "
             f"{rate / 1e6:6.2f} {rate / peer:9.2f}"
         )
     print(f"network on 850x250 channel frames: {peer / 1e6:.2f} Mpx/s ({args.backend})")

@@ -4,6 +4,8 @@ The library is built for this CPU (``-march=native``) with OpenMP and
 cached under ``~/.cache/lbtrack/native`` (``LBTRACK_CACHE`` overrides the
 folder), keyed by a hash of the source, the constants, the flags and the
 compiler, so an edit or another machine sharing a home folder rebuilds.
+``LBTRACK_NATIVE_FLAGS`` appends compile flags (``-mno-avx512f``: the
+kernel an AVX2-only CPU of this generation would run).
 Each new build removes the builds of the same library older than
 STALE_DAYS, so the cache does not grow by one with every upgrade.
 The build writes to a temporary name and renames it into place, so
@@ -41,6 +43,9 @@ GCC_FLAGS = ("-fschedule-insns", "-fsched-pressure")
 #: loading thread (Python's) to flushing denormals, changing numpy's arithmetic in the whole process
 LINK_FLAGS = ("-shared", "-fopenmp")
 CACHE_ENV = "LBTRACK_CACHE"
+#: extra compile flags, appended (so they override): e.g. "-mno-avx512f" builds this machine's kernel as an
+#: AVX2-only CPU of the same generation runs it, to time that path where no such CPU is at hand
+FLAGS_ENV = "LBTRACK_NATIVE_FLAGS"
 #: builds of a library this old (days since they were built) go when another build of it is made
 STALE_DAYS = 30
 last_error: str | None = None
@@ -108,7 +113,7 @@ def compile_library(source: str, name: str) -> pathlib.Path:
     if cc is None:
         raise RuntimeError("no C compiler found (set CC, or install gcc or clang)")
     version = _version(cc)
-    flags = FLAGS + (() if "clang" in version.lower() else GCC_FLAGS)
+    flags = FLAGS + (() if "clang" in version.lower() else GCC_FLAGS) + tuple(os.environ.get(FLAGS_ENV, "").split())
     key = hashlib.sha256(
         "\0".join([source, *flags, *LINK_FLAGS, cc, version, platform.machine()]).encode()
     ).hexdigest()[:16]

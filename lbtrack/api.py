@@ -390,6 +390,7 @@ def link(
     pandas.DataFrame
         The table `track` returns.
     """
+    from pipelines.size_distribution import reads_phase_fraction
     from pipelines.tables import boxes_of, tracks_table
     from pipelines.track import N_INIT
     from pipelines.tracking_stage import track_all
@@ -412,8 +413,17 @@ def link(
             embed = Embedder(device=torch_device("auto"))
         elif embedder:
             raise ValueError("the appearance embedder needs the frames")
+        # the solver's frames, read in its look, are measured by its rule; camera frames keep the detector's boxes
+        phase = src is not None and reads_phase_fraction(detections.attrs, src)
         rows, _, _ = track_all(
-            src, dets, embed, progress, dark=dark, association=association, n_init=min(N_INIT, len(dets))
+            src,
+            dets,
+            embed,
+            progress,
+            dark=dark,
+            association=association,
+            n_init=min(N_INIT, len(dets)),
+            phase_fraction=phase,
         )
         return tracks_table(rows, src, dark, um_per_px=um_per_px, fps=fps)
     finally:

@@ -224,7 +224,9 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
         }
     if not net_ok:
         raise NothingDetectable(
-            f"{source.path}: no droplets the detector can find in the first {len(probe)} frames {where} "
+            f"{source.path}: no droplets the detector can find in "
+            + ("the image " if len(probe) == 1 else f"the first {len(probe)} frames ")
+            + f"{where} "
             f"(confidence >= {CONFIDENT}, median >= {DETECTABLE_MEDIAN})"
             + (", nor round objects the segmentation finds in every frame" if seg is not None else "")
             + "; too little contrast, no droplets yet, or not droplets"

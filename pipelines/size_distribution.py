@@ -5,8 +5,9 @@ solver labels its truth with (vision.track.centroid.MeasuredDroplets: the
 c > 1/2 pixels a core owns, the solver's phi > 0 node count) where the
 row's box is a measured droplet's (IoU >= 1/2), else the box's inscribed
 ellipse, pi w h / 4. Camera frames' grey levels are not the phase fraction:
-``pipelines.track`` measures only frames the network read in the solver's
-look (:func:`reads_phase_fraction`), and takes the ellipses elsewhere.
+``pipelines.track`` measures only the solver's frames, read by the network
+in the solver's look (:func:`reads_phase_fraction`), and takes the ellipses
+elsewhere.
 Droplets the frame's border cuts are left out on both sides: their
 visible area is not theirs. The distributions are compared by the
 two-sample Kolmogorov-Smirnov distance (the largest gap between the two
@@ -46,10 +47,14 @@ def tracked_areas(frames, rows: np.ndarray, dark=False, lineage=None) -> np.ndar
     return areas
 
 
-def reads_phase_fraction(settings: dict) -> bool:
-    """Whether frames read as ``settings`` say (pipelines.scaling.droplet_scale) are the solver's look, whose grey
-    levels are the phase fraction: the network took them (as they are, inverted or level-stretched), not the
-    classical segmentation or the camera-look network, which are chosen for camera frames."""
+def reads_phase_fraction(settings: dict, source=None) -> bool:
+    """Whether ``source``'s frames, read as ``settings`` say (pipelines.scaling.droplet_scale), have grey levels
+    that are the phase fraction: a frames file of the solver (or ``source`` None: frames known to be the
+    solver's) that the network took in the solver's look (as they are, inverted or level-stretched), not the
+    classical segmentation or the camera-look network. A camera frame the network reads in the solver's look
+    is still no phase fraction: walls, rims and texture pass the solver's labelling rule too."""
+    if source is not None and getattr(source, "kind", None) != "frames file":
+        return False
     look = str(settings.get("detector", ""))
     return not (look.startswith("segmentation") or look == "camera")
 

@@ -85,8 +85,10 @@ class ImageFolderSource:
             files = [
                 p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith(".")
             ]
-        else:
+        else:  # one image: its messages name the file, not its folder
             self.kind = "image"
+            if len(files) == 1:
+                self.path = pathlib.Path(files[0])
         self.files = sorted(files, key=lambda p: natural_key(p.name))
         if not self.files:
             raise ValueError(f"{path}: no images ({', '.join(IMAGE_SUFFIXES)}) in this folder")

@@ -49,6 +49,7 @@ from vision.options import (
 from .atomic import replaced_atomically
 from .detection_stage import detect_all, write_detections
 from .scaling import LOOK_CHOICES, NothingDetectable, droplet_scale
+from .size_distribution import reads_phase_fraction
 from .sources import open_source
 from .tracking_stage import add_association_option, rows_array, track_all
 
@@ -151,6 +152,7 @@ def track_source(source, *, embedder=True, association="droplet", progress=True,
         dark=settings["dark_droplets"],
         association=association,
         n_init=min(N_INIT, len(dets)),
+        phase_fraction=reads_phase_fraction(settings, source),
     )
     return Tracked(
         dets, rows, settings | {"association": association}, {"detect": t_det, "embed": t_emb, "track": t_trk}
@@ -228,11 +230,11 @@ def main(argv=None) -> int:
             write_detections(tmp, dets)
         with replaced_atomically(out / "tracks.txt", out / "tracks.csv") as (txt, csv):
             write_tracks(rows, txt, csv)
-        from .size_distribution import reads_phase_fraction, tracked_areas
+        from .size_distribution import tracked_areas
 
         # camera frames' grey levels are no phase fraction: their areas are the boxes' ellipses, and their
         # events are read from the tracks alone
-        phase = reads_phase_fraction(scale)
+        phase = reads_phase_fraction(scale, source)
         regions = RegionLineage() if phase else None
         areas = tracked_areas(iter(source) if phase else [], rows_array(rows), scale["dark_droplets"], regions)
         lineage = write_lineage(out, rows, n, areas, regions)

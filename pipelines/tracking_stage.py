@@ -61,6 +61,7 @@ def track_all(
     association="droplet",
     complete=False,
     lineage=None,
+    phase_fraction=True,
     **tracker_kw,
 ):
     """Run DeepSORT; return (rows, seconds embedding, seconds tracking + centroids).
@@ -90,6 +91,10 @@ def track_all(
     MEASURED_CONFIDENCE, so that the tracks hold every droplet a break-up or a merge involves, and the
     droplets' boxes are the solver's, over the debris they trail (MeasuredDroplets.with_debris). Camera
     frames' textures pass the labelling rule too: not for them.
+    ``phase_fraction``: the frames' grey levels are the dispersed-phase fraction (the solver's frames,
+    pipelines.size_distribution.reads_phase_fraction); False (camera frames): the detections keep their
+    boxes, since a measured region there can be a droplet run into a dark wall or its rim, and the
+    centroids are the c > 1/2 regions' as with ``association="deepsort"``; ``complete`` needs True.
     ``lineage``: a vision.track.region_lineage.RegionLineage fed each frame's measured droplets and the
     tracks on them as tracking goes (read it with ``lineage.events(ids of the rows)``).
     """
@@ -97,7 +102,10 @@ def track_all(
         raise ValueError(f"association must be one of {ASSOCIATIONS}, not {association!r}")
     if source is None and embedder is not None:
         raise ValueError("the appearance embedder needs the frames")
-    measured = association == "droplet" and source is not None  # the droplets' own boxes need the frames
+    if complete and not phase_fraction:
+        raise ValueError("complete=True measures the droplets by the solver's rule: it needs phase_fraction=True")
+    # the droplets' own boxes need the frames, and frames whose grey levels are the phase fraction
+    measured = association == "droplet" and source is not None and phase_fraction
     if association == "droplet":
         tracker_kw.setdefault("max_centre_distance", CENTRE_GATE)
         if source is not None:  # droplets entering and leaving the frame: the edge-aware IoU stage

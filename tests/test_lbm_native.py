@@ -134,7 +134,7 @@ def test_without_a_compiler_auto_falls_back_to_taichi_and_native_says_why(tmp_pa
     assert "ParameterError: the native kernels cannot be built here: no C compiler found" in done.stderr
 
 
-def test_the_library_is_built_once_and_rebuilt_for_other_source(tmp_path, monkeypatch):
+def test_the_library_is_built_once_and_rebuilt_for_other_source_or_flags(tmp_path, monkeypatch):
     monkeypatch.setenv("LBTRACK_CACHE", str(tmp_path))
     first = native_build.build("f32")
     stamp = first.stat().st_mtime_ns
@@ -142,8 +142,11 @@ def test_the_library_is_built_once_and_rebuilt_for_other_source(tmp_path, monkey
     edited = tmp_path / "native_step.c"
     edited.write_text(native_build.SOURCE.read_text() + "\n/* an edit */\n")
     monkeypatch.setattr(native_build, "SOURCE", edited)
-    assert native_build.build("f32") != first
+    second = native_build.build("f32")
+    assert second != first
     assert [p.name for p in tmp_path.joinpath("native").iterdir() if not p.name.endswith(".so")] == []
+    monkeypatch.setenv(native_build.FLAGS_ENV, "-DAN_EXTRA_FLAG=1")  # LBTRACK_NATIVE_FLAGS: another build
+    assert native_build.build("f32") not in (first, second)
 
 
 def test_a_new_build_removes_the_stale_builds_of_its_library_only(tmp_path, monkeypatch):

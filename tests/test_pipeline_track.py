@@ -112,6 +112,9 @@ def test_frames_with_nothing_to_detect_stop_with_exit_3(tmp_path, capsys):
     assert len(err) == 2 and all(e.startswith("error: ") and "no droplets the detector can find" in e for e in err)
     assert "--droplet-size PX sets the scale" in err[0] and "with 30 px droplets" in err[1]
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()  # nothing half-written
+    one = sorted(blank.iterdir())[0]  # one image of them: the message names the file
+    assert main([str(one), "--out", str(tmp_path / "c"), "--no-progress"]) == 3
+    assert capsys.readouterr().err.startswith(f"error: {one}: no droplets the detector can find in the image")
 
 
 def test_dark_droplets_on_a_bright_background_are_tracked_on_inverted_frames(tmp_path):

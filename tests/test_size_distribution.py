@@ -50,3 +50,7 @@ def test_only_frames_the_network_read_in_the_solvers_look_are_measured_by_its_ru
     assert reads_phase_fraction({"detector": "native"}) and reads_phase_fraction({"detector": "native, inverted"})
     assert not reads_phase_fraction({"detector": "segmentation, dark blobs + faint dark blobs"})
     assert not reads_phase_fraction({"detector": "camera"})
+    # a camera frame the network reads in the solver's look is still no phase fraction
+    from pipelines.sources import ArraySource
+
+    assert not reads_phase_fraction({"detector": "native"}, ArraySource(np.zeros((1, 8, 8), np.uint8)))

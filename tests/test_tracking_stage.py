@@ -29,3 +29,20 @@ def test_confirmed_tracks_start_at_their_first_detection_and_dead_tentative_ones
     np.testing.assert_array_equal(offline[offline[:, 0] >= 2], online)  # the online rows unchanged
     assert not np.any(offline[:, 2] == 140)  # the one-frame box never became a track
     assert np.all(np.diff(offline[:, 0]) >= 0)  # rows in frame order
+
+
+def test_camera_frames_keep_the_detectors_boxes_where_a_droplet_touches_a_bright_wall():
+    """A droplet pressed on a wall of the droplets' grey: one region by the solver's labelling rule."""
+    frames = np.full((6, 80, 120), 20, np.uint8)
+    frames[:, 25:55, 80:95] = 230  # a post of the channel's wall, as bright as the droplet
+    yy, xx = np.mgrid[:80, :120]
+    frames[:, (yy - 40) ** 2 + (xx - 68) ** 2 <= 12**2] = 230  # a droplet of 25 px touching it
+    box = [55.5, 27.5, 25.0, 25.0]
+    dets = [np.array([box + [0.9]]) for _ in frames]
+
+    def boxes(phase_fraction):
+        rows = rows_array(track_all(ArraySource(frames), dets, None, False, phase_fraction=phase_fraction)[0])
+        return rows[:, 2:6]
+
+    np.testing.assert_array_equal(boxes(False), np.tile(box, (6, 1)))  # the detector's box, every frame
+    assert np.all(boxes(True)[:, 2] > 35)  # the solver's rule: the droplet and the post beside it
