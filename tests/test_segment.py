@@ -266,3 +266,19 @@ def test_a_bubble_whose_bright_centre_the_frame_cuts_is_found():
     cut = boxes[boxes[:, 0] + boxes[:, 2] > 199]
     assert len(boxes) == 3 and len(cut) == 1, boxes
     assert cut[0, 0] == pytest.approx(176 - 0.5, abs=1.5) and cut[0, 3] == pytest.approx(37, abs=2), cut
+
+
+def test_an_object_the_frames_corner_cuts_is_scored_on_its_visible_outline():
+    """A disc mostly in the frame at its corner scores as a disc cut at one side does; one cut at the
+    frame's opposite sides (a strip across it) does not score."""
+    from vision.detect.segment import _padded, shape_score
+
+    yy, xx = np.mgrid[:40, :40]
+    # each cropped to its box, as segment() scores a component: r 14 px, centre 10 px in from the cut sides
+    corner = ((yy - 10) ** 2 + (xx - 10) ** 2 <= 14**2)[:25, :25]  # cut at the top and the left
+    side = ((yy - 20) ** 2 + (xx - 10) ** 2 <= 14**2)[6:35, :25]  # cut at the left only
+    assert shape_score(_padded(corner, 1), cut=(True, False, True, False))[0] > 0.5
+    assert shape_score(_padded(side, 1), cut=(False, False, True, False))[0] > 0.5
+    strip = np.zeros((40, 12), bool)
+    strip[:, 2:10] = True
+    assert shape_score(_padded(strip, 1), cut=(True, True, False, False))[0] == 0.0

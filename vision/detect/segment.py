@@ -463,7 +463,8 @@ def shape_score(component: np.ndarray, polygons: bool = False, cut=(False, False
     as_bytes = component.astype(np.uint8)
     cnts, _ = cv2.findContours(as_bytes, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     c = max(cnts, key=cv2.contourArea) if len(cnts) > 1 else cnts[0]
-    if sum(cut) > 1:  # a frame's corner: too little of the outline is the object's to tell
+    top, bottom, left, right = cut
+    if (top and bottom) or (left and right):  # across the frame: a strip, or too little outline to tell
         return 0.0, np.inf
     if any(cut):
         return _cut_shape_score(component, c, polygons, cut)
