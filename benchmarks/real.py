@@ -10,7 +10,10 @@ matches a reference box one to one (greedy by IoU) at IoU >= 0.5; recall
 and precision are summed over each set's images. "tracks": the recall of
 the boxes pipelines.track writes to tracks.csv for those detections (its
 tracking stage on a still video of the image): the detections' own unless
-that stage changes their boxes.
+that stage changes their boxes. "IoU" and "size": the medians, over the
+matched references, of the IoU of each one's best detection and of that
+box's size over the reference's (sqrt of the areas' ratio): how well the
+boxes hug the objects, since a droplet's size is read off its box.
 
 The sets:
 
@@ -182,6 +185,20 @@ def network_pixel_rate(looks: Looks, frames=16) -> float:
     return frames * 250 * 850 / (time.perf_counter() - t)
 
 
+def box_fit(truth: np.ndarray, found: np.ndarray) -> tuple[list, list]:
+    """(IoU, size ratio sqrt(w h / w_ref h_ref)) of each reference box's best detection, where IoU >= 0.5:
+    how well the boxes hug the objects (a droplet's size is read off its box)."""
+    from vision.conventions import iou_matrix
+
+    if not len(truth) or not len(found):
+        return [], []
+    iou = iou_matrix(truth, found[:, :4])
+    best, k = iou.max(axis=1), iou.argmax(axis=1)
+    ok = best >= 0.5
+    f, t = found[k[ok]], truth[ok]
+    return best[ok].tolist(), np.sqrt(f[:, 2] * f[:, 3] / (t[:, 2] * t[:, 3])).tolist()
+
+
 def score(looks: Looks, cases, sizes_given=False) -> tuple[list, dict]:
     """(per-image rows, per-set totals) of ``looks`` on (set, name, grey, truth) cases; printed as it goes.
 
@@ -196,6 +213,7 @@ def score(looks: Looks, cases, sizes_given=False) -> tuple[list, dict]:
         found, settings, seconds = looks.detect(grey, size)
         look, tp = settings["detector"], matches(truth, found)
         tracked = matches(truth, still_track_boxes(grey, found, settings)) if len(found) else 0
+        fit = box_fit(truth, found)
         rows.append(
             {
                 "set": set_name,
@@ -205,6 +223,8 @@ def score(looks: Looks, cases, sizes_given=False) -> tuple[list, dict]:
                 "found": len(found),
                 "matched": tp,
                 "tracked": tracked,
+                "iou_median": round(float(np.median(fit[0])), 3) if len(fit[0]) else None,
+                "size_ratio_median": round(float(np.median(fit[1])), 3) if len(fit[1]) else None,
                 "seconds": round(seconds, 3),
                 "pixels": int(grey.size),
             }
@@ -215,6 +235,9 @@ def score(looks: Looks, cases, sizes_given=False) -> tuple[list, dict]:
         for k in ("truth", "found", "matched", "tracked", "seconds", "pixels"):
             s[k] += rows[-1][k]
         s["images"] += 1
+        s.setdefault("fits", ([], []))
+        s["fits"][0].extend(fit[0])
+        s["fits"][1].extend(fit[1])
         print(
             f"{set_name:34s} {name[-28:]:28s} {look[:40]:40s} "
             f"truth {len(truth):4d} found {len(found):4d} matched {tp:4d} tracked {tracked:4d}"
@@ -265,18 +288,21 @@ def main(argv=None) -> int:
 
     rows, sets = score(looks, cases)
     peer = network_pixel_rate(looks)
-    print(f"\n{'set':34s} images truth found recall precision tracks  Mpx/s  x network")
+    print(f"\n{'set':34s} images truth found recall precision tracks   IoU  size  Mpx/s  x network")
     for set_name, s in sets.items():
         recall = s["matched"] / s["truth"] if s["truth"] else float("nan")
         precision = s["matched"] / s["found"] if s["found"] else (1.0 if not s["truth"] else float("nan"))
         rate = s["pixels"] / s["seconds"] if s["seconds"] else float("nan")
         tracks = s["tracked"] / s["truth"] if s["truth"] else float("nan")
+        ious, sizes = s.pop("fits", ([], []))
+        s["iou_median"] = round(float(np.median(ious)), 3) if ious else None
+        s["size_ratio_median"] = round(float(np.median(sizes)), 3) if sizes else None
         s.update(recall=round(recall, 3), precision=round(precision, 3), track_recall=round(tracks, 3))
         s["mpx_per_s"] = round(rate / 1e6, 3)
         s["x_network"] = round(rate / peer, 2)
         print(
             f"{set_name:34s} {s['images']:6d} {s['truth']:5d} {s['found']:5d} {recall:6.3f} {precision:9.3f} "
-            f"{tracks:6.3f} "
+            f"{tracks:6.3f} {s['iou_median'] or float('nan'):5.3f} {s['size_ratio_median'] or float('nan'):5.3f} "
             f"{rate / 1e6:6.2f} {rate / peer:9.2f}"
         )
     print(f"network on 850x250 channel frames: {peer / 1e6:.2f} Mpx/s ({args.backend})")

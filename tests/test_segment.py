@@ -282,3 +282,23 @@ def test_an_object_the_frames_corner_cuts_is_scored_on_its_visible_outline():
     strip = np.zeros((40, 12), bool)
     strip[:, 2:10] = True
     assert shape_score(_padded(strip, 1), cut=(True, True, False, False))[0] == 0.0
+
+
+@pytest.mark.parametrize("faint", [False, True])
+def test_a_blobs_box_is_its_outline_where_the_step_is_half_done(faint):
+    """Grey 30 px discs on white, blurred 1 px and noisy: boxed 30 px (31 pixels wide) by the strict and the
+    faint dark-blob hypotheses, not out where the step's tail crosses the noise margin (that had boxed them
+    33 px in the faint one, thresholded at the background's level less the margin)."""
+    import cv2
+
+    from vision.detect.segment import Hypothesis, segment
+
+    rng = np.random.default_rng(3)
+    img = np.full((200, 200), 230.0, np.float32)
+    centres = [(50, 50), (140, 60), (60, 140), (145, 150)]
+    for x, y in centres:
+        cv2.circle(img, (x * 16, y * 16), 15 * 16, 150.0, -1, cv2.LINE_AA, 4)
+    img = cv2.GaussianBlur(img, (0, 0), 1.0) + rng.normal(0, 3, img.shape)
+    boxes = segment(np.clip(img, 0, 255).astype(np.uint8), Hypothesis(True, False, faint))
+    assert len(boxes) == 4
+    np.testing.assert_allclose(boxes[:, 2:4], 30.0, atol=1.0)

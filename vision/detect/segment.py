@@ -691,6 +691,18 @@ def ring_width(comp: np.ndarray, sl, flat: np.ndarray, level: float, margin: flo
     return float(k - 0.5 + f)
 
 
+def _half_level_pixels(comp, sl, smooth, level, dark, ys, xs):
+    """(ys, xs) of a blob's pixels beyond the level half way between the background's and the blob's own
+    (its 5th / 95th percentile): its outline where the step is half done, as an edge is measured, rather
+    than where the noise margin the mask was thresholded at lies, a pixel or two out in the step's tail.
+    The given pixels where none are beyond it."""
+    values = smooth[sl][ys, xs]
+    own = np.percentile(values, 5 if dark else 95)
+    half = 0.5 * (level + own)
+    beyond = values < half if dark else values > half
+    return (ys[beyond], xs[beyond]) if beyond.any() else (ys, xs)
+
+
 def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np.ndarray:
     """(N, 5) boxes ``x, y, w, h, score`` of the droplets ``hypothesis`` finds in one frame."""
     grey = without_overlay(as_grey(frame))
@@ -745,6 +757,7 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
                 score = max(score, shape_score(grown, cut=cut)[0])
         else:
             out_by = 0.0
+            ys, xs = _half_level_pixels(comp, sl, levels[0], level, hypothesis.dark, ys, xs)
         x0, y0 = sl[1].start + xs.min() - 0.5 - out_by, sl[0].start + ys.min() - 0.5 - out_by
         x1, y1 = x0 + np.ptp(xs) + 1.0 + 2 * out_by, y0 + np.ptp(ys) + 1.0 + 2 * out_by
         x0, y0, x1, y1 = max(x0, -0.5), max(y0, -0.5), min(x1, w - 0.5), min(y1, h - 0.5)  # in the frame
