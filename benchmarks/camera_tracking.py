@@ -11,7 +11,9 @@ object's identity known in every frame:
   monolayer or a train of droplets flow past; objects enter and leave at
   the frame's sides. An object is in a frame where at least VISIBLE of its
   box's width is, with its box cut to the frame (a track box on a thinner
-  sliver counts neither way, as the MOT benchmarks' ignore regions). Each frame gets
+  sliver counts neither way, as the MOT benchmarks' ignore regions, nor
+  does one cut by the top or bottom on an object the render did not list:
+  its centre lies outside). Each frame gets
   fresh sensor noise (the grey looks), so no frame is a shifted copy of
   another;
 - brightfield particles in Brownian motion on a fixed mottled background
@@ -132,6 +134,21 @@ def without_ignored(rows: np.ndarray, ignored: np.ndarray) -> np.ndarray:
     return rows[keep]
 
 
+def without_unlisted_at_top_and_bottom(rows: np.ndarray, truth: np.ndarray, height: int) -> np.ndarray:
+    """Track rows less those cut by the frame's top or bottom that match no object of ``truth``: the renders
+    list only the objects whose centre is in the render, and one whose centre lies just past the top or
+    bottom shows up to half of itself there, in no list."""
+    from vision.conventions import iou_matrix
+
+    b = rows[:, 2:6]
+    cut = (b[:, 1] <= 0.0) | (b[:, 1] + b[:, 3] >= height - 1.0)
+    keep = ~cut
+    for j in np.flatnonzero(cut):
+        here = truth[truth[:, 0] == rows[j, 0], 2:6]
+        keep[j] = len(here) > 0 and iou_matrix(b[j : j + 1], here).max() >= 0.5
+    return rows[keep]
+
+
 def score_video(video: np.ndarray, truth: np.ndarray, ignored=None) -> dict:
     """pipelines.track's tracks of ``video`` scored against ``truth``, less the rows on ``ignored`` objects."""
     from pipelines.mot_metrics import tracking_metrics
@@ -149,6 +166,7 @@ def score_video(video: np.ndarray, truth: np.ndarray, ignored=None) -> dict:
     rows = rows_array(tracked.rows)
     if ignored is not None and len(ignored):
         rows = without_ignored(rows, ignored)
+    rows = without_unlisted_at_top_and_bottom(rows, truth, video.shape[1])
     m = tracking_metrics(truth, rows[:, :6], len(video))
     return {
         "look": tracked.settings["detector"],

@@ -2,7 +2,14 @@
 
 import numpy as np
 
-from benchmarks.camera_tracking import FLOWING, VISIBLE, flowing_video, particle_video, without_ignored
+from benchmarks.camera_tracking import (
+    FLOWING,
+    VISIBLE,
+    flowing_video,
+    particle_video,
+    without_ignored,
+    without_unlisted_at_top_and_bottom,
+)
 
 
 def test_a_flowing_look_slides_past_with_its_boxes_and_identities():
@@ -36,3 +43,15 @@ def test_brownian_particles_keep_their_identities_and_track_rows_on_slivers_are_
     rows = np.array([[0, 1, 0, 10, 5, 20, 0.9, 2, 20], [0, 2, 50, 50, 20, 20, 0.9, 60, 60]], float)
     sliver = np.array([[0, 7, -0.5, 10, 5.5, 20]])
     np.testing.assert_array_equal(without_ignored(rows, sliver), rows[1:])
+
+
+def test_a_track_box_cut_by_the_top_or_bottom_counts_only_on_a_listed_object():
+    truth = np.array([[0, 1, 10, 80, 20, 19.5]])  # a listed bubble cut by the bottom of a 100 px frame
+    rows = np.array(
+        [
+            [0, 1, 10, 80, 20, 19.5, 0.9, 20, 90],  # on it: kept
+            [0, 2, 50, 85, 30, 14.5, 0.9, 65, 92],  # a bubble whose centre is below the frame: left out
+            [0, 3, 50, 40, 20, 20, 0.9, 60, 50],  # inside the frame, on nothing listed: kept (a false positive)
+        ]
+    )
+    np.testing.assert_array_equal(without_unlisted_at_top_and_bottom(rows, truth, 100)[:, 1], [1, 3])
