@@ -127,7 +127,7 @@ class Looks:
         from pipelines.track import CAMERA_CONF, SOLVER_CONF
         from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_WEIGHTS, Detector
 
-        self.look = look
+        self.look, self.user_weights = look, bool(weights)
         # camera images: pipelines.track's thresholds for them
         conf = {"backend": backend, "conf_threshold": CAMERA_CONF, "rescue_threshold": SOLVER_CONF}
         self.native = Detector(weights=weights or DEFAULT_WEIGHTS, **conf)
@@ -137,8 +137,9 @@ class Looks:
         """(detections, the look's settings (pipelines.scaling.droplet_scale; "detector": "nothing" where it
         refuses the image), seconds the look took to detect the image); ``droplet_size`` (px) as
         ``--droplet-size`` gives it, else estimated."""
-        from pipelines.scaling import NothingDetectable, droplet_scale
+        from pipelines.scaling import NothingDetectable, droplet_scale, grows_rims
         from pipelines.sources import ArraySource
+        from vision.detect.rims import RimGrown
         from vision.detect.scale import ScaledDetector
 
         source = ArraySource(grey[None], name="image")
@@ -147,6 +148,8 @@ class Looks:
         except NothingDetectable:
             return np.zeros((0, 5)), {"detector": "nothing", "dark_droplets": False}, 0.0
         run = ScaledDetector(det, scale["scale"])
+        if not self.user_weights and grows_rims(scale, source):  # as pipelines.track detects
+            run = RimGrown(run)
         found = run([grey, grey])[0]  # two frames: the segmentation's workers started, as a video's are once
         # timed as a video of this frame runs: a batch of VIDEO_BATCH frames (the segmentation's threads)
         t = time.perf_counter()

@@ -243,6 +243,13 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
     }
 
 
+def grows_rims(settings: dict, source) -> bool:
+    """Whether the detections of ``source`` read as ``settings`` say are grown through the objects' dark rims
+    (vision.detect.rims): camera frames (not a frames file of the solver) that the shipped native network
+    reads, in any of its looks; the camera-look network and the segmentation box the rims themselves."""
+    return getattr(source, "kind", None) != "frames file" and str(settings.get("detector", "")).startswith("native")
+
+
 def dark_droplets(frames, detections, threshold=CONFIDENT) -> bool:
     """Whether the droplets are darker than their surroundings (brightfield), from confident boxes' centres."""
     inside, frame_median = [], []

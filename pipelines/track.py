@@ -48,7 +48,7 @@ from vision.options import (
 
 from .atomic import replaced_atomically
 from .detection_stage import detect_all, write_detections
-from .scaling import LOOK_CHOICES, NothingDetectable, droplet_scale
+from .scaling import LOOK_CHOICES, NothingDetectable, droplet_scale, grows_rims
 from .size_distribution import reads_phase_fraction
 from .sources import open_source
 from .tracking_stage import add_association_option, rows_array, track_all
@@ -108,6 +108,7 @@ def detect_source(
     to SOLVER_CONF sized like the sure ones (vision.detect.detector.size_consistent).
     """
     from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
+    from vision.detect.rims import RimGrown
     from vision.detect.scale import ScaledDetector
 
     device = torch_device(arch)
@@ -126,10 +127,14 @@ def detect_source(
         detector, scale = droplet_scale(
             make(DEFAULT_WEIGHTS), source, droplet_size, camera=make(CAMERA_WEIGHTS), look=look
         )
-    dets, seconds = detect_all(ScaledDetector(detector, scale["scale"]), source, progress)
+    run = ScaledDetector(detector, scale["scale"])
+    if not weights and grows_rims(scale, source):  # the shipped native network boxes a rimmed droplet's core
+        run = RimGrown(run)
+    dets, seconds = detect_all(run, source, progress)
     if not dets:
         raise ValueError(f"{source.path}: no frames")
-    return dets, scale | {"backend": backend, "device": device, "conf": conf, "rescue_conf": rescue}, seconds
+    settings = {"backend": backend, "device": device, "conf": conf, "rescue_conf": rescue}
+    return dets, scale | settings | {"rims_grown": isinstance(run, RimGrown)}, seconds
 
 
 def track_source(source, *, embedder=True, association="droplet", progress=True, **detect) -> Tracked:
