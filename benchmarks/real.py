@@ -137,19 +137,15 @@ class Looks:
         """(detections, the look's settings (pipelines.scaling.droplet_scale; "detector": "nothing" where it
         refuses the image), seconds the look took to detect the image); ``droplet_size`` (px) as
         ``--droplet-size`` gives it, else estimated."""
-        from pipelines.scaling import NothingDetectable, droplet_scale, grows_rims
+        from pipelines.scaling import NothingDetectable, droplet_scale, video_detector
         from pipelines.sources import ArraySource
-        from vision.detect.rims import RimGrown
-        from vision.detect.scale import ScaledDetector
 
         source = ArraySource(grey[None], name="image")
         try:
             det, scale = droplet_scale(self.native, source, droplet_size, camera=self.camera, look=self.look)
         except NothingDetectable:
             return np.zeros((0, 5)), {"detector": "nothing", "dark_droplets": False}, 0.0
-        run = ScaledDetector(det, scale["scale"])
-        if not self.user_weights and grows_rims(scale, source):  # as pipelines.track detects
-            run = RimGrown(run)
+        run = video_detector(det, scale, source, self.user_weights)  # as pipelines.track detects
         found = run([grey, grey])[0]  # two frames: the segmentation's workers started, as a video's are once
         # timed as a video of this frame runs: a batch of VIDEO_BATCH frames (the segmentation's threads)
         t = time.perf_counter()

@@ -250,6 +250,17 @@ def grows_rims(settings: dict, source) -> bool:
     return getattr(source, "kind", None) != "frames file" and str(settings.get("detector", "")).startswith("native")
 
 
+def video_detector(detector, settings: dict, source, own_weights: bool = False):
+    """What detects every frame of ``source``: ``detector`` on frames resampled by the scale ``settings``
+    chose (vision.detect.scale.ScaledDetector), its boxes grown through the objects' rims where
+    :func:`grows_rims` says (vision.detect.rims.RimGrown; not the user's ``own_weights``)."""
+    from vision.detect.rims import RimGrown
+    from vision.detect.scale import ScaledDetector
+
+    run = ScaledDetector(detector, settings["scale"])
+    return RimGrown(run) if not own_weights and grows_rims(settings, source) else run
+
+
 def dark_droplets(frames, detections, threshold=CONFIDENT) -> bool:
     """Whether the droplets are darker than their surroundings (brightfield), from confident boxes' centres."""
     inside, frame_median = [], []

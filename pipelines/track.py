@@ -48,7 +48,7 @@ from vision.options import (
 
 from .atomic import replaced_atomically
 from .detection_stage import detect_all, write_detections
-from .scaling import LOOK_CHOICES, NothingDetectable, droplet_scale, grows_rims
+from .scaling import LOOK_CHOICES, NothingDetectable, droplet_scale, video_detector
 from .size_distribution import reads_phase_fraction
 from .sources import open_source
 from .tracking_stage import add_association_option, rows_array, track_all
@@ -109,7 +109,6 @@ def detect_source(
     """
     from vision.detect.detector import CAMERA_WEIGHTS, DEFAULT_CFG, DEFAULT_WEIGHTS, Detector
     from vision.detect.rims import RimGrown
-    from vision.detect.scale import ScaledDetector
 
     device = torch_device(arch)
     # camera frames' default: the less sure boxes sized like the sure ones kept too (detector.size_consistent)
@@ -127,9 +126,7 @@ def detect_source(
         detector, scale = droplet_scale(
             make(DEFAULT_WEIGHTS), source, droplet_size, camera=make(CAMERA_WEIGHTS), look=look
         )
-    run = ScaledDetector(detector, scale["scale"])
-    if not weights and grows_rims(scale, source):  # the shipped native network boxes a rimmed droplet's core
-        run = RimGrown(run)
+    run = video_detector(detector, scale, source, own_weights=bool(weights))
     dets, seconds = detect_all(run, source, progress)
     if not dets:
         raise ValueError(f"{source.path}: no frames")

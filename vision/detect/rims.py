@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .segment import _levels, flatten, ring_width
+from .segment import _levels, flatten, inscribed_ellipse, ring_width
 
 CORE = 0.5  # (rho^2 of the box's ellipse) the core whose grey says whether the object is light or dark
 #: boxes of a frame whose rings are measured: the rims of one field of view are imaged alike, so their median
@@ -35,18 +35,14 @@ RING_SAMPLE = 12
 def _ring(flat, box, level, margin) -> float:
     """The dark ring's width (px) round the light object in ``box`` (segment.ring_width from the box's
     inscribed ellipse); 0 for a dark object (its core darker than the background) or no ring."""
-    x, y, bw, bh = box[:4]
-    h, w = flat.shape
-    xa, ya = max(0, int(np.floor(x + 0.5))), max(0, int(np.floor(y + 0.5)))
-    xb, yb = min(w, int(np.ceil(x + bw + 0.5))), min(h, int(np.ceil(y + bh + 0.5)))
-    if xb - xa < 3 or yb - ya < 3:
+    ellipse = inscribed_ellipse(box, flat.shape)
+    if ellipse is None:
         return 0.0
-    yy, xx = np.mgrid[ya:yb, xa:xb]
-    rho2 = ((xx - (x + bw / 2)) / (bw / 2)) ** 2 + ((yy - (y + bh / 2)) / (bh / 2)) ** 2
-    core = flat[ya:yb, xa:xb][rho2 <= CORE]
+    rho2, sl = ellipse
+    core = flat[sl][rho2 <= CORE]
     if not len(core) or np.median(core) < level - margin:  # a dark object: its box is its disc
         return 0.0
-    return ring_width(rho2 <= 1.0, (slice(ya, yb), slice(xa, xb)), flat, level, margin)
+    return ring_width(rho2 <= 1.0, sl, flat, level, margin)
 
 
 def grown_through_rims(grey: np.ndarray, boxes: np.ndarray) -> np.ndarray:

@@ -611,21 +611,33 @@ def edge_width(flat: np.ndarray, comp: np.ndarray, sl) -> float:
     return abs(_median(patch[inside]) - _median(patch[ring])) / gradient
 
 
+def inscribed_ellipse(box, shape, min_px: int = 3):
+    """(rho^2, slice): the squared elliptical radius of each pixel of ``box`` (x, y, w, h px) in a frame of
+    ``shape`` (H, W) from the centre of the ellipse inscribed in it (<= 1 inside it), and the box's pixels;
+    None where the box spans fewer than ``min_px`` pixels either way."""
+    x, y, bw, bh = box[:4]
+    h, w = shape
+    x0, y0 = int(max(0, np.floor(x + 0.5))), int(max(0, np.floor(y + 0.5)))
+    x1, y1 = int(min(w, np.ceil(x + bw + 0.5))), int(min(h, np.ceil(y + bh + 0.5)))
+    if x1 - x0 < min_px or y1 - y0 < min_px:
+        return None
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    rho2 = ((xx - x - bw / 2) / (bw / 2)) ** 2 + ((yy - y - bh / 2) / (bh / 2)) ** 2
+    return rho2, (slice(y0, y1), slice(x0, x1))
+
+
 def defocus(flat: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     """Each box's :func:`edge_width` over the width an in-focus object's step may have (MAX_EDGE_PX, or
     MAX_EDGE_SHARE of its size): over 1, out of focus. The object is the ellipse inscribed in its box, in a
     flattened frame (:func:`flatten`); boxes under 4 px are left out."""
-    h, w = flat.shape
     out = []
-    for x, y, bw, bh in np.asarray(boxes, float).reshape(-1, 5)[:, :4]:
-        x0, y0 = int(max(0, np.floor(x + 0.5))), int(max(0, np.floor(y + 0.5)))
-        x1, y1 = int(min(w, np.ceil(x + bw + 0.5))), int(min(h, np.ceil(y + bh + 0.5)))
-        if x1 - x0 < 4 or y1 - y0 < 4:
+    for box in np.asarray(boxes, float).reshape(-1, 5):
+        ellipse = inscribed_ellipse(box, flat.shape, min_px=4)
+        if ellipse is None:
             continue
-        yy, xx = np.mgrid[y0:y1, x0:x1]
-        comp = ((xx - x - bw / 2) / (bw / 2)) ** 2 + ((yy - y - bh / 2) / (bh / 2)) ** 2 <= 1.0
+        comp = ellipse[0] <= 1.0
         limit = max(MAX_EDGE_PX, MAX_EDGE_SHARE * np.sqrt(comp.sum()))
-        out.append(edge_width(flat, comp, (slice(y0, y1), slice(x0, x1))) / limit)
+        out.append(edge_width(flat, comp, ellipse[1]) / limit)
     return np.array(out)
 
 
@@ -691,7 +703,7 @@ def ring_width(comp: np.ndarray, sl, flat: np.ndarray, level: float, margin: flo
     return float(k - 0.5 + f)
 
 
-def _half_level_pixels(comp, sl, smooth, level, dark, ys, xs):
+def _half_level_pixels(sl, smooth, level, dark, ys, xs):
     """(ys, xs) of a blob's pixels beyond the level half way between the background's and the blob's own
     (its 5th / 95th percentile): its outline where the step is half done, as an edge is measured, rather
     than where the noise margin the mask was thresholded at lies, a pixel or two out in the step's tail.
@@ -757,7 +769,7 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
                 score = max(score, shape_score(grown, cut=cut)[0])
         else:
             out_by = 0.0
-            ys, xs = _half_level_pixels(comp, sl, levels[0], level, hypothesis.dark, ys, xs)
+            ys, xs = _half_level_pixels(sl, levels[0], level, hypothesis.dark, ys, xs)
         x0, y0 = sl[1].start + xs.min() - 0.5 - out_by, sl[0].start + ys.min() - 0.5 - out_by
         x1, y1 = x0 + np.ptp(xs) + 1.0 + 2 * out_by, y0 + np.ptp(ys) + 1.0 + 2 * out_by
         x0, y0, x1, y1 = max(x0, -0.5), max(y0, -0.5), min(x1, w - 0.5), min(y1, h - 0.5)  # in the frame
