@@ -285,6 +285,15 @@ def structure_mask(flat: np.ndarray, dark: bool, otsu: bool = True) -> np.ndarra
 
 
 _last_levels = threading.local()  # one frame's _levels per thread: the hypotheses of a frame share them
+#: a frame's background level and noise are measured on every k-th row (k <= 4) keeping at least this many
+#: pixels: the same statistics of a few hundred thousand pixels, a quarter of the cost on a megapixel frame
+LEVEL_SAMPLE_PX = 160_000
+
+
+def _sampled_rows(image: np.ndarray) -> np.ndarray:
+    """Every k-th row of ``image``: k = 1-4, as many rows as keep LEVEL_SAMPLE_PX pixels (whole rows, so the
+    noise's horizontal neighbour differences stay those of the frame)."""
+    return image[:: int(np.clip(image.size // LEVEL_SAMPLE_PX, 1, 4))]
 
 
 def _levels(flat: np.ndarray) -> tuple:
@@ -295,9 +304,10 @@ def _levels(flat: np.ndarray) -> tuple:
         return cached[1]
     smooth = cv2.GaussianBlur(flat, (0, 0), 1.0)
     # the noise left after the 1 px blur: a Gaussian of sigma s averages it down by 2 sqrt(pi) s
-    level, margin = background_level(smooth), max(NOISE_SIGMAS * noise_sigma(flat) / 3.545, MIN_CONTRAST)
+    rows, smooth_rows = _sampled_rows(flat), _sampled_rows(smooth)
+    level, margin = background_level(smooth_rows), max(NOISE_SIGMAS * noise_sigma(rows) / 3.545, MIN_CONTRAST)
     otsu = otsu_threshold(smooth[:: max(1, smooth.shape[0] // 256), :: max(1, smooth.shape[1] // 256)].ravel())
-    _last_levels.value = (flat, (smooth, level, margin, otsu, background_level(flat)))
+    _last_levels.value = (flat, (smooth, level, margin, otsu, background_level(rows)))
     return _last_levels.value[1]
 
 
