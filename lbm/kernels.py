@@ -2,8 +2,8 @@
 
 :class:`Lattice` holds every field once (two population buffers per
 colour, phi, rho, u, forces, inlet values, wall links) and the step's
-parameters in one struct; its kernels read them from ``self``, so a new
-field or parameter is one edit here. One step is three fused passes over
+parameters (lbm.node_model.STEP_PARAMETERS) in one struct; its kernels
+read them from ``self``. One step is three fused passes over
 the lattice, pull scheme, two swapped population buffers:
 
 1. moments: stream (pull) f^R, f^B and store phi and rho (inlet nodes
@@ -16,8 +16,9 @@ the lattice, pull scheme, two swapped population buffers:
 3. bounce-back: fill the wall nodes' bounced-back populations, and the
    inlet nodes' (bounce-back with the momentum of the imposed velocity).
 
-The node update is composed of small functions named after the terms of
-the model, all inlined by Taichi into one loop body.
+What a node computes is lbm.node_model's formulas, named after the terms
+of the model, which the C kernel runs too (translated by
+lbm.node_codegen); all are inlined by Taichi into one loop body.
 
 Model (Liu, Valocchi & Kang, PRE 85 046309 (2012); Leclaire et al. 2013;
 near-contact force after Montessori et al., PRF 4 072202 (2019)):
@@ -47,7 +48,9 @@ fluid would let the pressure raise the inflow, by up to 3 % in a channel).
 import numpy as np
 import taichi as ti
 
+from . import node_model
 from .lattice import CX, CY, INV_NORM, B, Q, W
+from .node_model import STEP_PARAMETERS
 
 FLUID, SOLID, INLET, OUTLET = 0, 1, 2, 3
 # direction pairs (i, opposite(i)) with c_opp = -c_i
@@ -56,23 +59,10 @@ PAIRS = ((1, 3), (2, 4), (5, 7), (6, 8))
 #: populations (each |f| < 4, their sum below 4) fit in 2^31 counts, and a count is 1.9e-9 of a population
 MASS_BITS = 29
 MASS_SCALE = float(2**MASS_BITS)
-#: The scalar parameters of a step (lattice units): name -> meaning.
-STEP_PARAMETERS = {
-    "omega0": "1/tau of the continuous phase (all nodes when the viscosities are equal)",
-    "a_nu": "harmonic viscosity interpolation 1/nu = a_nu + b_nu phi",
-    "b_nu": "(0 for equal viscosities: omega = omega0 everywhere)",
-    "A": "perturbation strength (surface tension)",
-    "tau_interface": "tau at phi = 0: the perturbation is scaled by tau_interface/tau(phi)",
-    "beta": "recolouring (interface sharpness) in (0, 1]",
-    "bfx": "uniform body force density, x",
-    "bfy": "uniform body force density, y",
-    "wall_phi": "phi the walls present to the colour gradient",
-    "outlet_rho": "density imposed at pressure outlets",
-    "A_h": "near-contact repulsion strength (0: off)",
-    "h_min": "near-contact range, nodes",
-}
-#: the integer ones among them (the rest are REAL)
-INTEGER_STEP_PARAMETERS = frozenset({"h_min"})
+#: the integer ones among the step's parameters (node_model.STEP_PARAMETERS; the rest are REAL)
+INTEGER_STEP_PARAMETERS = frozenset(k for k, v in STEP_PARAMETERS.items() if v.integer)
+#: lbm.node_model's formulas as Taichi functions: what a node computes, written once for both kernels
+node = node_model.taichi_functions(ti)
 
 
 # ----------------------------------------------------------------------- index helpers (shared with
@@ -250,13 +240,10 @@ class Lattice:
                     jy += CY[i] * (a + b)
             gx, gy = self.colour_gradient(y, x, periodic)
             g2 = gx * gx + gy * gy
-            inv_g = 0.0
-            if g2 > 1e-12:
-                inv_g = 1.0 / ti.sqrt(g2)
-            Fx, Fy = self.body_force(y, x, self.phi[y, x], gx, gy, g2, inv_g, force_field)
-            inv_r = 1.0 / self.rho[y, x]
-            self.ux[y, x] = (jx + 0.5 * Fx) * inv_r
-            self.uy[y, x] = (jy + 0.5 * Fy) * inv_r
+            Fx, Fy = self.body_force(y, x, self.phi[y, x], gx, gy, g2, node.inverse_norm(g2), force_field)
+            ux, uy = node.velocity(jx, jy, Fx, Fy, 1.0 / self.rho[y, x])
+            self.ux[y, x] = ux
+            self.uy[y, x] = uy
         elif kind == INLET:
             self.ux[y, x] = self.inlet_ux[y, x]
             self.uy[y, x] = self.inlet_uy[y, x]
@@ -294,114 +281,19 @@ class Lattice:
 
     @ti.func
     def body_force(self, y, x, p, gx, gy, g2, inv_g, force_field: ti.template()):
-        """Uniform force + per-node force + near-contact repulsion F = -A_h n_out delta_I, delta_I = |grad phi|.
-
-        The repulsion pushes an interface in near contact back into its own
-        droplet (Montessori et al.).
-        """
+        """node_model.body_force at node (y, x): the repulsion where the near-contact search hits."""
         prm = self.params[None]
-        Fx = prm.bfx
-        Fy = prm.bfy
+        field_x = 0.0
+        field_y = 0.0
         if ti.static(force_field):
-            Fx += self.force_x[y, x]
-            Fy += self.force_y[y, x]
+            field_x = self.force_x[y, x]
+            field_y = self.force_y[y, x]
+        repel = 0.0
         if ti.static(self.repulsion):
             if g2 > 1e-6 and ti.abs(p) < 0.9:
                 if self.in_near_contact(y, x, p, gx * inv_g, gy * inv_g):
-                    Fx += prm.A_h * gx
-                    Fy += prm.A_h * gy
-        return Fx, Fy
-
-    # --------------------------------------------------------------------------------------- collision
-    @ti.func
-    def relaxation_rate(self, p):
-        """omega = 1/tau with 1/nu = a_nu + b_nu phi (harmonic viscosity interpolation), tau = 3 nu + 1/2."""
-        prm = self.params[None]
-        omega = prm.omega0
-        if prm.b_nu != 0.0:
-            omega = 1.0 / (3.0 / (prm.a_nu + prm.b_nu * p) + 0.5)
-        return omega
-
-    @ti.func
-    def bgk(self, f: ti.template(), r, ux, uy, omega):
-        """Relax f toward f^eq(r, u), pairwise.
-
-        Opposite directions share the even part of f^eq and flip the odd one.
-        The rest population takes the remainder so that sum_i f_i^eq = rho
-        holds to rounding (the float32 weights do not sum to exactly 1, which
-        otherwise makes the mass creep up ~1e-8 per step).
-        """
-        usq = 1.5 * (ux * ux + uy * uy)
-        sum_eq = 0.0
-        for k in ti.static(range(4)):
-            i, o = ti.static(PAIRS[k])
-            cu = CX[i] * ux + CY[i] * uy
-            wr = W[i] * r
-            even = wr * (1.0 + 4.5 * cu * cu - usq)
-            odd = 3.0 * wr * cu
-            sum_eq += 2.0 * even
-            f[i] += omega * (even + odd - f[i])
-            f[o] += omega * (even - odd - f[o])
-        f[0] += omega * (r - sum_eq - f[0])
-
-    @ti.func
-    def guo_source(self, f: ti.template(), ux, uy, Fx, Fy, omega):
-        """Add Guo's forcing S_i = (1 - omega/2) w_i [3 (c_i - u).F + 9 (c_i.u)(c_i.F)] (sums to zero)."""
-        guo = 1.0 - 0.5 * omega
-        uF3 = 3.0 * (ux * Fx + uy * Fy)
-        sum_s = 0.0
-        for k in ti.static(range(4)):
-            i, o = ti.static(PAIRS[k])
-            cu = CX[i] * ux + CY[i] * uy
-            cF = CX[i] * Fx + CY[i] * Fy
-            gw = guo * W[i]
-            even = gw * (9.0 * cu * cF - uF3)
-            odd = 3.0 * gw * cF
-            sum_s += 2.0 * even
-            f[i] += even + odd
-            f[o] += even - odd
-        f[0] -= sum_s
-
-    @ti.func
-    def perturb_and_recolour(
-        self, dst: ti.template(), y, x, f: ti.template(), r, p, cR, mass_R, mass_B, gx, gy, g2, inv_g, omega
-    ):
-        """Perturbation (A'/2)|g| [w_i (c_i.g)^2/|g|^2 - B_i], then recolouring
-        beta (rho_R rho_B/rho^2) cos(theta_i) w_i rho; writes both colours to ``dst``.
-
-        The perturbation makes a capillary stress proportional to A' tau(phi)
-        where it acts (Liu et al. 2012: sigma = (2/9) A tau), so across an
-        interface between fluids of unequal viscosity sigma would follow
-        tau averaged over the interface. A' = A tau_interface / tau(phi)
-        holds A' tau at A tau_interface everywhere: sigma = (2/9) A
-        tau_interface at any viscosity ratio.
-        """
-        prm = self.params[None]
-        g = g2 * inv_g
-        half_A = 0.5 * prm.A
-        if prm.b_nu != 0.0:
-            half_A *= prm.tau_interface * omega
-        seg = prm.beta * 0.25 * r * (1.0 - p * p) * inv_g
-        sum_R = self.no_mass()
-        sum_B = self.no_mass()
-        for k in ti.static(range(4)):
-            i, o = ti.static(PAIRS[k])
-            cg = CX[i] * gx + CY[i] * gy
-            pert = half_A * (W[i] * cg * cg * inv_g - B[i] * g)
-            rec = seg * W[i] * INV_NORM[i] * cg
-            fi = f[i] + pert
-            fo = f[o] + pert
-            fri = cR * fi + rec
-            fro = cR * fo - rec
-            fbi = fi - fri
-            fbo = fo - fro
-            self.fR[dst][i, y, x] = fri
-            self.fB[dst][i, y, x] = fbi
-            self.fR[dst][o, y, x] = fro
-            self.fB[dst][o, y, x] = fbo
-            sum_R += self.to_mass(fri) + self.to_mass(fro)
-            sum_B += self.to_mass(fbi) + self.to_mass(fbo)
-        self.rest_populations(dst, y, x, mass_R, mass_B, sum_R, sum_B)
+                    repel = prm.A_h
+        return node.body_force(prm, field_x, field_y, repel, gx, gy, force_field, self.repulsion)
 
     @ti.func
     def rest_populations(self, dst: ti.template(), y, x, mass_R, mass_B, sum_R, sum_B):
@@ -456,23 +348,11 @@ class Lattice:
             return ti.f64(0.0)
 
     @ti.func
-    def split_colours(self, dst: ti.template(), y, x, f: ti.template(), cR, mass_R, mass_B):
-        """Away from interfaces: each colour takes its share cR = rho_R/rho of every population."""
-        sum_R = self.no_mass()
-        sum_B = self.no_mass()
-        for i in ti.static(range(1, Q)):
-            fr = cR * f[i]
-            fb = f[i] - fr
-            self.fR[dst][i, y, x] = fr
-            self.fB[dst][i, y, x] = fb
-            sum_R += self.to_mass(fr)
-            sum_B += self.to_mass(fb)
-        self.rest_populations(dst, y, x, mass_R, mass_B, sum_R, sum_B)
-
-    @ti.func
     def fluid_node(
         self, src: ti.template(), dst: ti.template(), y, x, periodic: ti.template(), force_field: ti.template()
     ):
+        """Pull, then collide (node_model: BGK + Guo + perturbation + recolouring, pair by pair), write ``dst``."""
+        prm = self.params[None]
         f = ti.Vector([0.0] * Q)
         mass_R = self.no_mass()
         mass_B = self.no_mass()
@@ -485,9 +365,7 @@ class Lattice:
         p = self.phi[y, x]
         gx, gy = self.colour_gradient(y, x, periodic)
         g2 = gx * gx + gy * gy
-        inv_g = 0.0
-        if g2 > 1e-12:
-            inv_g = 1.0 / ti.sqrt(g2)
+        inv_g = node.inverse_norm(g2)
         Fx, Fy = self.body_force(y, x, p, gx, gy, g2, inv_g, force_field)
         jx = 0.0
         jy = 0.0
@@ -497,21 +375,54 @@ class Lattice:
             if ti.static(CY[i] != 0):
                 jy += CY[i] * f[i]
         inv_r = 1.0 / r
-        ux = (jx + 0.5 * Fx) * inv_r
-        uy = (jy + 0.5 * Fy) * inv_r
+        ux, uy = node.velocity(jx, jy, Fx, Fy, inv_r)
         self.ux[y, x] = ux
         self.uy[y, x] = uy
-        omega = self.relaxation_rate(p)
-        self.bgk(f, r, ux, uy, omega)
-        if Fx != 0.0 or Fy != 0.0:
-            self.guo_source(f, ux, uy, Fx, Fy, omega)
-        # colour fraction rho_R/rho from the red mass itself: 0.5 (1 + phi)
-        # cancels catastrophically where phi ~ -1
+        viscosity_ratio = prm.b_nu != 0.0
+        omega = node.relaxation_rate(prm, p, viscosity_ratio)
+        usq, guo, uF3, g, half_A, seg = node.node_factors(prm, r, p, ux, uy, Fx, Fy, g2, inv_g, omega, viscosity_ratio)
+        # colour fraction rho_R/rho from the red mass itself: 0.5 (1 + phi) cancels catastrophically where phi ~ -1
         cR = self.from_mass(mass_R) * inv_r
-        if g2 > 1e-12:
-            self.perturb_and_recolour(dst, y, x, f, r, p, cR, mass_R, mass_B, gx, gy, g2, inv_g, omega)
-        else:
-            self.split_colours(dst, y, x, f, cR, mass_R, mass_B)
+        # no gradient and no force: the terms that vanish there are left out (the same populations)
+        bulk = g2 <= 1e-12 and Fx == 0.0 and Fy == 0.0
+        sum_R = self.no_mass()
+        sum_B = self.no_mass()
+        for k in ti.static(range(4)):
+            i, o = ti.static(PAIRS[k])
+            fri, fbi, fro, fbo = node.pair_update(
+                prm,
+                CX[i],
+                CY[i],
+                W[i],
+                B[i],
+                INV_NORM[i],
+                f[i],
+                f[o],
+                r,
+                ux,
+                uy,
+                omega,
+                Fx,
+                Fy,
+                gx,
+                gy,
+                inv_g,
+                cR,
+                usq,
+                guo,
+                uF3,
+                g,
+                half_A,
+                seg,
+                bulk,
+            )
+            self.fR[dst][i, y, x] = fri
+            self.fB[dst][i, y, x] = fbi
+            self.fR[dst][o, y, x] = fro
+            self.fB[dst][o, y, x] = fbo
+            sum_R += self.to_mass(fri) + self.to_mass(fro)
+            sum_B += self.to_mass(fbi) + self.to_mass(fbo)
+        self.rest_populations(dst, y, x, mass_R, mass_B, sum_R, sum_B)
 
     @ti.func
     def outlet_node(self, dst: ti.template(), y, x):
@@ -524,10 +435,9 @@ class Lattice:
         cR = 0.5 * (1.0 + self.phi[y, x - 1])
         self.ux[y, x] = ux
         self.uy[y, x] = uy
-        usq = 1.5 * (ux * ux + uy * uy)
+        usq = node.kinetic(ux, uy)
         for i in ti.static(range(Q)):
-            cu = CX[i] * ux + CY[i] * uy
-            feq = W[i] * r * (1.0 + 3.0 * cu + 4.5 * cu * cu - usq)
+            feq = node.equilibrium(W[i], r, CX[i] * ux + CY[i] * uy, usq)
             self.fR[dst][i, y, x] = cR * feq
             self.fB[dst][i, y, x] = feq - cR * feq
 
@@ -581,10 +491,9 @@ class Lattice:
         for k in range(self.n_inlet_links):
             ys, xs, j, yf, xf, jo = self.link(self.inlet_links, k)
             cu = self.inlet_links[k, 6] * self.inlet_ux[ys, xs] + self.inlet_links[k, 7] * self.inlet_uy[ys, xs]
-            m = self.inlet_share[k] * cu  # rho0 = 1
-            mR = 0.5 * (1.0 + self.inlet_phi[ys, xs]) * m
+            mR, mB = node.inlet_momentum(self.inlet_share[k], cu, self.inlet_phi[ys, xs])
             self.fR[buf][j, ys, xs] = self.fR[buf][jo, yf, xf] + mR
-            self.fB[buf][j, ys, xs] = self.fB[buf][jo, yf, xf] + (m - mR)
+            self.fB[buf][j, ys, xs] = self.fB[buf][jo, yf, xf] + mB
 
     # ----------------------------------------------------------------------------------------- kernels
     @ti.kernel
@@ -637,10 +546,9 @@ class Lattice:
             ux = ux0[y, x]
             uy = uy0[y, x]
             r = rho0[y, x]
-            usq = 1.5 * (ux * ux + uy * uy)
+            usq = node.kinetic(ux, uy)
             cR = 0.5 * (1.0 + phi0[y, x])
             for i in ti.static(range(Q)):
-                cu = CX[i] * ux + CY[i] * uy
-                feq = W[i] * r * (1.0 + 3.0 * cu + 4.5 * cu * cu - usq)
+                feq = node.equilibrium(W[i], r, CX[i] * ux + CY[i] * uy, usq)
                 self.fR[0][i, y, x] = cR * feq
                 self.fB[0][i, y, x] = feq - cR * feq

@@ -12,6 +12,9 @@ grows downward); the physics does not care which way y points.
 
 import numpy as np
 
+from .node_model import equilibrium as _equilibrium
+from .node_model import kinetic
+
 Q = 9
 C = np.array(
     [[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1], [1, 1], [-1, 1], [-1, -1], [1, -1]],
@@ -32,9 +35,8 @@ CS2 = 1.0 / 3.0
 def equilibrium(rho, ux, uy):
     """Second-order equilibrium f_i^eq(rho, u), numpy, shape (9, ...)."""
     rho, ux, uy = np.broadcast_arrays(np.asarray(rho, float), ux, uy)
-    usq = ux * ux + uy * uy
+    usq = kinetic(ux, uy)
     out = np.empty((Q,) + rho.shape)
     for i in range(Q):
-        cu = CX[i] * ux + CY[i] * uy
-        out[i] = W[i] * rho * (1 + 3 * cu + 4.5 * cu * cu - 1.5 * usq)
+        out[i] = _equilibrium(W[i], rho, CX[i] * ux + CY[i] * uy, usq)
     return out

@@ -30,6 +30,7 @@ import time
 from .kernels import FLUID, INLET, MASS_SCALE, OUTLET, SOLID
 from .lattice import CX, CY, INV_NORM, B, W
 from .native_lattice import c_member_offsets, parameter_members
+from .node_codegen import with_formulas
 
 SOURCE = pathlib.Path(__file__).with_name("native_step.c")
 #: compile: -ffast-math without -ffinite-math-only (the near-contact march tests its normal for NaN)
@@ -67,7 +68,7 @@ def compiler() -> str | None:
 
 def preamble(precision: str) -> str:
     """The #defines ``native_step.c`` expects: the lattice constants, REAL, the node kinds and the step's
-    parameters as struct members (from kernels.STEP_PARAMETERS, as the ctypes mirror is)."""
+    parameters as struct members (from node_model.STEP_PARAMETERS, as the ctypes mirror is)."""
     real = {"f32": "float", "f64": "double"}[precision]
     suffix = "f" if precision == "f32" else ""
 
@@ -101,9 +102,14 @@ def _version(cc: str) -> str:
         return ""
 
 
+def kernel_source() -> str:
+    """native_step.c with lbm.node_model's formulas translated in (lbm.node_codegen), before its preamble."""
+    return with_formulas(SOURCE.read_text())
+
+
 def build(precision: str = "f32") -> pathlib.Path:
     """Path of the compiled library for ``precision``, building it if needed (RuntimeError on failure)."""
-    return compile_library(preamble(precision) + SOURCE.read_text() + c_member_offsets(), f"native_step-{precision}")
+    return compile_library(preamble(precision) + kernel_source() + c_member_offsets(), f"native_step-{precision}")
 
 
 def compile_library(source: str, name: str) -> pathlib.Path:

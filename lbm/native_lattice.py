@@ -15,6 +15,7 @@ import numpy as np
 
 from lbtrack.resources import cpu_threads
 
+from . import node_model
 from .kernels import FLUID, INTEGER_STEP_PARAMETERS, OUTLET, SOLID, STEP_PARAMETERS
 from .lattice import CX, CY, Q, W
 
@@ -263,10 +264,9 @@ class NativeLattice:
         """
         real = self.phi.array.dtype.type
         ux, uy, r = (np.asarray(a, real) for a in (ux0, uy0, rho0))
-        usq = real(1.5) * (ux * ux + uy * uy)
+        usq = node_model.kinetic(ux, uy)
         cR = real(0.5) * (real(1) + np.asarray(phi0, real))
         for i in range(Q):
-            cu = real(CX[i]) * ux + real(CY[i]) * uy
-            feq = real(W[i]) * r * (real(1) + real(3) * cu + real(4.5) * cu * cu - usq)
+            feq = node_model.equilibrium(real(W[i]), r, real(CX[i]) * ux + real(CY[i]) * uy, usq)
             self.fR[0].array[i] = cR * feq
             self.fB[0].array[i] = feq - cR * feq

@@ -1,9 +1,9 @@
 /* One colour-gradient D2Q9 time step in C, vectorised along x: the CPU twin of lbm/kernels.py.
  *
  * The same model, the same fields (populations (Q, ny, nx) per colour and buffer, image order; the
- * planes plane entries apart, see native_lattice.plane_stride), the same arithmetic as the Taichi
- * kernels (their docstrings state the model); what differs is
- * how the loops are laid out, because Taichi's CPU backend emits scalar code for a node update
+ * planes plane entries apart, see native_lattice.plane_stride), the same node arithmetic as the Taichi
+ * kernels: both call lbm/node_model.py's formulas (kernels.py's docstring states the model); what differs
+ * is how the loops are laid out, because Taichi's CPU backend emits scalar code for a node update
  * (benchmarks/codegen.py):
  *
  * - one sweep over the rows does the whole step: each thread takes a block of rows and keeps the
@@ -99,9 +99,14 @@ typedef struct {
     int32_t *bulk_nodes;         /* (ny,): nodes of each row the last step updated as bulk (collide_runs) */
     const int32_t *row_walls;    /* (ny,): wall nodes in each row */
     int n_links, n_inlet_links;
-    STEP_PARAMETER_MEMBERS /* REAL omega0; ... int h_min;: kernels.STEP_PARAMETERS, by native_build.preamble */
+    STEP_PARAMETER_MEMBERS /* REAL omega0; ... int h_min;: node_model.STEP_PARAMETERS, by native_build.preamble */
     int bulk_update; /* 1: bulk vectors take the short node update (collide_runs); 0: the full one everywhere */
 } Lattice;
+
+/* What a node computes from what it pulled, written once in lbm/node_model.py (the Taichi kernels call the
+ * same formulas): inverse_norm, relaxation_rate, body_force, velocity, kinetic, equilibrium, node_factors,
+ * pair_update, inlet_momentum. native_build puts their translation (lbm/node_codegen.py) in this line's place. */
+#include "node_model.h"
 
 /* scratch on a 64-byte boundary, like every array the Python side passes in (see native_lattice.aligned_zeros):
  * where the compiler peels iterations to align a vector loop, the same nodes are peeled in every process */
@@ -168,8 +173,6 @@ INLINE void colour_gradient(Stencil s, REAL *gx, REAL *gy) {
     *gx = ax;
     *gy = ay;
 }
-
-INLINE REAL inverse_norm(REAL g2) { return g2 > R(1e-12) ? R(1) / SQRT(g2) : R(0); }
 
 /* ------------------------------------------------------------------------------------ moments */
 /* What the collision of a row takes from its pulled populations, kept from when the moments of the row
@@ -374,23 +377,6 @@ static void contact_row(const Lattice *L, PhiRows g, int y, int H, Search w) {
         if (w.state[j] == 1) w.contact[w.x[j]] = L->A_h;
 }
 
-/* ------------------------------------------------------------------------------------- forces */
-/* uniform + per-node force + near-contact repulsion A_h grad phi where the search hit (repel = A_h there) */
-INLINE void body_force(const Lattice *L, size_t n, REAL repel, REAL gx, REAL gy, int force_field, int repulsion,
-                       REAL *Fx, REAL *Fy) {
-    REAL fx = L->bfx, fy = L->bfy;
-    if (force_field) {
-        fx += L->force_x[n];
-        fy += L->force_y[n];
-    }
-    if (repulsion) {
-        fx += repel * gx;
-        fy += repel * gy;
-    }
-    *Fx = fx;
-    *Fy = fy;
-}
-
 /* ---------------------------------------------------------------------------------- collision */
 /* BGK + Guo + perturbation + recolouring of the pulled populations pu, write both colours to dst
  * (kernels.py: fluid_node). bulk: a node with no colour gradient and no force (collide_runs), whose update
@@ -410,49 +396,29 @@ INLINE void fluid_node(const Lattice *L, Pulled pu, int dst, Stencil s, const RE
         colour_gradient(s, &gx, &gy);
         g2 = gx * gx + gy * gy;
         inv_g = inverse_norm(g2);
-        body_force(L, n, repulsion ? contact[s.x] : R(0), gx, gy, force_field, repulsion, &Fx, &Fy);
+        body_force(L, force_field ? L->force_x[n] : R(0), force_field ? L->force_y[n] : R(0),
+                   repulsion ? contact[s.x] : R(0), gx, gy, force_field, repulsion, &Fx, &Fy);
     }
     REAL jx = f[1] - f[3] + f[5] - f[6] - f[7] + f[8];
     REAL jy = f[2] - f[4] + f[5] + f[6] - f[7] - f[8];
-    REAL inv_r = R(1) / r;
-    REAL ux = (jx + R(0.5) * Fx) * inv_r, uy = (jy + R(0.5) * Fy) * inv_r;
+    REAL inv_r = R(1) / r, ux, uy;
+    velocity(jx, jy, Fx, Fy, inv_r, &ux, &uy);
     if (store_u) { /* for an outlet to its right only: the read-out recomputes u (lb_update_moments) */
         L->ux[n] = ux;
         L->uy[n] = uy;
     }
-    /* omega = 1/tau, 1/nu = a_nu + b_nu phi, tau = 3 nu + 1/2 */
-    REAL omega = viscosity_ratio ? R(1) / (R(3) / (L->a_nu + L->b_nu * p) + R(0.5)) : L->omega0;
-    /* one pass over the direction pairs (i, opposite(i)), which share the even parts:
-     * BGK toward f^eq(rho, u); Guo forcing S_i = (1 - omega/2) w_i [3 (c_i - u).F + 9 (c_i.u)(c_i.F)]
-     * (zero where F = 0); the perturbation (A'/2)|g| [w_i (c_i.g)^2/|g|^2 - B_i], A' = A tau_interface/tau(phi);
-     * the recolouring. The last two vanish where inv_g = 0 (no interface), leaving each colour its share cR.
-     * The rest populations are not collided: each colour's is the remainder of its mass (below). */
-    REAL usq = R(1.5) * (ux * ux + uy * uy);
-    REAL guo = R(1) - R(0.5) * omega, uF3 = R(3) * (ux * Fx + uy * Fy);
+    REAL omega = relaxation_rate(L, p, viscosity_ratio);
     REAL cR = FROM_MASS(rest_R) * inv_r;
-    REAL g = g2 * inv_g;
-    REAL half_A = R(0.5) * L->A * (viscosity_ratio ? L->tau_interface * omega : R(1));
-    REAL seg = L->beta * R(0.25) * r * (R(1) - p * p) * inv_g;
+    REAL usq, guo, uF3, g, half_A, seg;
+    node_factors(L, r, p, ux, uy, Fx, Fy, g2, inv_g, omega, viscosity_ratio, &usq, &guo, &uF3, &g, &half_A, &seg);
+    /* one pass over the direction pairs (i, opposite(i)), which share the even parts of each term; the rest
+     * populations are not collided: each colour's is the remainder of its mass (below) */
 #pragma GCC unroll 4
     for (int k = 0; k < 4; k++) {
         int i = pair_i[k], o = pair_o[k];
-        REAL cu = cx[i] * ux + cy[i] * uy, wr = w[i] * r;
-        REAL even = wr * (R(1) + R(4.5) * cu * cu - usq), odd = R(3) * wr * cu;
-        REAL fi = f[i] + omega * (even + odd - f[i]), fo = f[o] + omega * (even - odd - f[o]);
-        REAL rec = 0;
-        if (!bulk) {
-            REAL cF = cx[i] * Fx + cy[i] * Fy, gw = guo * w[i];
-            REAL even_s = gw * (R(9) * cu * cF - uF3), odd_s = R(3) * gw * cF;
-            fi += even_s + odd_s;
-            fo += even_s - odd_s;
-            REAL cg = cx[i] * gx + cy[i] * gy;
-            REAL pert = half_A * (w[i] * cg * cg * inv_g - bw[i] * g);
-            rec = seg * w[i] * inv_norm[i] * cg;
-            fi += pert;
-            fo += pert;
-        }
-        REAL fri = cR * fi + rec, fro = cR * fo - rec;
-        REAL fbi = fi - fri, fbo = fo - fro;
+        REAL fri, fbi, fro, fbo;
+        pair_update(L, cx[i], cy[i], w[i], bw[i], inv_norm[i], f[i], f[o], r, ux, uy, omega, Fx, Fy, gx, gy, inv_g,
+                    cR, usq, guo, uF3, g, half_A, seg, bulk, &fri, &fbi, &fro, &fbo);
         L->fR[dst][i * N + m] = fri;
         L->fB[dst][i * N + m] = fbi;
         L->fR[dst][o * N + m] = fro;
@@ -471,10 +437,9 @@ static void outlet_node(const Lattice *L, int dst, Stencil s) {
     REAL r = L->outlet_rho, ux = L->ux[n - 1], uy = L->uy[n - 1], cR = R(0.5) * (R(1) + s.phi_c[s.x - 1]);
     L->ux[n] = ux;
     L->uy[n] = uy;
-    REAL usq = R(1.5) * (ux * ux + uy * uy);
+    REAL usq = kinetic(ux, uy);
     for (int i = 0; i < 9; i++) {
-        REAL cu = cx[i] * ux + cy[i] * uy;
-        REAL feq = w[i] * r * (R(1) + R(3) * cu + R(4.5) * cu * cu - usq);
+        REAL feq = equilibrium(w[i], r, cx[i] * ux + cy[i] * uy, usq);
         L->fR[dst][i * N + m] = cR * feq;
         L->fB[dst][i * N + m] = feq - cR * feq;
     }
@@ -737,10 +702,10 @@ static void inlet_links(const Lattice *L, int buf) {
         size_t node = (size_t)l[0] * L->nx + l[1];
         size_t s = l[2] * N + (size_t)l[0] * L->pitch + l[1], f = l[5] * N + (size_t)l[3] * L->pitch + l[4];
         REAL cu = l[6] * L->inlet_ux[node] + l[7] * L->inlet_uy[node];
-        REAL m = L->inlet_share[k] * cu; /* rho0 = 1 */
-        REAL mR = R(0.5) * (R(1) + L->inlet_phi[node]) * m;
+        REAL mR, mB;
+        inlet_momentum(L->inlet_share[k], cu, L->inlet_phi[node], &mR, &mB);
         L->fR[buf][s] = L->fR[buf][f] + mR;
-        L->fB[buf][s] = L->fB[buf][f] + (m - mR);
+        L->fB[buf][s] = L->fB[buf][f] + mB;
     }
 }
 
@@ -834,10 +799,9 @@ static void velocity_node(const Lattice *L, int src, Stencil s, const REAL *cont
     }
     REAL gx, gy, Fx, Fy;
     colour_gradient(s, &gx, &gy);
-    body_force(L, n, rep ? contact[s.x] : R(0), gx, gy, force_field, rep, &Fx, &Fy);
-    REAL inv_r = R(1) / L->rho[n];
-    L->ux[n] = (jx + R(0.5) * Fx) * inv_r;
-    L->uy[n] = (jy + R(0.5) * Fy) * inv_r;
+    body_force(L, force_field ? L->force_x[n] : R(0), force_field ? L->force_y[n] : R(0), rep ? contact[s.x] : R(0),
+               gx, gy, force_field, rep, &Fx, &Fy);
+    velocity(jx, jy, Fx, Fy, R(1) / L->rho[n], &L->ux[n], &L->uy[n]);
 }
 
 /* phi, rho and u of the populations in buffer src, for read-out (kernels.py: update_moments); 0, or -1 if

@@ -18,6 +18,7 @@ from .errors import InstabilityError, ParameterError
 from .kernels import FLUID, INLET, OUTLET, SOLID, Lattice
 from .lattice import CX, CY, OPPOSITE, Q, W
 from .native_lattice import NativeLattice
+from .node_model import step_parameter_values
 from .parameters import FluidParameters, validate_inlet_velocity
 
 #: bytes per node the solver holds: 2 buffers x 2 colours x 9 populations (the Taichi kernels; the
@@ -173,20 +174,7 @@ class ColorGradientSolver:
         else:
             self._lat = Lattice((ny, nx), real, *lattice_args, inlet_links=links, inlet_share=shares)
         self.kernel = "taichi" if lib is None else "native"
-        self._lat.set_parameters(
-            omega0=1.0 / params.tau_continuous,
-            a_nu=0.5 * (1.0 / params.nu_dispersed + 1.0 / params.nu_continuous),
-            b_nu=0.5 * (1.0 / params.nu_dispersed - 1.0 / params.nu_continuous),
-            A=params.A,
-            tau_interface=params.tau_interface,
-            beta=params.beta,
-            bfx=params.body_force[0],
-            bfy=params.body_force[1],
-            wall_phi=params.wall_phi,
-            outlet_rho=params.outlet_rho,
-            A_h=params.A_h,
-            h_min=int(np.floor(params.h_min)),
-        )
+        self._lat.set_parameters(**step_parameter_values(params))
         self._cur = 0
         self._has_force_field = False
         self._lat.inlet_ux.from_numpy(in_ux.astype(self._np_real))

@@ -274,21 +274,22 @@ def test_a_force_keeps_every_node_on_the_full_update():
 
 
 def test_the_struct_and_its_mirror_agree_member_by_member_for_a_new_parameter(tmp_path, monkeypatch):
-    """A parameter added to kernels.STEP_PARAMETERS (here a dummy, in the middle of the list) reaches the C
-    struct and its ctypes mirror in the same place; a struct whose members are swapped (same size, which the
-    size check alone let through) is refused, naming the member."""
+    """A parameter added to node_model.STEP_PARAMETERS (here a dummy, in the middle of the list; kernels holds
+    the same dict) reaches the C struct and its ctypes mirror in the same place; a struct whose members are
+    swapped (same size, which the size check alone let through) is refused, naming the member."""
     import ctypes
 
     from lbm import kernels, native_lattice
+    from lbm.node_model import StepParameter
 
     monkeypatch.setenv("LBTRACK_CACHE", str(tmp_path))
     saved = dict(kernels.STEP_PARAMETERS)
     try:
         kernels.STEP_PARAMETERS.clear()  # in place: every module holds this dict
-        for name, meaning in saved.items():
-            kernels.STEP_PARAMETERS[name] = meaning
+        for name, entry in saved.items():
+            kernels.STEP_PARAMETERS[name] = entry
             if name == "A":
-                kernels.STEP_PARAMETERS["dummy"] = "a parameter the step does not use"
+                kernels.STEP_PARAMETERS["dummy"] = StepParameter("a parameter the step does not use", lambda p: 0.0)
         assert "REAL A; REAL dummy; REAL tau_interface;" in native_build.preamble("f32")
         lib = ctypes.CDLL(str(native_build.build("f32")))
         mirror = native_lattice._structure(ctypes.c_float)
@@ -298,7 +299,7 @@ def test_the_struct_and_its_mirror_agree_member_by_member_for_a_new_parameter(tm
         kernels.STEP_PARAMETERS.clear()
         kernels.STEP_PARAMETERS.update(saved)
     swapped = native_build.preamble("f32").replace("REAL beta; REAL bfx;", "REAL bfx; REAL beta;")
-    source = swapped + native_build.SOURCE.read_text() + native_lattice.c_member_offsets()
+    source = swapped + native_build.kernel_source() + native_lattice.c_member_offsets()
     lib = ctypes.CDLL(str(native_build.compile_library(source, "native_step-swapped")))
     mirror = native_lattice._structure(ctypes.c_float)
     assert lib.lb_struct_size() == ctypes.sizeof(mirror)  # the size alone does not tell
