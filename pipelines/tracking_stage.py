@@ -26,6 +26,7 @@ from tqdm import tqdm
 
 from vision.conventions import iou_matrix
 from vision.track.centroid import MeasuredDroplets, droplet_boxes
+from vision.track.gaps import bridged
 from vision.track.iou_matching import edge_touching
 from vision.track.tracker import Tracker
 
@@ -94,7 +95,8 @@ def track_all(
     ``phase_fraction``: the frames' grey levels are the dispersed-phase fraction (the solver's frames,
     pipelines.size_distribution.reads_phase_fraction); False (camera frames): the detections keep their
     boxes, since a measured region there can be a droplet run into a dark wall or its rim, and the
-    centroids are the c > 1/2 regions' as with ``association="deepsort"``; ``complete`` needs True.
+    centroids are the c > 1/2 regions' as with ``association="deepsort"``, and a track's gaps of a frame or
+    two are bridged (vision.track.gaps: rows of confidence 0); ``complete`` needs True.
     ``lineage``: a vision.track.region_lineage.RegionLineage fed each frame's measured droplets and the
     tracks on them as tracking goes (read it with ``lineage.events(ids of the rows)``).
     """
@@ -161,6 +163,8 @@ def track_all(
     hits = {t.track_id: t.hits for t in tracker.tracks}
     rows += [r for i, rs in pending.items() if hits.get(i, 0) >= tracker.n_init for r in rs]
     rows.sort(key=lambda r: (r[0], r[1]))
+    if not phase_fraction:  # camera frames: a frame or two the detector missed an object in, bridged
+        rows = bridged(rows)
     return rows, t_embed, t_track
 
 
