@@ -12,8 +12,12 @@ area-weighted mean of the samples covering it; its ``samples`` are the
 droplet-frames that cover it.
 
 The fields are compared by the relative RMS difference over the bins
-holding at least MIN_SAMPLES samples: sqrt(sum |v_tracks - v_exact|^2 /
-sum |v_exact|^2).
+holding at least MIN_SAMPLES samples where the solver's dispersed nodes
+cover at least MIN_COVERAGE of the area the tracks' ellipses do (both in
+px^2 summed over the frames; 0.7-1.4 in the bins of a channel): a bin the
+ellipses graze but the phase field reaches with a node or two has no
+exact mean to compare with. sqrt(sum |v_tracks - v_exact|^2 / sum
+|v_exact|^2).
 
 Velocities are in px/frame; a solver's frames are one pixel a node and
 ``steps_per_frame`` steps apart, so lu/ts = px/frame / steps_per_frame.
@@ -29,6 +33,8 @@ from .size_distribution import uncut
 
 #: a bin is compared where at least this many droplet-frames cover it
 MIN_SAMPLES = 20
+#: ... and the solver's dispersed nodes cover at least this share of the area the tracks' ellipses cover there
+MIN_COVERAGE = 0.1
 #: sub-pixel grid (per side) on which a box's ellipse is rasterised into bins
 ELLIPSE_SAMPLES = 8
 
@@ -66,7 +72,8 @@ def _ellipse_points(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 def tracked_field(rows: np.ndarray, frame_shape, bin_px: float) -> dict:
-    """The tracks' mean velocity per bin: ``samples``, ``vx``, ``vy`` (px/frame; NaN where none), (rows, cols).
+    """The tracks' mean velocity per bin: ``samples``, ``vx``, ``vy`` (px/frame; NaN where none), ``area`` (px^2 of
+    the samples' ellipses in the bin, summed), (rows, cols).
 
     ``frame_shape`` (H, W) in px; bins of ``bin_px`` px from the frame's corner (pixel centres at integers).
     """
@@ -92,6 +99,7 @@ def tracked_field(rows: np.ndarray, frame_shape, bin_px: float) -> dict:
         "samples": seen.reshape(n_rows, n_cols).astype(int),
         "vx": vx.reshape(n_rows, n_cols),
         "vy": vy.reshape(n_rows, n_cols),
+        "area": weight.reshape(n_rows, n_cols),
         "bin_px": float(bin_px),
     }
 
@@ -124,7 +132,9 @@ def velocity_metrics(
     w = min(tracked["vx"].shape[1], exact["ux"].shape[1])
     tx, ty = tracked["vx"][:h, :w] / steps_per_frame, tracked["vy"][:h, :w] / steps_per_frame
     ex, ey = exact["ux"][:h, :w], exact["uy"][:h, :w]
-    compared = (tracked["samples"][:h, :w] >= min_samples) & (exact["nodes"][:h, :w] > 0)
+    nodes = exact["nodes"][:h, :w]
+    compared = (tracked["samples"][:h, :w] >= min_samples) & (nodes > 0)
+    compared &= nodes >= MIN_COVERAGE * tracked["area"][:h, :w]
     diff = np.sum((tx - ex)[compared] ** 2 + (ty - ey)[compared] ** 2)
     norm = np.sum(ex[compared] ** 2 + ey[compared] ** 2)
     return {

@@ -101,3 +101,18 @@ def test_pipelines_track_draws_no_field_of_one_bin():
         [[f, k, 20 + 4 * f, 20 + 60 * k, 30, 30, 1, 35 + 4 * f, 35 + 60 * k] for f in range(12) for k in range(3)]
     )
     assert _velocity_field(small, (200, 200)) is not None
+
+
+def test_a_bin_the_phase_field_barely_reaches_is_not_compared():
+    """The tracks' ellipses cover a bin in 40 frames, the solver's dispersed phase one node of it in one: that
+    bin has no exact mean to compare with (one node's velocity) and is left out; the bin both sides fill
+    agrees."""
+    frames, spf = 60, 100
+    rows = np.array([[f, 1, 20 + 0.5 * f, 15, 20, 20, 1, 30 + 0.5 * f, 25] for f in range(frames)], float)
+    sums = np.zeros((frames, 3, 2, 4))
+    sums[:, 0, :, :2] = 100.0
+    sums[:, 1, :, :2] = 100.0 * 0.5 / spf  # the droplet's own velocity, 0.5 px a frame
+    sums[30, 0, 0, 2], sums[30, 1, 0, 2] = 1.0, 5.0 / spf  # one node, in one frame, ten times as fast
+    assert (tracked_field(rows, (50, 100), 50)["samples"] >= 20).all()  # both bins hold enough samples
+    m = velocity_metrics(rows, sums, (50, 100), spf, bin_px=25)
+    assert m["bins_compared"] == 1 and m["relative_rms"] < 1e-6
