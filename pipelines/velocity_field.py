@@ -14,10 +14,10 @@ droplet-frames that cover it.
 The fields are compared by the relative RMS difference over the bins
 holding at least MIN_SAMPLES samples where the solver's dispersed nodes
 cover at least MIN_COVERAGE of the area the tracks' ellipses do (both in
-px^2 summed over the frames; 0.7-1.4 in the bins of a channel): a bin the
-ellipses graze but the phase field reaches with a node or two has no
-exact mean to compare with. sqrt(sum |v_tracks - v_exact|^2 / sum
-|v_exact|^2).
+px^2 summed over the frames; in a bin the droplets fill, the two are
+alike): a bin the ellipses graze but the phase field reaches with a node
+or two has no exact mean to compare with. sqrt(sum |v_tracks -
+v_exact|^2 / sum |v_exact|^2).
 
 Velocities are in px/frame; a solver's frames are one pixel a node and
 ``steps_per_frame`` steps apart, so lu/ts = px/frame / steps_per_frame.
