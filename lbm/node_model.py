@@ -46,7 +46,7 @@ class StepParameter:
     integer: bool = False
 
 
-#: The scalar parameters of a step (lattice units), in the order of the C struct's members (integers last).
+#: The scalar parameters of a step (lattice units); the C struct holds the REAL ones first, then the integers.
 STEP_PARAMETERS = {
     "omega0": StepParameter(
         "1/tau of the continuous phase (all nodes when the viscosities are equal)", lambda p: 1.0 / p.tau_continuous
