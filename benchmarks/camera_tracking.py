@@ -1,6 +1,6 @@
 """Tracking on camera-look videos with exact identities: what pipelines.track gives on the kinds of issue 31.
 
-    python -m benchmarks.camera_tracking [--frames 24] [--seeds 2] [--json out.json]
+    python -m benchmarks.camera_tracking [--frames 24] [--seeds 2] [--mixed-exposure] [--json out.json]
 
 Each video is one of vision.detect.optics' looks set in motion, with every
 object's identity known in every frame:
@@ -18,6 +18,10 @@ object's identity known in every frame:
   another;
 - brightfield particles in Brownian motion on a fixed mottled background
   (optics.brightfield_particles with moved centres), re-rendered each frame.
+
+``--mixed-exposure`` also tracks each video with 3 frames of every 6
+dimmed (every grey level times DIMMED_GAIN): an auto-exposure or a lamp
+that dips and comes back.
 
 The frames go through ``pipelines.track.track_source`` as a video would
 (the look and scale chosen from the first frames, the camera threshold,
@@ -121,6 +125,21 @@ def videos(seeds, frames):
         yield ("brightfield particles", seed, *particle_video(seed, frames))
 
 
+#: --mixed-exposure: the gain of the dimmed frames (3 of every 6), an exposure that drops by 40 % and comes back
+DIMMED_GAIN = 0.6
+
+
+def with_dimmed(items, mixed_exposure: bool):
+    """``items`` (name, seed, frames, truth, ignored), each followed (with ``mixed_exposure``) by the same video
+    with every grey level of 3 frames of every 6 times DIMMED_GAIN, named "<name>, dimmed"."""
+    for name, seed, video, truth, ignored in items:
+        yield name, seed, video, truth, ignored
+        if mixed_exposure:
+            gain = np.where(np.arange(len(video)) % 6 < 3, 1.0, DIMMED_GAIN).astype(np.float32)
+            dimmed = np.clip(np.round(video * gain[:, None, None]), 0, 255).astype(np.uint8)
+            yield f"{name}, dimmed", seed, dimmed, truth, ignored
+
+
 def without_ignored(rows: np.ndarray, ignored: np.ndarray) -> np.ndarray:
     """Track rows less those on an object the truth leaves out (a sliver at the frame's side, under VISIBLE
     of it in the frame): neither found nor invented, as the MOT benchmarks' ignore regions."""
@@ -185,18 +204,25 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=2, help="videos of each look (default 2)")
     p.add_argument("--first-seed", type=int, default=0, help="the first seed (default 0)")
     p.add_argument("--json", help="write the rows here too")
+    p.add_argument(
+        "--mixed-exposure",
+        action="store_true",
+        help=f"also each video with every grey level times {DIMMED_GAIN} in 3 frames of every 6 (rows 'video, dimmed')",
+    )
     args = p.parse_args(argv)
     rows = []
-    print(f"{'video':24s} seed {'look':44s}  MOTA  IDF1  HOTA IDSW   FN   FP ids/tracks   fps")
-    for name, seed, video, truth, ignored in videos(range(args.first_seed, args.first_seed + args.seeds), args.frames):
+    print(f"{'video':30s} seed {'look':44s}  MOTA  IDF1  HOTA IDSW   FN   FP ids/tracks   fps")
+    for name, seed, video, truth, ignored in with_dimmed(
+        videos(range(args.first_seed, args.first_seed + args.seeds), args.frames), args.mixed_exposure
+    ):
         r = {"video": name, "seed": seed, "frames": len(video), "frame_size": list(video.shape[1:])[::-1]}
         r |= score_video(video, truth, ignored)
         rows.append(r)
         if r["MOTA"] is None:
-            print(f"{name:24s} {seed:4d} nothing detectable")
+            print(f"{name:30s} {seed:4d} nothing detectable")
             continue
         print(
-            f"{name:24s} {seed:4d} {r['look'][:44]:44s} {r['MOTA']:5.3f} {r['IDF1']:5.3f} {r['HOTA']:5.3f} "
+            f"{name:30s} {seed:4d} {r['look'][:44]:44s} {r['MOTA']:5.3f} {r['IDF1']:5.3f} {r['HOTA']:5.3f} "
             f"{r['IDSW']:4d} {r['CLR_FN']:4d} {r['CLR_FP']:4d} {r['true_ids']:4d}/{r['tracks']:<5d} {r['fps']:5.1f}",
             flush=True,
         )

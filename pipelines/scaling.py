@@ -253,12 +253,19 @@ def grows_rims(settings: dict, source) -> bool:
 def video_detector(detector, settings: dict, source, own_weights: bool = False):
     """What detects every frame of ``source``: ``detector`` on frames resampled by the scale ``settings``
     chose (vision.detect.scale.ScaledDetector), its boxes grown through the objects' rims where
-    :func:`grows_rims` says (vision.detect.rims.RimGrown; not the user's ``own_weights``)."""
+    :func:`grows_rims` says (vision.detect.rims.RimGrown; not the user's ``own_weights``), and camera frames
+    (not a frames file of the solver, whose grey levels are the phase fraction) brought to the exposure of
+    the first frames (vision.detect.exposure)."""
+    from vision.detect.exposure import ExposureMatched, reference_deciles
     from vision.detect.rims import RimGrown
     from vision.detect.scale import ScaledDetector
 
     run = ScaledDetector(detector, settings["scale"])
-    return RimGrown(run) if not own_weights and grows_rims(settings, source) else run
+    if not own_weights and grows_rims(settings, source):
+        run = RimGrown(run)
+    if getattr(source, "kind", None) == "frames file":
+        return run
+    return ExposureMatched(run, reference_deciles(probe_frames(source)))
 
 
 def dark_droplets(frames, detections, threshold=CONFIDENT) -> bool:

@@ -55,3 +55,15 @@ def test_a_track_box_cut_by_the_top_or_bottom_counts_only_on_a_listed_object():
         ]
     )
     np.testing.assert_array_equal(without_unlisted_at_top_and_bottom(rows, truth, 100)[:, 1], [1, 3])
+
+
+def test_the_mixed_exposure_videos_dim_three_frames_of_six_and_keep_the_identities():
+    from benchmarks.camera_tracking import DIMMED_GAIN, with_dimmed
+
+    video = np.full((12, 8, 8), 200, np.uint8)
+    truth = np.array([[0, 1, 1.0, 1.0, 4.0, 4.0]])
+    (name, _, steady, t0, _), (dimmed_name, _, dimmed, t1, _) = with_dimmed([("foam", 0, video, truth, None)], True)
+    assert (name, dimmed_name) == ("foam", "foam, dimmed") and steady is video and t1 is t0
+    low = round(200 * DIMMED_GAIN)
+    assert [int(f[0, 0]) for f in dimmed[:6]] == [200, 200, 200, low, low, low]
+    assert len(list(with_dimmed([("foam", 0, video, truth, None)], False))) == 1
