@@ -31,20 +31,16 @@ def bridged(rows, max_gap: int = MAX_GAP) -> list[tuple]:
     if not rows or max_gap < 1:
         return rows
     a = np.array(rows, float)
+    a = a[np.lexsort((a[:, 0], a[:, 1]))]  # each track's rows in frame order, one track after another
+    gaps = (a[1:, 0] - a[:-1, 0]).astype(int) - 1
     added = []
-    for track in np.unique(a[:, 1]):
-        own = a[a[:, 1] == track]
-        own = own[np.argsort(own[:, 0])]
-        for before, after in zip(own[:-1], own[1:]):
-            gap = int(after[0] - before[0]) - 1
-            if not 1 <= gap <= max_gap:
-                continue
-            for k in range(1, gap + 1):
-                t = k / (gap + 1)
-                row = before + t * (after - before)
-                added.append(
-                    (int(before[0]) + k, int(track), *map(float, row[2:6]), GAP_CONFIDENCE, *map(float, row[7:9]))
-                )
+    for j in np.flatnonzero((a[1:, 1] == a[:-1, 1]) & (gaps >= 1) & (gaps <= max_gap)):
+        before, after, gap = a[j], a[j + 1], gaps[j]
+        for k in range(1, gap + 1):
+            row = before + k / (gap + 1) * (after - before)
+            added.append(
+                (int(before[0]) + k, int(before[1]), *map(float, row[2:6]), GAP_CONFIDENCE, *map(float, row[7:9]))
+            )
     out = rows + added
     out.sort(key=lambda r: (r[0], r[1]))
     return out
