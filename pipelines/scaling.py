@@ -158,7 +158,9 @@ def _segmentation_trusted(choice) -> bool:
     return bool(choice.quality > 0 and per_frame >= SEGMENTATION_MIN_COUNT and np.median(scores) >= SEGMENTATION_MEDIAN)
 
 
-def droplet_scale(detector, source, droplet_size=None, camera=None, name="native", look="auto") -> tuple[object, dict]:
+def droplet_scale(
+    detector, source, droplet_size=None, camera=None, name="native", look="auto", probe=None
+) -> tuple[object, dict]:
     """(detector, settings): the look to detect in, the droplet size (given or estimated) and the scale.
 
     The network (each of :func:`candidate_looks`, the most certain winning,
@@ -174,13 +176,13 @@ def droplet_scale(detector, source, droplet_size=None, camera=None, name="native
     the network's look does, if it is detectable, surer than on texture
     (UNSUPPORTED_MEDIAN) and its objects in focus (:func:`out_of_focus`). ``look`` forces one
     ("network", "segmentation"). Raises NothingDetectable when neither finds
-    droplets.
+    droplets. ``probe``: the first frames (sources.probe_frames) where the caller has read them already.
     """
     from vision.detect.segment_look import SegmentationDetector, choose_hypothesis, segmentation_scale
 
     if look not in LOOK_CHOICES:
         raise ValueError(f"look {look!r}: expected one of {', '.join(LOOK_CHOICES)}")
-    probe = probe_frames(source)
+    probe = probe_frames(source) if probe is None else probe
     net = _network_look(detector, probe, droplet_size, camera, name) if look != "segmentation" else None
     seg = choose_hypothesis(probe) if look != "network" else None
     agree = agreement(net[4], seg.detections) if net is not None and seg is not None else float("nan")
@@ -250,12 +252,12 @@ def grows_rims(settings: dict, source) -> bool:
     return getattr(source, "kind", None) != "frames file" and str(settings.get("detector", "")).startswith("native")
 
 
-def video_detector(detector, settings: dict, source, own_weights: bool = False):
+def video_detector(detector, settings: dict, source, own_weights: bool = False, probe=None):
     """What detects every frame of ``source``: ``detector`` on frames resampled by the scale ``settings``
     chose (vision.detect.scale.ScaledDetector), its boxes grown through the objects' rims where
     :func:`grows_rims` says (vision.detect.rims.RimGrown; not the user's ``own_weights``), and camera frames
     (not a frames file of the solver, whose grey levels are the phase fraction) brought to the exposure of
-    the first frames (vision.detect.exposure)."""
+    the first frames (vision.detect.exposure; ``probe``: those frames, where the caller has them)."""
     from vision.detect.exposure import ExposureMatched, reference_deciles
     from vision.detect.rims import RimGrown
     from vision.detect.scale import ScaledDetector
@@ -265,7 +267,7 @@ def video_detector(detector, settings: dict, source, own_weights: bool = False):
         run = RimGrown(run)
     if getattr(source, "kind", None) == "frames file":
         return run
-    return ExposureMatched(run, reference_deciles(probe_frames(source)))
+    return ExposureMatched(run, reference_deciles(probe_frames(source) if probe is None else probe))
 
 
 def dark_droplets(frames, detections, threshold=CONFIDENT) -> bool:

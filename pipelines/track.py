@@ -50,7 +50,7 @@ from .atomic import replaced_atomically
 from .detection_stage import detect_all, write_detections
 from .scaling import LOOK_CHOICES, NothingDetectable, droplet_scale, video_detector
 from .size_distribution import reads_phase_fraction
-from .sources import open_source
+from .sources import open_source, probe_frames
 from .tracking_stage import add_association_option, rows_array, track_all
 
 #: DeepSORT's confirmation age (frames); a shorter input confirms its droplets in as many frames as it has
@@ -120,13 +120,15 @@ def detect_source(
             cfg or DEFAULT_CFG, w, backend=backend, device=device, conf_threshold=conf, rescue_threshold=rescue
         )
 
+    probe = probe_frames(source)  # read once: the look's choice and the exposure's reference
     if weights:  # the user's detector, in the looks pipelines.scaling tries
-        detector, scale = droplet_scale(make(weights), source, droplet_size, name=pathlib.Path(weights).name, look=look)
+        name = pathlib.Path(weights).name
+        detector, scale = droplet_scale(make(weights), source, droplet_size, name=name, look=look, probe=probe)
     else:
         detector, scale = droplet_scale(
-            make(DEFAULT_WEIGHTS), source, droplet_size, camera=make(CAMERA_WEIGHTS), look=look
+            make(DEFAULT_WEIGHTS), source, droplet_size, camera=make(CAMERA_WEIGHTS), look=look, probe=probe
         )
-    run = video_detector(detector, scale, source, own_weights=bool(weights))
+    run = video_detector(detector, scale, source, own_weights=bool(weights), probe=probe)
     dets, seconds = detect_all(run, source, progress)
     if not dets:
         raise ValueError(f"{source.path}: no frames")
