@@ -3,12 +3,16 @@
     python -m benchmarks.real_reference [--overlays DIR]
 
 The real images in ``../shared/data/real/`` come without labels. Their
-reference here is made by a method independent of lbtrack's detectors: the
-Hough gradient transform of OpenCV (``HOUGH_GRADIENT_ALT``) with the radius
-bands and the edge thresholds chosen for each image by looking at it
-(``BANDS``), then looked at again on overlays (``--overlays``) and corrected
-by hand where it missed or invented a droplet (``ADDED``, ``REMOVED``).
-Each circle becomes the box of the droplet's outer rim (radius + ``RIM``).
+reference here is made by methods independent of lbtrack's detectors, with
+the settings chosen for each image by looking at it (``BANDS``): the Hough
+gradient transform of OpenCV (``HOUGH_GRADIENT_ALT``) with radius bands and
+edge thresholds, or, where an image's droplets all look alike (a chain in a
+channel, a packed monolayer), normalised cross-correlation with one of its
+droplets cropped as the template (:func:`template_circles`). The result is
+looked at again on overlays (``--overlays``) and corrected by hand where it
+missed or invented a droplet (``ADDED``, ``REMOVED``). Each circle becomes
+the box of the droplet's outer rim (radius + ``RIM``); an added droplet may
+be an ellipse (cx, cy, half width, half height less ``RIM``).
 The labels are written as YOLO rows (``class cx cy w h``, normalised) to
 ``benchmarks/real_labels/<set>/<image stem>.txt``, where ``benchmarks.real``
 reads them. BENCHMARKS.md says how far to trust them.
@@ -25,6 +29,8 @@ REAL = pathlib.Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / 
 LABELS = pathlib.Path(__file__).resolve().parent / "real_labels"
 #: the outer rim beyond the Hough circle, which sits on the rim's steepest edge (px)
 RIM = 2.0
+#: a template match counts where the grey levels under it vary at least this share as much as the template's
+MIN_CONTRAST = 0.5
 
 #: image -> Hough passes (min radius, max radius, accumulator threshold param2, min centre distance), px
 BANDS = {
@@ -36,6 +42,16 @@ BANDS = {
     "microfluidic_scenes/snapshot_45.jpg": [(14, 26, 0.5, 20), (7, 13, 0.6, 10)],
     "microfluidic_scenes/snapshot_52.jpg": [(4, 12, 0.6, 7)],
     "microfluidic_scenes/snapshot_56.jpg": [(12, 30, 0.6, 20)],
+    # droplets flowing through a taper, a junction's chain, packed monolayers (added 2026-12-25)
+    "microfluidic_scenes/snapshot_1991.png": [("template", (541, 217, 26, 24), 0.62)],
+    "microfluidic_scenes/snapshot_1992.png": [("template", (557, 217, 26, 24), 0.6)],
+    "microfluidic_scenes/snapshot_22.jpg": [(30, 60, 0.6, 50), (10, 30, 0.5, 18)],
+    "microfluidic_scenes/snapshot_04.jpg": [],
+    "microfluidic_scenes/snapshot_34.jpg": [("template", (529, 385, 51, 51), 0.5)],
+    "microfluidic_scenes/snapshot_37.jpg": [("template", (511, 314, 51, 51), 0.5)],
+    "microfluidic_scenes/snapshot_35.jpg": [("template", (507, 381, 25, 25), 0.6)],
+    "microfluidic_scenes/snapshot_53.jpg": [("template", (539, 371, 23, 23), 0.6)],
+    "microfluidic_scenes/snapshot_59.jpg": [("template", (479, 359, 27, 27), 0.52)],
     "reinjected_droplet/20170616_Reinjection_at_00h02min0000000000.jpg": [(140, 190, 0.7, 100)],
     "reinjected_droplet/20170616_Reinjection_at_00h02min0000000006.jpg": [(140, 190, 0.7, 100)],
     "reinjected_droplet/20170616_Reinjection_at_00h02min0000000011.jpg": [(140, 190, 0.7, 100)],
@@ -48,15 +64,40 @@ REMOVED: dict[str, list[int]] = {
     "microfluidic_scenes/snapshot_58.jpg": [20],  # a circle on the channel floor below the chain
     # the dispersed thread's tip at the junction (8), the serpentines' bends (2-7) and a speck (9)
     "microfluidic_scenes/snapshot_56.jpg": [2, 3, 4, 5, 6, 7, 8, 9],
+    # template matches on a speck below the channel and the channel's floor under a droplet
+    "microfluidic_scenes/snapshot_1991.png": [37],
+    "microfluidic_scenes/snapshot_1992.png": [33, 38],
+    # a circle too large for its droplet (3), the elongated droplets fitted as circles (1, 26, 30), added below
+    "microfluidic_scenes/snapshot_22.jpg": [1, 3, 26, 30],
 }
 #: image -> droplets the circles missed, (cx, cy, r) px read off the overlay by eye
-ADDED: dict[str, list[tuple[float, float, float]]] = {
+ADDED: dict[str, list[tuple[float, ...]]] = {
     # the droplet whose inner edge circle 2 was, and the two satellite droplets behind it
     "microfluidic_scenes/snapshot_10.jpg": [(635.0, 333.0, 27.0), (776.0, 309.0, 3.5), (882.0, 309.0, 3.5)],
     # two droplets in the clusters and one cut by the top edge
     "microfluidic_scenes/droplets.png": [(521.5, 29.0, 9.5), (484.5, 637.0, 12.5), (569.5, 5.5, 9.5)],
     "microfluidic_scenes/snapshot_58.jpg": [(55.0, 290.0, 10.0)],  # between circles 17 and 16
     "microfluidic_scenes/snapshot_56.jpg": [(1021.0, 283.0, 18.0)],  # cut by the right edge
+    "microfluidic_scenes/snapshot_1991.png": [(636.0, 228.0, 11.0)],  # cut by the right edge
+    # the two elongated droplets (ellipses), the one circle 3 overshot, a satellite at the top wall
+    "microfluidic_scenes/snapshot_22.jpg": [
+        (692.0, 309.0, 52.0, 39.0),
+        (978.5, 321.5, 31.5, 16.5),
+        (348.0, 251.0, 23.0),
+        (422.0, 243.0, 8.0),
+        (25.0, 200.0, 20.0),  # three at the left edge
+        (8.0, 258.0, 19.0),
+        (8.0, 365.0, 17.0),
+    ],
+    # the junction's chain (the droplet still on the thread's tip left out, as in snapshot_10) and a droplet
+    # in the dispersed phase's channel
+    "microfluidic_scenes/snapshot_04.jpg": [
+        (543.0, 611.0, 9.0),
+        (543.0, 651.0, 9.0),
+        (543.0, 695.0, 9.0),
+        (542.0, 737.0, 9.0),
+        (565.0, 245.0, 7.0),
+    ],
     # five droplets of the chain the circles skipped (two darker ones, three in the widening)
     "microfluidic_scenes/snapshot_52.jpg": [
         (518.0, 263.0, 9.0),
@@ -68,24 +109,57 @@ ADDED: dict[str, list[tuple[float, float, float]]] = {
 }
 
 
+def template_circles(grey: np.ndarray, box, min_score: float) -> np.ndarray:
+    """(N, 3) x, y, r of the places where ``grey`` matches the droplet in ``box`` (x, y, w, h px, one of its
+    own): local maxima of the normalised cross-correlation over 0.7 of the box, at least ``min_score``, where
+    the image under it has MIN_CONTRAST of the template's contrast. The
+    image is mirrored out by half a box so that droplets the frame cuts match too; r = the box's mean half
+    side less RIM, so that its reference box is the template's."""
+    import cv2
+
+    x, y, w, h = box
+    template = grey[y : y + h, x : x + w]
+    py, px = h // 2, w // 2
+    score = cv2.matchTemplate(cv2.copyMakeBorder(grey, py, py, px, px, cv2.BORDER_REFLECT), template, cv2.TM_CCOEFF_NORMED)
+    # score[i, j] is the window whose top-left corner is (i, j) of the padded image
+    reach = np.ones((int(0.7 * h) | 1, int(0.7 * w) | 1), np.uint8)
+    # the correlation is blind to contrast: a faint patch of the background shaped like a droplet matches too
+    padded = cv2.copyMakeBorder(grey, py, py, px, px, cv2.BORDER_REFLECT).astype(np.float32)
+    mean = cv2.boxFilter(padded, -1, (w, h), normalize=True)
+    spread = np.sqrt(np.maximum(cv2.boxFilter(padded**2, -1, (w, h), normalize=True) - mean**2, 0))
+    spread = spread[h // 2 : h // 2 + score.shape[0], w // 2 : w // 2 + score.shape[1]]
+    contrasted = spread >= MIN_CONTRAST * template.std()
+    ys, xs = np.nonzero((score == cv2.dilate(score, reach)) & (score >= min_score) & contrasted)
+    centre_x, centre_y = xs - px + (w - 1) / 2, ys - py + (h - 1) / 2
+    return np.stack([centre_x, centre_y, np.full(len(xs), (w + h) / 4 - RIM)], 1).astype(float)
+
+
 def circles(grey: np.ndarray, bands) -> np.ndarray:
-    """(N, 3) x, y, r of the circles of all passes; a circle centred within 0.7 radii of an earlier one is dropped."""
+    """(N, 3) x, y, r of the circles of all passes; a circle centred within 0.7 radii of an earlier one is dropped.
+
+    A pass is a Hough band (min radius, max radius, param2, min centre distance) or a template
+    ("template", (x, y, w, h), min score): :func:`template_circles`."""
     import cv2
 
     blurred = cv2.GaussianBlur(grey, (0, 0), 1.5)
     found: list[tuple[float, float, float]] = []
-    for rmin, rmax, param2, spacing in bands:
-        c = cv2.HoughCircles(
-            blurred,
-            cv2.HOUGH_GRADIENT_ALT,
-            dp=1.5,
-            minDist=spacing,
-            param1=60,
-            param2=param2,
-            minRadius=rmin,
-            maxRadius=rmax,
-        )
-        for x, y, r in [] if c is None else c[0]:
+    for band in bands:
+        if band[0] == "template":
+            c = template_circles(grey, band[1], band[2])
+        else:
+            rmin, rmax, param2, spacing = band
+            c = cv2.HoughCircles(
+                blurred,
+                cv2.HOUGH_GRADIENT_ALT,
+                dp=1.5,
+                minDist=spacing,
+                param1=60,
+                param2=param2,
+                minRadius=rmin,
+                maxRadius=rmax,
+            )
+            c = np.zeros((0, 3)) if c is None else c[0]
+        for x, y, r in c:
             if all(np.hypot(x - a, y - b) > 0.7 * max(r, q) for a, b, q in found):
                 found.append((float(x), float(y), float(r)))
     return np.array(found).reshape(-1, 3)
@@ -98,11 +172,12 @@ def reference(name: str) -> tuple[np.ndarray, np.ndarray]:
     grey = np.asarray(Image.open(REAL / name).convert("L"))
     found = circles(grey, BANDS[name])
     keep = np.setdiff1d(np.arange(len(found)), REMOVED.get(name, []))
-    disc = np.concatenate([found[keep], np.array(ADDED.get(name, []), float).reshape(-1, 3)])
-    r = disc[:, 2] + RIM
+    added = [(a[0], a[1], a[2], a[-1]) for a in ADDED.get(name, [])]  # circles' r as both half sides
+    disc = np.concatenate([found[keep][:, [0, 1, 2, 2]], np.array(added, float).reshape(-1, 4)])
+    rx, ry = disc[:, 2] + RIM, disc[:, 3] + RIM
     h, w = grey.shape
-    x0, y0 = np.maximum(disc[:, 0] - r, -0.5), np.maximum(disc[:, 1] - r, -0.5)
-    x1, y1 = np.minimum(disc[:, 0] + r, w - 0.5), np.minimum(disc[:, 1] + r, h - 0.5)
+    x0, y0 = np.maximum(disc[:, 0] - rx, -0.5), np.maximum(disc[:, 1] - ry, -0.5)
+    x1, y1 = np.minimum(disc[:, 0] + rx, w - 0.5), np.minimum(disc[:, 1] + ry, h - 0.5)
     return grey, np.stack([x0, y0, x1 - x0, y1 - y0], 1)
 
 
@@ -129,8 +204,9 @@ def overlay(name: str, grey: np.ndarray, bands) -> np.ndarray:
         colour = (0, 0, 255) if k in removed else (0, 200, 0)
         cv2.circle(img, (int(round(x)), int(round(y))), int(round(r)), colour, 1)
         cv2.putText(img, str(k), (int(x - r), int(y - r)), cv2.FONT_HERSHEY_SIMPLEX, 0.3, colour, 1)
-    for x, y, r in ADDED.get(name, []):
-        cv2.circle(img, (int(round(x)), int(round(y))), int(round(r)), (255, 0, 0), 1)
+    for x, y, *r in ADDED.get(name, []):
+        axes = (int(round(r[0])), int(round(r[-1])))
+        cv2.ellipse(img, (int(round(x)), int(round(y))), axes, 0, 0, 360, (255, 0, 0), 1)
     return img
 
 
