@@ -120,13 +120,13 @@ def template_circles(grey: np.ndarray, box, min_score: float) -> np.ndarray:
     x, y, w, h = box
     template = grey[y : y + h, x : x + w]
     py, px = h // 2, w // 2
-    score = cv2.matchTemplate(cv2.copyMakeBorder(grey, py, py, px, px, cv2.BORDER_REFLECT), template, cv2.TM_CCOEFF_NORMED)
-    # score[i, j] is the window whose top-left corner is (i, j) of the padded image
+    padded = cv2.copyMakeBorder(grey, py, py, px, px, cv2.BORDER_REFLECT)
+    score = cv2.matchTemplate(padded, template, cv2.TM_CCOEFF_NORMED)  # [i, j]: the window at (i, j) of padded
     reach = np.ones((int(0.7 * h) | 1, int(0.7 * w) | 1), np.uint8)
     # the correlation is blind to contrast: a faint patch of the background shaped like a droplet matches too
-    padded = cv2.copyMakeBorder(grey, py, py, px, px, cv2.BORDER_REFLECT).astype(np.float32)
-    mean = cv2.boxFilter(padded, -1, (w, h), normalize=True)
-    spread = np.sqrt(np.maximum(cv2.boxFilter(padded**2, -1, (w, h), normalize=True) - mean**2, 0))
+    window = padded.astype(np.float32)
+    mean = cv2.boxFilter(window, -1, (w, h))
+    spread = np.sqrt(np.maximum(cv2.boxFilter(window**2, -1, (w, h)) - mean**2, 0))
     spread = spread[h // 2 : h // 2 + score.shape[0], w // 2 : w // 2 + score.shape[1]]
     contrasted = spread >= MIN_CONTRAST * template.std()
     ys, xs = np.nonzero((score == cv2.dilate(score, reach)) & (score >= min_score) & contrasted)
