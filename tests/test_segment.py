@@ -302,3 +302,29 @@ def test_a_blobs_box_is_its_outline_where_the_step_is_half_done(faint):
     boxes = segment(np.clip(img, 0, 255).astype(np.uint8), Hypothesis(True, False, faint))
     assert len(boxes) == 4
     np.testing.assert_allclose(boxes[:, 2:4], 30.0, atol=1.0)
+
+
+def test_droplets_shaded_from_one_side_are_cells_and_a_mottled_background_is_not():
+    """Packed droplets lit from one side: each interior ramps in grey from one edge to the other, which is no
+    texture; the wall test reads the interior's variation about the plane of its grey levels. A background
+    mottled as much as those interiors vary, with no rims, still gives nothing."""
+    import cv2
+
+    from vision.detect.segment import HYPOTHESES, segment
+
+    cells = HYPOTHESES[4]
+    assert cells.name == "segmentation, cells walled by dark lines"
+    rng = np.random.default_rng(4)
+    yy, xx = np.mgrid[:240, :320]
+    centres = [(40 + 60 * i + 30 * (j % 2), 40 + 52 * j) for j in range(4) for i in range(5)]
+    img = np.full((240, 320), 150.0)
+    for cx, cy in centres:
+        inside = np.hypot(xx - cx, yy - cy) < 25
+        img[inside] = 120 + 1.6 * (yy - cy)[inside]  # +-40 grey levels from the lit side to the other
+    img = np.clip(img + rng.normal(0, 2, img.shape), 0, 255).astype(np.uint8)
+    for cx, cy in centres:
+        cv2.circle(img, (cx, cy), 26, 40, 3, cv2.LINE_AA)
+    assert len(segment(img, cells)) >= 19
+    mottle = cv2.GaussianBlur(rng.normal(0, 1, (240, 320)), (0, 0), 4)
+    mottle = np.clip(150 + 12 * mottle / mottle.std() + rng.normal(0, 2, mottle.shape), 0, 255).astype(np.uint8)
+    assert len(segment(mottle, cells)) == 0

@@ -77,6 +77,8 @@ NOISE_SIGMAS = 4.0
 WALL_CONTRAST = 2.8
 #: ... and a cell the frame's edge cuts, whose wall is seen round part of it only, this many times
 CUT_WALL_CONTRAST = 3.5
+#: a cell's interior is read as shaded (wall_contrast) where a plane explains this share of its grey levels' variance
+MIN_SHADING_SHARE = 0.5
 #: a blob must stand this many times further off the background's level than the background round it varies
 LOCAL_CONTRAST = 4.0
 #: and by less than this fraction of the illumination (weak texture under a clean sensor)
@@ -668,11 +670,14 @@ def local_contrast(flat, comp, sl, structure, level) -> float:
 
 
 def wall_contrast(flat, comp, sl, structure) -> float:
-    """How far the wall round a cell stands off the cell's interior, over the spread of that interior.
+    """How far the wall round a cell stands off the cell's interior, over how much that interior varies.
 
     A droplet's rim or a foam's film is far darker (or brighter) than the
     droplet's core is uneven; the patches a mottled background encloses
-    differ from their surroundings by about as much as they vary inside.
+    differ from their surroundings by about as much as they vary inside. The
+    interior's variation is taken about the plane that fits its grey levels
+    (:func:`_detrended`): light falling across a droplet shades its interior
+    from one side to the other, which is no texture.
     """
     inside, (patch, struct) = _around(comp, sl, 4, flat, structure)
     wall = _dilated(inside, 3) & ~inside & struct
@@ -680,8 +685,24 @@ def wall_contrast(flat, comp, sl, structure) -> float:
     core = _eroded(inside, 2) & ~struct
     if wall.sum() < 8 or core.sum() < 8:
         return np.inf
-    spread = _spread(patch[core])
-    return float(abs(_median(patch[wall]) - _median(patch[core])) / spread)
+    values = patch[core]
+    return float(abs(_median(patch[wall]) - _median(values)) / _spread(_detrended(core, values)))
+
+
+def _detrended(where: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` (of the pixels of the mask ``where``, in its order) less the least-squares plane through them,
+    where that plane explains MIN_SHADING_SHARE of their variance; else ``values`` as they are."""
+    ys, xs = np.nonzero(where)
+    x, y, v = xs - xs.mean(), ys - ys.mean(), values - values.mean()
+    sxx, syy, sxy = x @ x, y @ y, x @ y
+    det = sxx * syy - sxy * sxy
+    if det <= 1e-9:
+        return v
+    sxv, syv = x @ v, y @ v
+    a, b = (syy * sxv - sxy * syv) / det, (sxx * syv - sxy * sxv) / det
+    residual = v - a * x - b * y
+    # a lit droplet's shading is most of its interior's variation; mottle that happens to slope is not
+    return residual if residual @ residual <= (1.0 - MIN_SHADING_SHARE) * (v @ v) else values
 
 
 def ring_width(comp: np.ndarray, sl, flat: np.ndarray, level: float, margin: float) -> float:
