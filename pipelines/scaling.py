@@ -32,7 +32,7 @@ from vision.detect.scale import (
     median_size,
 )
 
-from .sources import probe_frames
+from .sources import is_solver_frames, probe_frames
 
 
 class NothingDetectable(ValueError):
@@ -249,7 +249,7 @@ def grows_rims(settings: dict, source) -> bool:
     """Whether the detections of ``source`` read as ``settings`` say are grown through the objects' dark rims
     (vision.detect.rims): camera frames (not a frames file of the solver) that the shipped native network
     reads, in any of its looks; the camera-look network and the segmentation box the rims themselves."""
-    return getattr(source, "kind", None) != "frames file" and str(settings.get("detector", "")).startswith("native")
+    return not is_solver_frames(source) and str(settings.get("detector", "")).startswith("native")
 
 
 def video_detector(detector, settings: dict, source, own_weights: bool = False, probe=None):
@@ -265,7 +265,7 @@ def video_detector(detector, settings: dict, source, own_weights: bool = False, 
     run = ScaledDetector(detector, settings["scale"])
     if not own_weights and grows_rims(settings, source):
         run = RimGrown(run)
-    if getattr(source, "kind", None) == "frames file":
+    if is_solver_frames(source):
         return run
     return ExposureMatched(run, reference_deciles(probe_frames(source) if probe is None else probe))
 

@@ -21,6 +21,8 @@ import numpy as np
 from vision.track.centroid import MeasuredDroplets
 from vision.track.iou_matching import edge_touching
 
+from .sources import is_solver_frames
+
 
 def tracked_areas(frames, rows: np.ndarray, dark=False, lineage=None) -> np.ndarray:
     """(N,) area px^2 of each track row (frame, id, x, y, w, h, ...) in its frame (module docstring).
@@ -53,7 +55,7 @@ def reads_phase_fraction(settings: dict, source=None) -> bool:
     solver's) that the network took in the solver's look (as they are, inverted or level-stretched), not the
     classical segmentation or the camera-look network. A camera frame the network reads in the solver's look
     is still no phase fraction: walls, rims and texture pass the solver's labelling rule too."""
-    if source is not None and getattr(source, "kind", None) != "frames file":
+    if source is not None and not is_solver_frames(source):
         return False
     look = str(settings.get("detector", ""))
     return not (look.startswith("segmentation") or look == "camera")

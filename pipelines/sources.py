@@ -56,6 +56,13 @@ class FramesFileSource:
         self.h5.close()
 
 
+def is_solver_frames(source) -> bool:
+    """Whether ``source`` is a frames file of the solver, whose grey levels are the phase fraction, rather than
+    camera frames (images, stacks, videos; an array of frames): the test every stage reads its thresholds,
+    rim growth and exposure matching from."""
+    return getattr(source, "kind", None) == FramesFileSource.kind
+
+
 def natural_key(name: str) -> tuple:
     """Sort key comparing the digit runs of a name as numbers: ``f2`` before ``f10``, ``img_9`` before ``img_10``."""
     return tuple((0, int(part), part) if part.isdigit() else (1, 0, part.lower()) for part in re.split(r"(\d+)", name))

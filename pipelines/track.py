@@ -50,7 +50,7 @@ from .atomic import replaced_atomically
 from .detection_stage import detect_all, write_detections
 from .scaling import LOOK_CHOICES, NothingDetectable, droplet_scale, video_detector
 from .size_distribution import reads_phase_fraction
-from .sources import open_source, probe_frames
+from .sources import is_solver_frames, open_source, probe_frames
 from .tracking_stage import add_association_option, rows_array, track_all
 
 #: DeepSORT's confirmation age (frames); a shorter input confirms its droplets in as many frames as it has
@@ -85,7 +85,7 @@ CONF_HELP = (
 
 def confidence_threshold(source) -> float:
     """The network's confidence threshold for ``source``: SOLVER_CONF on a frames file, else CAMERA_CONF."""
-    return SOLVER_CONF if getattr(source, "kind", None) == "frames file" else CAMERA_CONF
+    return SOLVER_CONF if is_solver_frames(source) else CAMERA_CONF
 
 
 def detect_source(
