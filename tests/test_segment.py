@@ -328,3 +328,31 @@ def test_droplets_shaded_from_one_side_are_cells_and_a_mottled_background_is_not
     mottle = cv2.GaussianBlur(rng.normal(0, 1, (240, 320)), (0, 0), 4)
     mottle = np.clip(150 + 12 * mottle / mottle.std() + rng.normal(0, 2, mottle.shape), 0, 255).astype(np.uint8)
     assert len(segment(mottle, cells)) == 0
+
+
+def test_a_large_cells_closing_averaged_down_is_the_exact_closing_to_a_pixel_or_two():
+    """Above MAX_EXACT_CLOSING_PX the closing runs on the mask averaged down: on a field 240 px across with
+    notches and a slot, it fills what the exact closing fills, and differs from it only along the outline."""
+    import cv2
+
+    from vision.detect.segment import MAX_EXACT_CLOSING_PX, _closed, _padded
+
+    yy, xx = np.mgrid[:300, :300]
+    comp = np.hypot(xx - 150, yy - 150) < 120
+    comp &= ~((abs(xx - 150) < 3) & (yy < 150))  # a slot 5 px wide to the centre
+    for k in range(6):  # notches round the rim
+        a = k * np.pi / 3
+        comp &= np.hypot(xx - 150 - 115 * np.cos(a), yy - 150 - 115 * np.sin(a)) > 12
+    r = 24
+    assert r > MAX_EXACT_CLOSING_PX
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    exact = cv2.morphologyEx(_padded(comp, r + 1, np.uint8), cv2.MORPH_CLOSE, disk)[r + 1 : -r - 1, r + 1 : -r - 1]
+    exact = exact.astype(bool) | comp
+    coarse = _closed(comp, r)
+    assert (coarse >= comp).all()
+    slot = (abs(xx - 150) < 3) & (yy < 150) & (yy > 60)
+    assert coarse[slot].all() and exact[slot].all()  # the slot, far narrower than the disc, is filled
+    # elsewhere the two part only along the outline, within 2 px of the exact closing's edge
+    edge = exact ^ cv2.erode(exact.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    near = cv2.dilate(edge.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    assert not ((exact ^ coarse) & ~near).any()

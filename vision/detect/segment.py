@@ -69,6 +69,8 @@ MAX_EDGE_PX = 7.0
 MAX_EDGE_SHARE = 0.15
 #: a cell's interior is closed by a disc of this share of its size before its shape is judged (contents at the rim)
 CONTENTS_CLOSING = 0.1
+#: ... by a disc of at most this radius (px) at the cell's own resolution (:func:`_closed`)
+MAX_EXACT_CLOSING_PX = 12
 #: a box CONTAINER_AREA times larger than another, round its centre, holds it (contents, not a droplet)
 CONTAINER_AREA = 9.0
 #: pixels deviating from the illumination by less than this many noise sigmas are background
@@ -187,6 +189,26 @@ def _filled(mask: np.ndarray) -> np.ndarray:
     outside[0, :] = outside[-1, :] = outside[:, 0] = outside[:, -1] = 1
     cv2.floodFill(outside, None, (0, 0), 2, flags=4)  # the border ring is one background, reached from a corner
     return outside[1:-1, 1:-1] != 2
+
+
+def _closed(comp: np.ndarray, r: int) -> np.ndarray:
+    """``comp`` closed by a disc of radius ``r`` px (OpenCV's digital ellipse), its own pixels kept.
+
+    A disc wider than MAX_EXACT_CLOSING_PX closes the mask averaged down to where the disc is that wide,
+    brought back up: the cost of a closing grows with the disc's area times the mask's, and the cells that
+    large (a field beside a channel, a tenth of the frame) are backgrounds, whose outline is judged, not
+    each pixel of it."""
+    pad = r + 1
+    big = _padded(comp, pad, np.uint8)
+    if r <= MAX_EXACT_CLOSING_PX:
+        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        return cv2.morphologyEx(big, cv2.MORPH_CLOSE, disk)[pad:-pad, pad:-pad].astype(bool) | comp
+    f = MAX_EXACT_CLOSING_PX / r
+    h, w = big.shape
+    small = cv2.resize(big * 255, (max(1, round(w * f)), max(1, round(h * f))), interpolation=cv2.INTER_AREA) > 127
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * MAX_EXACT_CLOSING_PX + 1,) * 2)
+    closed = cv2.morphologyEx(small.astype(np.uint8), cv2.MORPH_CLOSE, disk)
+    return cv2.resize(closed, (w, h), interpolation=cv2.INTER_NEAREST)[pad:-pad, pad:-pad].astype(bool) | comp
 
 
 def _filled_at_edges(comp: np.ndarray, cut) -> np.ndarray:
@@ -766,10 +788,7 @@ def segment(frame, hypothesis: Hypothesis, flat: np.ndarray | None = None) -> np
         if hypothesis.cells:
             comp = _filled(comp)  # droplet contents (cells, beads) are not walls
             # contents touching the rim bite into the interior: closed at a tenth of the cell's size
-            r = max(1, int(round(CONTENTS_CLOSING * np.sqrt(area))))
-            disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-            padded = cv2.morphologyEx(_padded(comp, r + 1, np.uint8), cv2.MORPH_CLOSE, disk)
-            comp = padded[r + 1 : -r - 1, r + 1 : -r - 1].astype(bool) | comp
+            comp = _closed(comp, max(1, int(round(CONTENTS_CLOSING * np.sqrt(area)))))
         cut = (sl[0].start <= 1, sl[0].stop >= h - 1, sl[1].start <= 1, sl[1].stop >= w - 1)  # the opening's pixel
         if not hypothesis.cells and any(cut):
             comp = _filled_at_edges(comp, cut)
