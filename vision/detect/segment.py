@@ -195,9 +195,9 @@ def _closed(comp: np.ndarray, r: int) -> np.ndarray:
     """``comp`` closed by a disc of radius ``r`` px (OpenCV's digital ellipse), its own pixels kept.
 
     A disc wider than MAX_EXACT_CLOSING_PX closes the mask averaged down to where the disc is that wide,
-    brought back up: the cost of a closing grows with the disc's area times the mask's, and the cells that
-    large (a field beside a channel, a tenth of the frame) are backgrounds, whose outline is judged, not
-    each pixel of it."""
+    brought back up: a closing costs the disc's area times the mask's, and the cells that large (the
+    fields beside a channel, droplets over ~135 px) are closed as the exact closing would, but for a pixel
+    or two along their outline, whose shape alone is judged."""
     pad = r + 1
     big = _padded(comp, pad, np.uint8)
     if r <= MAX_EXACT_CLOSING_PX:
@@ -718,8 +718,8 @@ def _detrended(where: np.ndarray, values: np.ndarray) -> np.ndarray:
     x, y, v = xs - xs.mean(), ys - ys.mean(), values - values.mean()
     sxx, syy, sxy = x @ x, y @ y, x @ y
     det = sxx * syy - sxy * sxy
-    if det <= 1e-9:
-        return v
+    if det <= 1e-9:  # the pixels on one line: no plane to fit
+        return values
     sxv, syv = x @ v, y @ v
     a, b = (syy * sxv - sxy * syv) / det, (sxx * syv - sxy * sxv) / det
     residual = v - a * x - b * y
